@@ -1,0 +1,108 @@
+"""SPEC strings, ``name`` or ``name:key=value,key=value``: how the CLI and sweeps name models.
+
+Friction names are those of :data:`mjtraction.friction.FRICTION_MODELS`; every friction SPEC
+also takes ``scale``, which multiplies the plant's g·μmax to give the model's level.
+Controller names are ``pd`` (G1, G2) and ``slip`` (G1, G2, G3). An observer SPEC is a
+friction SPEC plus the gains K1 and K2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from .control import CONTROLLERS, Controller
+from .friction import FRICTION_MODELS, FrictionModel
+from .observer import SlipObserver
+from .params import PlantParams
+
+__all__ = ["SpecError", "make_controller", "make_friction", "make_observer", "parse_spec"]
+
+
+class SpecError(ValueError):
+    """A SPEC string that names an unknown model or key, or a bad value."""
+
+
+def parse_spec(text: str, what: str = "spec") -> tuple[str, dict[str, float]]:
+    """Split ``name:key=value,...`` into the name and a dict of float values."""
+    if not isinstance(text, str) or not text.strip():
+        raise SpecError(f"{what} must be a non-empty string like 'name' or 'name:key=value'")
+    name, _, rest = text.strip().partition(":")
+    keys: dict[str, float] = {}
+    for item in filter(None, (p.strip() for p in rest.split(","))):
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise SpecError(f"{what} {text!r}: '{item}' is not key=value")
+        if key in keys:
+            raise SpecError(f"{what} {text!r}: key '{key}' given twice")
+        try:
+            keys[key] = float(value)
+        except ValueError:
+            raise SpecError(f"{what} {text!r}: {key}={value!r} is not a number") from None
+        if not math.isfinite(keys[key]):
+            raise SpecError(f"{what} {text!r}: {key} must be finite, got {value!r}")
+    return name.strip(), keys
+
+
+def _fields(cls: type, skip: tuple[str, ...]) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls) if f.name not in skip]
+
+
+def _build(cls: type, keys: dict[str, float], allowed: list[str], label: str, **fixed):
+    unknown = sorted(set(keys) - set(allowed))
+    if unknown:
+        raise SpecError(
+            f"unknown key(s) {', '.join(unknown)} for {label}; allowed: {', '.join(allowed)}"
+        )
+    try:
+        return cls(**fixed, **keys)
+    except ValueError as e:
+        raise SpecError(f"{label}: {e}") from None
+
+
+def _friction(name: str, keys: dict[str, float], g_mu_max: float, extra: tuple[str, ...] = ()):
+    if name not in FRICTION_MODELS:
+        raise SpecError(f"unknown friction '{name}'; allowed: {', '.join(FRICTION_MODELS)}")
+    cls = FRICTION_MODELS[name]
+    own = {k: v for k, v in keys.items() if k not in extra}
+    scale = own.pop("scale", 1.0)
+    if scale <= 0:
+        raise SpecError(f"friction {name}: scale must be > 0, got {scale:g}")
+    allowed = ["scale", *extra, *_fields(cls, ("level",))]
+    return _build(cls, own, allowed, f"friction {name}", level=scale * g_mu_max)
+
+
+def make_friction(spec: str | FrictionModel, g_mu_max: float = 1.0) -> FrictionModel:
+    """A friction model from a SPEC, at level scale·g_mu_max [m/s²]."""
+    if isinstance(spec, FrictionModel):
+        return spec
+    name, keys = parse_spec(spec, "friction")
+    return _friction(name, keys, g_mu_max)
+
+
+def make_controller(spec: str | Controller, u_max: float | None = None) -> Controller:
+    """A controller from a SPEC (``pd`` or ``slip``), saturated at ``u_max`` [m/s²]."""
+    if isinstance(spec, Controller):
+        return spec
+    name, keys = parse_spec(spec, "controller")
+    if name not in CONTROLLERS:
+        raise SpecError(f"unknown controller '{name}'; allowed: {', '.join(CONTROLLERS)}")
+    cls = CONTROLLERS[name]
+    allowed = _fields(cls, ("u_max",))
+    return _build(cls, keys, allowed, f"controller {name}", u_max=u_max)
+
+
+def make_observer(spec: str | SlipObserver | None, plant: PlantParams) -> SlipObserver | None:
+    """An observer from a friction SPEC plus K1, K2; it knows the plant's c."""
+    if spec is None or isinstance(spec, SlipObserver):
+        return spec
+    name, keys = parse_spec(spec, "observer")
+    gains = {k: keys[k] for k in ("K1", "K2") if k in keys}
+    friction = _friction(name, keys, plant.g_mu_max, extra=("K1", "K2"))
+    if friction.n_states:
+        raise SpecError(f"observer friction must be static; '{name}' has a state")
+    try:
+        return SlipObserver(friction=friction, c=plant.c, **gains)
+    except ValueError as e:
+        raise SpecError(f"observer: {e}") from None
