@@ -38,8 +38,8 @@ __all__ = [
     "FRICTION_MODELS",
     "Adhesion",
     "Coulomb",
-    "FriedlandHysteresis",
     "FrictionModel",
+    "FriedlandHysteresis",
     "Hysteresis",
     "LuGre",
     "ResetIntegrator",
@@ -483,6 +483,13 @@ class ResetIntegrator(FrictionModel):
 
 FRICTION_MODELS: dict[str, type[FrictionModel]] = {
     cls.name: cls
-    for cls in (Adhesion, Coulomb, SoftCoulomb, Hysteresis, FriedlandHysteresis, LuGre,
-                ResetIntegrator)
+    for cls in (
+        Adhesion,
+        Coulomb,
+        SoftCoulomb,
+        Hysteresis,
+        FriedlandHysteresis,
+        LuGre,
+        ResetIntegrator,
+    )
 }

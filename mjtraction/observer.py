@@ -14,7 +14,7 @@ observable, and an overestimated â makes v̂_s lag the true slip.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -34,7 +34,7 @@ class SlipObserver:
     c: the plant's inertia ratio as the observer knows it [-]
     """
 
-    friction: FrictionModel = SoftCoulomb()
+    friction: FrictionModel = field(default_factory=SoftCoulomb)
     K1: float = 0.0
     K2: float = 1.0
     c: float = 1.0

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["PhysicalParams", "PlantParams", "check_positive", "check_finite"]
+__all__ = ["PhysicalParams", "PlantParams", "check_finite", "check_positive"]
 
 
 def check_finite(name: str, value: float) -> float:

@@ -107,7 +107,7 @@ class Case:
     @property
     def t(self) -> NDArray:
         """Output sample times [s]."""
-        n = int(math.floor(self.duration / self.dt + 1e-9))
+        n = math.floor(self.duration / self.dt + 1e-9)
         return np.arange(n + 1) * self.dt
 
     def closed_loop(self) -> ClosedLoop:
@@ -171,8 +171,9 @@ class Trajectory:
             with os.fdopen(fd, "wb") as fh:
                 if suffix == ".csv":
                     data = np.column_stack(list(cols.values()))
-                    np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments="",
-                               fmt="%.17g")
+                    np.savetxt(
+                        fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g"
+                    )
                 else:
                     np.savez(fh, **cols)
             os.replace(tmp, path)
@@ -198,8 +199,15 @@ def _simulate_analytic(case: Case, **options: Any) -> Trajectory:
     y = loop.integrate(t, **options)
     s = loop.signals(y)
     return Trajectory(
-        t=t, x=y[0], v=y[1], v_s=y[2], u=s["u"], f=s["f"], v_s_hat=s["v_s_hat"],
-        case=case, engine="analytic",
+        t=t,
+        x=y[0],
+        v=y[1],
+        v_s=y[2],
+        u=s["u"],
+        f=s["f"],
+        v_s_hat=s["v_s_hat"],
+        case=case,
+        engine="analytic",
     )
 
 

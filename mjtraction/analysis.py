@@ -1,0 +1,250 @@
+"""Describing-function analysis (section 3.2), convergence outcomes and the critical step.
+
+Units: the friction models give traction per unit mass, a = g·μ(v_s), so the describing
+function N here is the paper's g·N [1/s]: wherever the paper writes g·N, read N.
+
+Characteristic polynomials (derivations in docs/errata.md). With a ≈ N v_s,
+    law (18):  s³ + c N s² + N G2 s + N G1                      = eq. (19)
+    law (22):  s³ + (c N + G3) s² + N G2 s + N G1               (the paper prints G3 in
+               the s coefficient: erratum E3)
+Routh-Hurwitz for s³ + a2 s² + a1 s + a0 (all positive) asks a2 a1 > a0:
+    law (18):  N > G1 / (c G2)                                  = eq. (20)
+    law (22):  (c N + G3) G2 > G1                               (printed (23): N G2 + G3 > G1/c)
+On the boundary the roots ±jΩ have Ω² = a1:
+    law (18):  Ω = √(G1/c)                                      = eq. (21)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import quad
+from scipy.optimize import brentq
+
+from .control import Controller, SlipController
+from .friction import FrictionModel, Hysteresis
+from .params import PlantParams
+
+__all__ = [
+    "Outcome",
+    "characteristic_polynomial",
+    "critical_amplitude",
+    "critical_gain",
+    "critical_step",
+    "describing_function",
+    "is_stable",
+    "limit_cycle_frequency",
+    "outcome",
+    "outcome_arrays",
+    "printed_slip_criterion",
+]
+
+Outcome = Literal["converged", "diverged", "undecided"]
+
+
+# --------------------------------------------------------------------------- describing functions
+def _df_static(f: Callable[[float], float], amplitude: float) -> complex:
+    # Odd, single-valued f: N = (4/πA) ∫_0^{π/2} f(A sin θ) sin θ dθ.
+    val, _ = quad(
+        lambda th: float(f(amplitude * math.sin(th))) * math.sin(th),
+        0.0,
+        math.pi / 2,
+        limit=200,
+        epsabs=1e-13,
+        epsrel=1e-11,
+    )
+    return complex(4.0 * val / (math.pi * amplitude), 0.0)
+
+
+def _df_hysteresis(model: Hysteresis, amplitude: float) -> complex:
+    # Along v = A sin θ, |v| grows on (0, π/2) (upper branch) and shrinks on (π/2, π)
+    # (lower branch); the second half period mirrors the first (odd symmetry), so
+    # N = (2/πA) ∫_0^π a(θ) (sin θ + j cos θ) dθ.
+    def branch(th: float, k: int) -> float:
+        return float(model.branches(amplitude * math.sin(th))[k])
+
+    opts = dict(limit=200, epsabs=1e-13, epsrel=1e-11)
+    re = quad(lambda th: branch(th, 1) * math.sin(th), 0, math.pi / 2, **opts)[0]
+    re += quad(lambda th: branch(th, 0) * math.sin(th), math.pi / 2, math.pi, **opts)[0]
+    im = quad(lambda th: branch(th, 1) * math.cos(th), 0, math.pi / 2, **opts)[0]
+    im += quad(lambda th: branch(th, 0) * math.cos(th), math.pi / 2, math.pi, **opts)[0]
+    return complex(2 * re / (math.pi * amplitude), 2 * im / (math.pi * amplitude))
+
+
+def describing_function(model: FrictionModel, amplitude: ArrayLike) -> NDArray[np.complex128]:
+    """N(A) [1/s] of the friction's sliding characteristic for slip amplitude A [m/s].
+
+    N(A) = (1/πA) ∫_0^{2π} a(A sin θ)·(sin θ + j cos θ) dθ, the first harmonic of the
+    traction over the input sinusoid. Static, odd models give real N (Coulomb: 4K/(πA));
+    the hysteresis model's branch follows |v_s| along the sinusoid and gives a complex N.
+    Dynamic models use their steady-state (sliding) curve. Computed by adaptive quadrature.
+    """
+    amps = np.asarray(amplitude, dtype=float)
+    if np.any(~np.isfinite(amps)) or np.any(amps <= 0):
+        raise ValueError("describing_function: amplitude must be finite and > 0")
+    if isinstance(model, Hysteresis):
+        out = [_df_hysteresis(model, a) for a in amps.ravel()]
+    else:
+        model.sliding(np.zeros(1))  # raises a clear TypeError for models without one
+        out = [_df_static(model.sliding, a) for a in amps.ravel()]
+    return np.asarray(out, dtype=complex).reshape(amps.shape)
+
+
+# --------------------------------------------------------------------------- stability criteria
+def characteristic_polynomial(
+    N: float, plant: PlantParams, controller: Controller
+) -> NDArray[np.float64]:
+    """Coefficients [1, a2, a1, a0] of the closed loop with a ≈ N·v_s (derived, see module doc)."""
+    g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
+    return np.array([1.0, plant.c * N + g3, N * controller.G2, N * controller.G1])
+
+
+def is_stable(N: ArrayLike, plant: PlantParams, controller: Controller) -> NDArray[np.bool_]:
+    """Routh-Hurwitz on the derived polynomial: eq. (20) for law (18), corrected (23) for (22)."""
+    N = np.asarray(N, dtype=float)
+    g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
+    a2, a1, a0 = plant.c * N + g3, N * controller.G2, N * controller.G1
+    return (a2 > 0) & (a1 > 0) & (a0 > 0) & (a2 * a1 > a0)
+
+
+def printed_slip_criterion(N: ArrayLike, plant: PlantParams, controller: SlipController):
+    """The paper's printed eq. (23), N G2 + G3 > G1/c, kept to compare with the derived one."""
+    return np.asarray(N) * controller.G2 + controller.G3 > controller.G1 / plant.c
+
+
+def critical_gain(plant: PlantParams, controller: Controller) -> float:
+    """The describing-function gain N* [1/s] on the stability boundary (nan if none).
+
+    Law (18): N* = G1/(c G2), eq. (20). Law (22): N* = (G1/G2 − G3)/c, which is <= 0, so no
+    boundary, whenever G2 G3 >= G1 (the paper's Figure 7 gains: 100 >= 1).
+    """
+    g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
+    if controller.G2 <= 0:
+        return math.nan
+    n_star = (controller.G1 / controller.G2 - g3) / plant.c
+    return n_star if n_star > 0 else math.nan
+
+
+def limit_cycle_frequency(plant: PlantParams, controller: Controller) -> float:
+    """Ω [rad/s] of the roots ±jΩ on the boundary: √(G1/c) for law (18), eq. (21)."""
+    n_star = critical_gain(plant, controller)
+    return math.sqrt(n_star * controller.G2) if n_star > 0 else math.nan
+
+
+def critical_amplitude(
+    model: FrictionModel, plant: PlantParams, controller: Controller, a_max: float = 1e6
+) -> float:
+    """Slip amplitude A* [m/s] with N(A*) = N*: the predicted (unstable) limit cycle.
+
+    Assumes N(A) decreases through N* (true of saturating friction); nan if no crossing.
+    """
+    n_star = critical_gain(plant, controller)
+    if not n_star > 0:
+        return math.nan
+
+    def gap(log_a: float) -> float:
+        return describing_function(model, math.exp(log_a)).real.item() - n_star
+
+    lo, hi = math.log(1e-9), math.log(a_max)
+    if gap(lo) <= 0 or gap(hi) >= 0:
+        return math.nan
+    return math.exp(brentq(gap, lo, hi, xtol=1e-12, rtol=1e-10))
+
+
+# --------------------------------------------------------------------------- outcomes
+def outcome_arrays(
+    t: ArrayLike,
+    x: ArrayLike,
+    x_r: ArrayLike,
+    *,
+    window: float = 0.2,
+    tol: float = 0.01,
+    x0: ArrayLike = 0.0,
+) -> NDArray[np.str_]:
+    """Lane-wise outcome of position traces x[..., n] sampled at t[n].
+
+    e = max |x − x_r| over the last ``window`` fraction of the run, relative to the initial
+    error |x_r − x0|: converged if e <= tol, diverged if e >= 1 (the error never got below
+    where it started: a growing or sustained oscillation, or a runaway) or not finite,
+    otherwise undecided (still settling when the run ended). A zero step is judged on the
+    absolute error in metres.
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    x_r = np.asarray(x_r, dtype=float)
+    if not 0 < window <= 1:
+        raise ValueError(f"window must be in (0, 1], got {window}")
+    if not tol > 0:
+        raise ValueError(f"tol must be > 0, got {tol}")
+    in_window = t >= t[0] + (1.0 - window) * (t[-1] - t[0])
+    e0 = np.abs(x_r - np.asarray(x0, dtype=float))
+    e0 = np.where(e0 > 0, e0, 1.0)  # a zero step is judged on the absolute error [m]
+    err = np.max(np.abs(x[..., in_window] - np.asarray(x_r)[..., None]), axis=-1) / e0
+    finite = np.all(np.isfinite(x), axis=-1)
+    res = np.where(err <= tol, "converged", np.where(err >= 1.0, "diverged", "undecided"))
+    return np.where(finite, res, "diverged")
+
+
+def outcome(traj, *, window: float = 0.2, tol: float = 0.01) -> Outcome:
+    """Outcome of one trajectory (see :func:`outcome_arrays` for the criterion)."""
+    return str(outcome_arrays(traj.t, traj.x, traj.case.x_r, window=window, tol=tol, x0=traj.x[0]))  # type: ignore[return-value]
+
+
+def critical_step(
+    case,
+    engine: str = "analytic",
+    *,
+    rtol: float = 1e-3,
+    start: float = 1.0,
+    x_max: float = 1e4,
+    progress: bool = True,
+    **options,
+) -> float:
+    """The largest step command x_r [m] for which ``case`` still converges.
+
+    Doubles x_r from ``start`` until a run fails to converge (diverged or undecided), then
+    bisects to relative width ``rtol``. Assumes one boundary: steps below it converge, above
+    it do not (what the describing-function argument predicts for saturating friction).
+    Returns inf if every step up to ``x_max`` converges, 0 if even ``start``/2**10 fails.
+    """
+    from tqdm.auto import tqdm
+
+    from .sim import simulate
+
+    def converges(x_r: float) -> bool:
+        return outcome(simulate(case.replace(x_r=x_r), engine, **options)) == "converged"
+
+    if not rtol > 0:
+        raise ValueError(f"rtol must be > 0, got {rtol}")
+    n_bisect = max(1, math.ceil(math.log2(1.0 / rtol)))
+    with tqdm(desc="critical step", unit="run", disable=not progress, leave=False) as bar:
+        lo, hi = 0.0, abs(float(start)) or 1.0
+        while converges(hi):
+            bar.update()
+            lo, hi = hi, 2 * hi
+            if hi > x_max:
+                return math.inf
+        bar.update()
+        if lo == 0.0:
+            for _ in range(10):
+                hi /= 2
+                bar.update()
+                if converges(hi):
+                    lo, hi = hi, 2 * hi
+                    break
+            else:
+                return 0.0
+        for _ in range(n_bisect + 4):
+            if hi - lo <= rtol * lo:
+                break
+            mid = 0.5 * (lo + hi)
+            bar.update()
+            if converges(mid):
+                lo = mid
+            else:
+                hi = mid
+    return lo

@@ -1,0 +1,239 @@
+"""The ``mjtraction`` command line. Exit status: 0 ok, 1 simulation failure, 2 bad input.
+
+Each subcommand is a ``_cmd_<name>(args)`` function plus a parser block in ``build_parser``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .friction import FRICTION_MODELS
+from .plant import SimulationError
+from .sim import Case, simulate
+
+ENGINE_DT = {"analytic": 0.01, "mujoco": 0.001}
+
+
+class UsageError(Exception):
+    """Bad input found after parsing; reported with exit status 2."""
+
+
+# --------------------------------------------------------------------------- shared options
+def _add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
+    g = p.add_argument_group("plant and engine")
+    g.add_argument(
+        "--engine",
+        choices=("analytic", "mujoco"),
+        default="analytic",
+        help="analytic: eqs. (15)-(17) with SciPy; mujoco: the MJCF cart (default: %(default)s)",
+    )
+    g.add_argument(
+        "--contact",
+        choices=("injected", "native"),
+        default=None,
+        help="mujoco only: 'injected' (default) applies --friction through a passive "
+        "callback; 'native' uses MuJoCo's contact friction (mu from --g-mu-max) "
+        "and refuses --friction",
+    )
+    g.add_argument(
+        "--c",
+        type=float,
+        default=1.0,
+        metavar="C",
+        help="inertia ratio c = 1 + m r²/J, >= 1 (default: %(default)s)",
+    )
+    g.add_argument(
+        "--g-mu-max",
+        type=float,
+        default=1.0,
+        metavar="A",
+        help="friction-limited acceleration g·μmax [m/s²] (default: %(default)s)",
+    )
+    g.add_argument(
+        "--u-max",
+        type=float,
+        default=None,
+        metavar="U",
+        help="saturation |u| <= U of the drive u = rτ/J [m/s²] (default: none)",
+    )
+    g = p.add_argument_group("models (SPEC = name or name:key=value,...)")
+    g.add_argument(
+        "--friction",
+        default=None,
+        metavar="SPEC",
+        help=f"plant friction: {', '.join(FRICTION_MODELS)}; every SPEC takes scale "
+        "(× g·μmax); soft-coulomb takes sharpness (default: coulomb)",
+    )
+    g.add_argument(
+        "--controller",
+        default="pd",
+        metavar="SPEC",
+        help="pd (G1, G2; eq. 18) or slip (G1, G2, G3; eq. 22) (default: pd with "
+        "G1=1, G2=1.414; slip defaults G1=1, G2=4, G3=25)",
+    )
+    g.add_argument(
+        "--observer",
+        default=None,
+        metavar="SPEC",
+        help="slip observer (24)-(25): a static friction SPEC plus K1, K2, e.g. "
+        "soft-coulomb:scale=0.8,K2=1; the controller then uses the estimate",
+    )
+    g = p.add_argument_group("run")
+    g.add_argument(
+        "--step",
+        type=float,
+        default=1.0,
+        metavar="XR",
+        help="step command x_r [m] (default: %(default)s)",
+    )
+    g.add_argument(
+        "--duration",
+        type=float,
+        default=duration,
+        metavar="T",
+        help="simulated time [s] (default: %(default)s)",
+    )
+    g.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        metavar="DT",
+        help="analytic: output sampling interval [s] (the solver steps adaptively, "
+        f"default {ENGINE_DT['analytic']}); mujoco: physics time step [s] "
+        f"(default {ENGINE_DT['mujoco']})",
+    )
+
+
+def _case_and_options(args: argparse.Namespace) -> tuple[Case, dict]:
+    options: dict = {}
+    friction = args.friction
+    if args.engine == "mujoco":
+        options["contact"] = args.contact or "injected"
+        if options["contact"] == "native" and friction is not None:
+            raise UsageError(
+                "--friction cannot be used with --contact native: MuJoCo's own contact "
+                "friction applies (set its level with --g-mu-max); use --contact injected "
+                "to apply a friction model"
+            )
+    elif args.contact is not None:
+        raise UsageError("--contact applies only to --engine mujoco")
+    dt = ENGINE_DT[args.engine] if args.dt is None else args.dt
+    case = Case.from_specs(
+        c=args.c,
+        g_mu_max=args.g_mu_max,
+        friction=friction or "coulomb",
+        controller=args.controller,
+        observer=args.observer,
+        u_max=args.u_max,
+        x_r=args.step,
+        duration=args.duration,
+        dt=dt,
+    )
+    return case, options
+
+
+# --------------------------------------------------------------------------- subcommands
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if out.suffix.lower() not in (".csv", ".npz"):
+        raise UsageError(f"--out must end in .csv or .npz, got {args.out!r}")
+    if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
+        raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    case, options = _case_and_options(args)
+    traj = simulate(case, args.engine, **options)
+    from .analysis import outcome
+
+    traj.save(out)
+    if args.plot is not None:
+        from .plots import plot_trajectory
+
+        fig = plot_trajectory(traj, title=f"{args.engine}: step {case.x_r:g}")
+        _save_figure(fig, Path(args.plot))
+    print(
+        f"{outcome(traj)}: x({traj.t[-1]:g} s) = {traj.x[-1]:.6g} m for step {case.x_r:g} m; "
+        f"wrote {out}"
+    )
+    return 0
+
+
+def _save_figure(fig, path: Path) -> None:
+    import os
+    import tempfile
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
+def _cmd_critical_step(args: argparse.Namespace) -> int:
+    from .analysis import critical_step
+
+    case, options = _case_and_options(args)
+    if args.rtol <= 0 or args.rtol >= 1:
+        raise UsageError(f"--rtol must be in (0, 1), got {args.rtol}")
+    value = critical_step(case, args.engine, rtol=args.rtol, start=args.start, **options)
+    print(f"largest converging step for {args.engine} (relative width {args.rtol:g}):")
+    print(f"{value:.6g}")
+    return 0
+
+
+# --------------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mjtraction",
+        description="Traction control of a friction-driven cart (Friedland, Aspects of "
+        "Traction Control) on an analytic model and in MuJoCo.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "simulate",
+        help="run one step response and write its signals",
+        description="Run one step response; write columns t, x, v, v_s, u, f "
+        "(and v_s_hat with an observer).",
+    )
+    _add_case_options(p, duration=30.0)
+    p.add_argument(
+        "--out", required=True, metavar="FILE", help="output file, .csv (header row) or .npz"
+    )
+    p.add_argument("--plot", default=None, metavar="FILE.png", help="also plot the run")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
+        "critical-step",
+        help="largest step command that still converges",
+        description="Bisect on simulations for the largest step x_r that "
+        "converges (final 20%% of the run within 1%% of the step). "
+        "The number is printed alone on the last line.",
+    )
+    _add_case_options(p, duration=60.0)
+    p.add_argument("--rtol", type=float, default=1e-3, help="relative width of the bracket")
+    p.add_argument("--start", type=float, default=1.0, help="first step tried [m]")
+    p.set_defaults(func=_cmd_critical_step)
+
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (UsageError, ValueError) as e:
+        print(f"mjtraction {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except SimulationError as e:
+        print(f"mjtraction {args.command}: simulation failed: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
