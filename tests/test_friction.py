@@ -1,0 +1,196 @@
+"""Friction models: each one's defining properties (section 2 of the paper)."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from mjtraction.friction import (
+    FRICTION_MODELS,
+    Adhesion,
+    Coulomb,
+    FriedlandHysteresis,
+    Hysteresis,
+    LuGre,
+    ResetIntegrator,
+    SoftCoulomb,
+)
+
+V = np.linspace(-3, 3, 601)
+
+
+def _force(model, v_s, z=None, hold=0.0, v=1.0):
+    return model.force(v_s, z, v=v, hold=hold)
+
+
+def test_soft_coulomb_tends_to_coulomb():
+    delta = 0.05
+    mask = np.abs(V) > delta
+    errors = []
+    for s in (10.0, 100.0, 1000.0):
+        err = np.max(
+            np.abs(SoftCoulomb(level=2.0, sharpness=s).force(V[mask]) - 2 * np.sign(V[mask]))
+        )
+        # |tanh(x) − sgn(x)| <= 2 e^{−2|x|}: the closed-form bound away from zero.
+        assert err <= 2 * 2.0 * np.exp(-2 * s * delta) + 1e-15
+        errors.append(err)
+    assert errors[0] > errors[1] > errors[2]
+
+
+def test_coulomb_sticks_below_stiction_and_breaks_away_above():
+    m = Coulomb(level=1.0, stiction=1.5)
+    hold = np.array([-1.4, -0.3, 0.0, 0.9, 1.49])
+    # At v_s = 0 the traction is exactly what holds the slip: rolling without slipping.
+    np.testing.assert_array_equal(m.force(np.zeros(5), hold=hold), hold)
+    np.testing.assert_array_equal(m.force(np.zeros(2), hold=np.array([2.0, -7.0])), [1.5, -1.5])
+    # Sliding: K sgn(v_s) whatever the load.
+    np.testing.assert_array_equal(
+        m.force(np.array([0.5, -0.5]), hold=np.array([9.0, 9.0])), [1.0, -1.0]
+    )
+
+
+def test_coulomb_needs_hold():
+    with pytest.raises(ValueError, match="hold"):
+        Coulomb().force(0.0)
+
+
+def test_hysteresis_branches_differ_on_rising_and_falling_slip():
+    m = Hysteresis(level=1.0, breakaway=0.5, v_peak=0.1)
+    v_s = np.array([0.02, 0.05, 0.3])  # the branches meet only at v_peak = 0.1
+    lo, hi = m.branches(v_s)
+    rising = m.force(v_s, hold=np.full(3, 10.0))  # slip accelerating: hold above the branch
+    falling = m.force(v_s, hold=np.full(3, -10.0))
+    np.testing.assert_allclose(rising, hi, rtol=1e-15)
+    np.testing.assert_allclose(falling, lo, rtol=1e-15)
+    assert np.all(rising > falling)
+    # The lower branch peaks away from zero slip, at v_peak, with the level.
+    s = np.linspace(1e-4, 1.0, 100001)
+    lo_s, hi_s = m.branches(s)
+    assert s[np.argmax(lo_s)] == pytest.approx(0.1, abs=1e-4)
+    assert lo_s.max() == pytest.approx(1.0, rel=1e-8)
+    # The upper branch supports rolling without slipping: breakaway·level at zero slip.
+    assert m.branches(0.0)[1] == pytest.approx(0.5)
+    # Mirror symmetry.
+    np.testing.assert_allclose(m.force(-v_s, hold=np.full(3, -10.0)), -rising, rtol=1e-15)
+
+
+def test_adhesion_peak_near_rho_02_and_finite_at_rest():
+    m = Adhesion(level=1.0)
+    rho = np.linspace(0, 1, 200001)
+    phi = m.of_ratio(rho)
+    assert 0.15 < rho[np.argmax(phi)] < 0.22
+    assert phi.max() == pytest.approx(1.0, abs=1e-9)  # Pacejka's D is the peak
+    # v = 0: finite, uses the documented floor v_min instead of dividing by zero.
+    f0 = m.force(0.02, v=0.0)
+    assert np.isfinite(f0) and f0 == pytest.approx(m.of_ratio(0.02 / m.v_min), rel=1e-15)
+    np.testing.assert_allclose(m.force(-V, v=2.0), -m.force(V, v=2.0), atol=1e-15)
+    with pytest.raises(ValueError, match="needs v"):
+        m.force(0.1)
+
+
+def test_friedland_is_odd_and_matches_printed_eq8_for_positive_slip():
+    m = FriedlandHysteresis(level=2.0, decay=0.7, K=20.0, eps=0.0)
+    rng = np.random.default_rng(0)
+    v, z = rng.normal(size=50), rng.normal(size=(50, 1))
+    np.testing.assert_allclose(m.force(-v, -z), -m.force(v, z), atol=1e-15)
+    pos = v > 0
+    F = 1.0  # level = 2F
+    printed = F * (1 + np.sign(z[:, 0])) * np.exp(-0.7 * np.abs(v)) * np.sign(v)
+    np.testing.assert_allclose(m.force(v, z)[pos], printed[pos], atol=1e-15)
+
+
+def test_friedland_state_equation_9_and_exact_step():
+    m = FriedlandHysteresis(K=20.0)
+    z0 = np.array([[0.3]])
+    np.testing.assert_allclose(m.dz(0.5, z0), [[-20 * 0.3 + 0.5]])
+    # ż = −K z + v with v fixed: z(t) = v/K + (z0 − v/K) e^{−K t}, closed form.
+    dt = 0.013
+    expected = 0.5 / 20 + (0.3 - 0.5 / 20) * np.exp(-20 * dt)
+    np.testing.assert_allclose(m.advance(0.5, z0, dt), [[expected]], rtol=1e-14)
+
+
+def test_lugre_steady_state_is_the_stribeck_curve():
+    m = LuGre(level=1.0)
+    v = np.array([-0.5, -2e-3, -1e-3, 5e-4, 1e-3, 0.01, 1.0])
+    z = m.z0((len(v),))
+    for _ in range(2000):  # exact steps over 2 s: >= 70 time constants at |v| = 5e-4
+        z = m.advance(v, z, 1e-3)
+    g = 1 + 0.5 * np.exp(-((v / 1e-3) ** 2))
+    stribeck = g * np.sign(v) + 0.4 * v  # Canudas de Wit et al. 1995, eq. (steady state)
+    np.testing.assert_allclose(m.force(v, z), stribeck, rtol=1e-9)
+    np.testing.assert_allclose(m.sliding(v), stribeck, rtol=1e-15)
+    assert m.peak == pytest.approx(1.5)
+
+
+def test_lugre_presliding_is_a_linear_spring():
+    # A slow, tiny displacement (amplitude 1e-7 m, 1 % of Fc/σ0) loads the bristles
+    # elastically: F ≈ σ0·z + σ1·ż with z ≈ the displacement, no sliding.
+    m = LuGre(level=1.0)
+    amp, w = 1e-7, 2 * np.pi
+
+    def rhs(t, y):
+        v = amp * w * np.cos(w * t)
+        return [v, m.dz(v, np.array([y[1]]))[0]]
+
+    t = np.linspace(0, 1, 501)
+    sol = solve_ivp(rhs, (0, 1), [0.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-16, method="Radau")
+    disp, z = sol.y
+    # The bristle nonlinearity σ0|v|z/g is of order σ0·amp = 1e-2 relative: z tracks disp to 1 %.
+    np.testing.assert_allclose(z, disp, atol=0.02 * amp)
+    f = m.force(amp * w * np.cos(w * t), z[:, None])
+    assert np.max(np.abs(f)) < 0.02 * m.level  # far below breakaway
+
+
+def test_lugre_exact_step_matches_solve_ivp():
+    m = LuGre(level=1.0)
+    v, z0, dt = 0.003, np.array([2e-6]), 2e-4
+    sol = solve_ivp(lambda t, z: m.dz(v, z), (0, dt), z0, rtol=1e-12, atol=1e-18, method="Radau")
+    np.testing.assert_allclose(m.advance(v, z0[None], dt)[0], sol.y[:, -1], rtol=1e-8)
+
+
+def test_reset_integrator_holds_at_limit_and_peaks_at_stiction():
+    m = ResetIntegrator(level=1.0, z_max=1e-5, stiction=1.5, damping=0.0)
+    zmax = np.array([[1e-5]])
+    np.testing.assert_array_equal(m.dz(0.2, zmax), [[0.0]])  # held: moving outward
+    np.testing.assert_array_equal(m.dz(-0.2, zmax), [[-0.2]])  # released moving back
+    assert m.force(0.2, zmax)[()] == pytest.approx(1.0)  # Coulomb level once held
+    assert m.force(0.0, np.array([[0.999999e-5]]))[()] == pytest.approx(1.5, rel=1e-5)
+    np.testing.assert_array_equal(m.advance(1.0, np.array([[0.0]]), 1.0), [[1e-5]])
+
+
+@pytest.mark.parametrize("name", sorted(FRICTION_MODELS))
+def test_models_broadcast_like_a_loop(name):
+    m = FRICTION_MODELS[name]()
+    v_s = np.array([-0.4, -1e-5, 0.0, 2e-4, 0.03, 1.2])
+    kw = {"v": np.full(6, 0.7), "hold": np.linspace(-2, 2, 6)}
+    z = None
+    if m.n_states:
+        z = np.linspace(-1e-5, 1e-5, 6)[:, None]
+    vec = m.force(v_s, z, **kw)
+    loop = [
+        m.force(v_s[i], None if z is None else z[i], v=kw["v"][i], hold=kw["hold"][i])
+        for i in range(6)
+    ]
+    np.testing.assert_array_equal(vec, np.array(loop).reshape(6))
+    assert vec.shape == (6,)
+
+
+@pytest.mark.parametrize(
+    "cls,kwargs,match",
+    [
+        (SoftCoulomb, {"sharpness": 0.0}, "sharpness"),
+        (Coulomb, {"stiction": 0.5}, "stiction"),
+        (Coulomb, {"level": -1.0}, "level"),
+        (LuGre, {"sigma0": -1.0}, "sigma0"),
+        (Hysteresis, {"breakaway": 1.5}, "breakaway"),
+        (Adhesion, {"C": 2.5}, "C"),
+        (FriedlandHysteresis, {"K": float("nan")}, "K"),
+    ],
+)
+def test_bad_parameters_are_refused_by_name(cls, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        cls(**kwargs)
+
+
+def test_static_models_have_no_state():
+    with pytest.raises(TypeError, match="static"):
+        SoftCoulomb().dz(0.0, np.zeros(1))

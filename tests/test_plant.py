@@ -1,0 +1,109 @@
+"""The reduced analytic model (15)-(17) in closed loop: physics checks and the paper's results."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from mjtraction import Case, simulate
+from mjtraction.analysis import outcome
+from mjtraction.control import PDController, SlipController
+from mjtraction.friction import Coulomb, SoftCoulomb
+from mjtraction.observer import SlipObserver
+from mjtraction.params import PlantParams
+from mjtraction.plant import ClosedLoop, SimulationError
+
+
+def test_rolling_without_slipping_follows_eq13():
+    # Friction far above what the PD step asks for: the wheel never slips, and the cart
+    # obeys (m + J/r²) v̇ = τ/r, i.e. v̇ = u/c (eq. 13). Reference: the linear closed loop
+    # ẍ = (G1 (x_r − x) − G2 ẋ)/c solved with the matrix exponential.
+    plant = PlantParams(c=2.5, g_mu_max=10.0)
+    ctrl = PDController(G1=1.0, G2=1.414)
+    case = Case(
+        plant=plant, friction=Coulomb(level=10.0), controller=ctrl, x_r=1.0, duration=15.0, dt=0.05
+    )
+    traj = simulate(case)
+    assert np.max(np.abs(traj.v_s)) == 0.0  # stuck exactly: the slip acceleration is 0
+    A = np.array([[0, 1], [-ctrl.G1 / plant.c, -ctrl.G2 / plant.c]])
+    ref = np.array([(expm(A * t) @ [-1.0, 0.0])[0] + 1.0 for t in traj.t])
+    # LSODA at rtol 1e-8 / atol 1e-10 over 15 s: errors of order 1e-8 of the step.
+    np.testing.assert_allclose(traj.x, ref, atol=1e-7)
+    np.testing.assert_allclose(traj.f, traj.u / plant.c, atol=1e-12)
+
+
+def test_slipping_at_full_friction_accelerates_at_g_mu_max():
+    # A step of 10 asks for u = 10 > c·g·μmax: the wheel spins up and the cart accelerates
+    # at exactly g·μmax (Coulomb) while v_s > 0.
+    plant = PlantParams(c=1.0, g_mu_max=0.8)
+    case = Case(plant=plant, friction=Coulomb(level=0.8), x_r=10.0, duration=2.0, dt=0.01)
+    traj = simulate(case)
+    slipping = traj.v_s > 1e-3
+    assert slipping[1:50].all()
+    np.testing.assert_allclose(traj.v[slipping], 0.8 * traj.t[slipping], rtol=1e-7)
+
+
+def test_stiction_holds_zero_slip_below_ks_and_plain_coulomb_slips():
+    # Step 1.3 asks u/c = 1.3 at t = 0: above K = 1, below K_s = 1.5.
+    base = Case(x_r=1.3, duration=10.0)
+    stuck = simulate(base.replace(friction=Coulomb(stiction=1.5)))
+    assert np.max(np.abs(stuck.v_s)) == 0.0
+    slipped = simulate(base.replace(friction=Coulomb(stiction=1.0)))
+    assert np.max(slipped.v_s) > 1e-3
+
+
+def test_observer_error_decays_when_its_friction_matches():
+    # ė = −(c + K2)(a(v_s) − a(v̂_s)) with a increasing: |e| never grows, and decays.
+    plant = PlantParams(c=1.5)
+    fr = SoftCoulomb(sharpness=5.0)
+    obs = SlipObserver(friction=fr, K1=0.3, K2=1.0, c=plant.c)
+    loop = ClosedLoop(plant, fr, SlipController(u_max=5.0), obs, x_r=3.0)
+    y0 = loop.initial_state()
+    y0[-1] = obs.w0(0.0, 0.0, v_s_hat=0.4)  # start with a wrong estimate
+    t = np.linspace(0, 6, 601)
+    y = loop.integrate(t, y0)
+    e = np.abs(y[2] - loop.signals(y)["v_s_hat"])
+    assert e[0] == pytest.approx(0.4)
+    assert np.all(np.diff(e) <= 1e-9)  # monotone up to the solver's tolerance
+    assert e[-1] < 1e-6
+
+
+def test_paper_pd_small_step_converges_large_step_diverges():
+    pd = Case(friction=SoftCoulomb(), duration=40.0)  # c = 1, g·μmax = 1, G1 = 1, G2 = 1.414
+    assert outcome(simulate(pd.replace(x_r=1.0))) == "converged"  # Figure 5
+    assert outcome(simulate(pd.replace(x_r=5.0))) == "diverged"  # beyond Figure 6's step
+    assert outcome(simulate(pd.replace(x_r=5.0, friction=Coulomb()))) == "diverged"
+
+
+@pytest.mark.parametrize("u_max", [None, 10.0])
+def test_paper_slip_feedback_converges_at_step_50(u_max):
+    case = Case(
+        friction=Coulomb(),
+        controller=SlipController(G1=1, G2=4, G3=25, u_max=u_max),
+        x_r=50.0,
+        duration=80.0,
+    )
+    assert outcome(simulate(case)) == "converged"  # Figure 7
+
+
+def test_paper_observer_underestimate_converges_overestimate_does_not():
+    base = Case.from_specs(
+        friction="soft-coulomb", controller="slip", u_max=10.0, x_r=50.0, duration=60.0
+    )
+    for scale in (0.5, 0.8):  # Figure 8: underestimated friction level
+        case = base.replace(observer=SlipObserver(SoftCoulomb(level=scale), c=1.0))
+        assert outcome(simulate(case)) == "converged", scale
+    over = base.replace(observer=SlipObserver(SoftCoulomb(level=2.0), c=1.0))
+    assert outcome(simulate(over)) == "diverged"
+
+
+def test_runaway_raises_instead_of_returning_garbage():
+    # Positive slip feedback (G3 < 0): v̇_s ≈ 5 v_s grows past the 1e8 bound within seconds.
+    case = Case(
+        friction=SoftCoulomb(),
+        controller=SlipController(G1=1.0, G2=0.0, G3=-5.0),
+        x_r=1.0,
+        duration=60.0,
+        dt=0.1,
+    )
+    with pytest.raises(SimulationError, match="ran away"):
+        simulate(case)

@@ -1,0 +1,170 @@
+"""Case/Trajectory API, output files and the command line contract."""
+
+import numpy as np
+import pytest
+
+from mjtraction import Case, SimulationError, Trajectory, simulate
+from mjtraction.cli import main
+from mjtraction.params import PlantParams
+from mjtraction.spec import SpecError, make_friction, make_observer
+
+
+@pytest.fixture(scope="module")
+def traj():
+    return simulate(
+        Case.from_specs(
+            friction="soft-coulomb",
+            controller="slip",
+            u_max=5.0,
+            observer="soft-coulomb:scale=0.8",
+            x_r=2.0,
+            duration=5.0,
+        )
+    )
+
+
+def test_trajectory_is_frozen(traj):
+    with pytest.raises(ValueError, match="read-only"):
+        traj.x[0] = 1.0
+    with pytest.raises(AttributeError):
+        traj.engine = "mujoco"
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+def test_save_round_trip(traj, tmp_path, suffix):
+    path = traj.save(tmp_path / f"run{suffix}")
+    cols = Trajectory.load_columns(path)
+    assert list(cols) == ["t", "x", "v", "v_s", "u", "f", "v_s_hat"]
+    for k, a in traj.columns().items():
+        np.testing.assert_array_equal(cols[k], a)  # %.17g round-trips doubles exactly
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"run{suffix}"]  # no temp files
+
+
+def test_save_refuses_nan_and_leaves_no_file(traj, tmp_path):
+    bad = Trajectory(
+        t=traj.t,
+        x=np.full_like(traj.x, np.nan),
+        v=traj.v,
+        v_s=traj.v_s,
+        u=traj.u,
+        f=traj.f,
+        v_s_hat=None,
+        case=traj.case,
+    )
+    with pytest.raises(SimulationError, match="non-finite"):
+        bad.save(tmp_path / "bad.csv")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_spec_levels_and_errors():
+    m = make_friction("soft-coulomb:scale=0.5,sharpness=20", g_mu_max=2.0)
+    assert (m.level, m.sharpness) == (1.0, 20.0)
+    obs = make_observer("coulomb:scale=0.8,K2=3", PlantParams(c=1.5, g_mu_max=2.0))
+    assert (obs.friction.level, obs.K2, obs.c) == (pytest.approx(1.6), 3.0, 1.5)
+    for spec, msg in [
+        ("nope", "allowed: adhesion"),
+        ("lugre:sigma9=1", "allowed: scale"),
+        ("coulomb:scale=-1", "scale"),
+        ("coulomb:eps", "key=value"),
+    ]:
+        with pytest.raises(SpecError, match=msg):
+            make_friction(spec)
+    with pytest.raises(SpecError, match="static"):
+        make_observer("lugre", PlantParams())
+
+
+def test_case_validation():
+    with pytest.raises(ValueError, match="duration"):
+        Case(duration=-1.0)
+    with pytest.raises(ValueError, match="x_r"):
+        Case(x_r=float("nan"))
+    with pytest.raises(ValueError, match="dt"):
+        Case(dt=2.0, duration=1.0)
+
+
+def test_cli_simulate_writes_the_contract_columns(tmp_path, capsys):
+    out = tmp_path / "o.csv"
+    rc = main(
+        [
+            "simulate",
+            "--friction",
+            "soft-coulomb",
+            "--controller",
+            "slip",
+            "--observer",
+            "soft-coulomb:scale=0.8,K2=2",
+            "--u-max",
+            "5",
+            "--step",
+            "2",
+            "--duration",
+            "4",
+            "--out",
+            str(out),
+            "--plot",
+            str(tmp_path / "o.png"),
+        ]
+    )
+    assert rc == 0
+    assert out.read_text().splitlines()[0] == "t,x,v,v_s,u,f,v_s_hat"
+    assert (tmp_path / "o.png").stat().st_size > 10_000
+    # The file holds what the Python API computes for the same case.
+    ref = simulate(
+        Case.from_specs(
+            friction="soft-coulomb",
+            controller="slip",
+            u_max=5.0,
+            observer="soft-coulomb:scale=0.8,K2=2",
+            x_r=2.0,
+            duration=4.0,
+        )
+    )
+    np.testing.assert_allclose(Trajectory.load_columns(out)["x"], ref.x, rtol=0, atol=0)
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_cli_npz_without_observer_has_no_estimate(tmp_path):
+    out = tmp_path / "o.npz"
+    assert main(["simulate", "--duration", "2", "--out", str(out)]) == 0
+    assert sorted(Trajectory.load_columns(out)) == ["f", "t", "u", "v", "v_s", "x"]
+
+
+@pytest.mark.parametrize(
+    "argv,msg",
+    [
+        (["--friction", "ice"], "unknown friction 'ice'"),
+        (["--friction", "soft-coulomb:sharp=2"], "sharp"),
+        (["--controller", "pid"], "unknown controller 'pid'"),
+        (["--controller", "pd:G3=1"], "G3"),
+        (["--c", "0.5"], "c = 1 + m r²/J must be >= 1"),
+        (["--g-mu-max", "-1"], "g_mu_max"),
+        (["--u-max", "0"], "u_max"),
+        (["--dt", "0"], "dt"),
+        (["--engine", "mujoco", "--contact", "native", "--friction", "lugre"], "--contact native"),
+        (["--contact", "native"], "--contact applies only"),
+        (["--observer", "lugre"], "static"),
+    ],
+)
+def test_cli_bad_input_exits_2_naming_it(argv, msg, tmp_path, capsys):
+    rc = main(["simulate", *argv, "--out", str(tmp_path / "o.csv")])
+    assert rc == 2
+    assert msg in capsys.readouterr().err
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_cli_bad_output_suffix(tmp_path, capsys):
+    assert main(["simulate", "--out", str(tmp_path / "o.txt")]) == 2
+    assert ".csv or .npz" in capsys.readouterr().err
+
+
+def test_cli_argparse_errors_exit_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["simulate", "--step", "big", "--out", "x.csv"])
+    assert e.value.code == 2
+
+
+def test_cli_critical_step_prints_a_number_last(capsys):
+    rc = main(["critical-step", "--friction", "soft-coulomb", "--rtol", "0.02"])
+    assert rc == 0
+    value = float(capsys.readouterr().out.strip().splitlines()[-1])
+    assert 3.0 < value < 3.5  # the boundary checked by direct simulation in test_analysis
