@@ -64,7 +64,7 @@ def test_hysteresis_branches_differ_on_rising_and_falling_slip():
     assert np.all(rising > falling)
     # The lower branch peaks away from zero slip, at v_peak, with the level.
     s = np.linspace(1e-4, 1.0, 100001)
-    lo_s, hi_s = m.branches(s)
+    lo_s, _ = m.branches(s)
     assert s[np.argmax(lo_s)] == pytest.approx(0.1, abs=1e-4)
     assert lo_s.max() == pytest.approx(1.0, rel=1e-8)
     # The upper branch supports rolling without slipping: breakaway·level at zero slip.
