@@ -239,7 +239,8 @@ class BatchResult:
 
     t [s] (n,); x [m], v [m/s], v_s [m/s], u [m/s²], f [m/s²], v_s_hat [m/s] (NaN in lanes
     without an observer): (N, n) arrays, NaN after a lane's runaway.
-    runaway_time: (N,) time [s] a lane's state left the bound (NaN if it never did).
+    runaway_time: (N,) the first output time [s] after the lane left the bound, from which
+        its samples are NaN (NaN if it never did).
     """
 
     t: NDArray
