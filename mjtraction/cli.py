@@ -185,6 +185,58 @@ def _cmd_critical_step(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import Grid, SweepError, plot_stability_map, save_results, sweep
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".nc", ".parquet", ".csv"):
+        raise UsageError(f"--out must end in .nc, .parquet or .csv, got {args.out!r}")
+    if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
+        raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    for name in ("chunk_size", "workers"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise UsageError(f"--{name.replace('_', '-')} must be >= 1, got {value}")
+    if args.retries < 0:
+        raise UsageError(f"--retries must be >= 0, got {args.retries}")
+    if args.engine == "mujoco" and args.contact == "native":
+        raise UsageError("--contact native is not batched: sweeps inject --friction")
+    args.contact = None if args.engine == "analytic" else args.contact
+    case, _ = _case_and_options(args)
+    grid = Grid.parse(args.grid)
+    try:
+        ds = sweep(
+            case,
+            grid,
+            engine=args.engine,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            chunk_size=args.chunk_size,
+            store=args.store,
+            retries=args.retries,
+            progress=not args.no_progress,
+        )
+    except SweepError as e:
+        print(f"mjtraction sweep: {e}", file=sys.stderr)
+        return 1
+    save_results(ds, out)
+    if args.plot is not None:
+        varying = [n for n, v in grid.axes if len(v) > 1]
+        if len(varying) != 2:
+            raise UsageError(
+                f"--plot needs exactly two grid axes with several values, got {varying}"
+            )
+        x = "x_r" if "x_r" in varying else varying[-1]
+        y = next(n for n in varying if n != x)
+        fig = plot_stability_map(ds, x=x, y=y, title=f"{args.engine}: outcome over {y} × {x}")
+        _save_figure(fig, Path(args.plot))
+    counts = {
+        k: int((ds["outcome"].values == k).sum()) for k in ("converged", "diverged", "undecided")
+    }
+    print(", ".join(f"{v} {k}" for k, v in counts.items()) + f" of {grid.size} cases; wrote {out}")
+    return 0
+
+
 # --------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -218,6 +270,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rtol", type=float, default=1e-3, help="relative width of the bracket")
     p.add_argument("--start", type=float, default=1.0, help="first step tried [m]")
     p.set_defaults(func=_cmd_critical_step)
+
+    p = sub.add_parser(
+        "sweep",
+        help="outcome and metrics over a grid of parameters (stability maps)",
+        description="Run every case of a parameter grid around the case given by the "
+        "other options; write one row per case: outcome (converged/diverged/undecided, "
+        "as critical-step judges it) and settling_time [s], overshoot [-], peak_slip "
+        "[m/s], peak_u [m/s²], final_error [m]. Chunks run on a local process pool, or on "
+        "a Dask cluster with --scheduler; with --store an interrupted sweep resumes.",
+    )
+    _add_case_options(p, duration=60.0)
+    p.add_argument(
+        "--grid",
+        action="append",
+        required=True,
+        metavar="NAME=VALUES",
+        help="one grid axis (repeat for more): NAME is x_r or part.field with part "
+        "plant, friction, controller or observer (e.g. controller.G2, friction.scale, "
+        "observer.scale, observer.K2, controller.u_max); VALUES is a:b:n (n points), "
+        "log:a:b:n (log-spaced) or v1,v2,...",
+    )
+    p.add_argument("--out", required=True, metavar="FILE", help="results: .nc, .parquet or .csv")
+    p.add_argument("--plot", default=None, metavar="FILE.png", help="also draw the map")
+    p.add_argument("--chunk-size", type=int, default=256, help="cases per task (default: 256)")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: CPUs)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="Dask scheduler address (tcp://host:8786) instead of local processes",
+    )
+    p.add_argument(
+        "--store",
+        default=None,
+        metavar="DIR",
+        help="save finished chunks here; rerun the same command to resume",
+    )
+    p.add_argument("--retries", type=int, default=2, help="resubmissions of a failing chunk")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
 
     return parser
 

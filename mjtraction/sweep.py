@@ -794,8 +794,8 @@ def plot_stability_map(
             f"has {dims}: select the others with ds.sel(...)"
         )
     ds = ds.squeeze().sortby([x, y])
-    codes = np.zeros(ds["outcome"].shape, dtype=int)
     o = ds["outcome"].transpose(y, x).values
+    codes = np.zeros(o.shape, dtype=int)
     for i, name in enumerate(OUTCOMES):
         codes[o == name] = i
     if ax is None:

@@ -282,5 +282,9 @@ def test_plot_stability_map_uses_given_axes(serial):
     assert plot_stability_map(serial, x="x_r", y="controller.G2", ax=ax) is fig
     assert ax.get_xlabel() == "x_r" and ax.get_ylabel() == "controller.G2"
     plt.close(fig)
+    fig = plot_stability_map(serial, x="controller.G2", y="x_r")  # transposed grid
+    mesh = fig.axes[0].collections[0]
+    assert mesh.get_array().shape == (3, 2)  # rows are y = x_r
+    plt.close(fig)
     with pytest.raises(ValueError, match="two axes"):
         plot_stability_map(serial.isel({"controller.G2": 0}))
