@@ -238,7 +238,8 @@ def build_model(
         opt.noslip_iterations = int(native.noslip_iterations)
     else:
         opt.noslip_iterations = 0
-    return spec.compile()
+    with _no_callback():  # compiling runs mj_forward: a Python callback there raises (#1376)
+        return spec.compile()
 
 
 # --------------------------------------------------------------------------- scalar kernels
@@ -358,6 +359,17 @@ _ACTIVE: list[CartSim] = []
 
 
 @contextlib.contextmanager
+def _no_callback() -> Iterator[None]:
+    """No passive callback for the block (compiling, settling); the previous one after."""
+    previous = mujoco.get_mjcb_passive()
+    mujoco.set_mjcb_passive(None)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_passive(previous)
+
+
+@contextlib.contextmanager
 def passive_callback(sim: CartSim) -> Iterator[None]:
     """Install ``sim``'s passive-force callback for the block; restore the previous one.
 
@@ -426,7 +438,8 @@ class CartSim:
         self._iw = m.jnt_dofadr[m.joint("axle").id]
         self._act = m.actuator("drive").id
         # The masses MuJoCo integrates with, read back from its mass matrix.
-        mujoco.mj_forward(m, self.data)
+        with _no_callback():
+            mujoco.mj_forward(m, self.data)
         full = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, self.data, full)
         self.mass = float(full[self._iv, self._iv])  # m [kg]
@@ -458,8 +471,9 @@ class CartSim:
         """Let the cart sink into its soft contacts (no torque, no injected friction)."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        for _ in range(max(1, round(SETTLE_TIME / m.opt.timestep))):
-            mujoco.mj_step(m, d)
+        with _no_callback():
+            for _ in range(max(1, round(SETTLE_TIME / m.opt.timestep))):
+                mujoco.mj_step(m, d)
         self._qpos0 = d.qpos.copy()
         self._qpos0[self._ix] = 0.0
         self._qpos0[m.jnt_qposadr[m.joint("axle").id]] = 0.0
@@ -469,7 +483,8 @@ class CartSim:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[:] = self._qpos0
-        mujoco.mj_forward(m, d)
+        with _no_callback():
+            mujoco.mj_forward(m, d)
         self.k = 0
         self.z = self._z0
         self.w = 0.0 if self._obs is None else float(self._obs.w0(0.0, 0.0))
@@ -497,7 +512,8 @@ class CartSim:
         mujoco.mj_setState(self.model, self.data, buf, spec)
         for k, val in py.items():
             setattr(self, k, val.copy() if isinstance(val, np.ndarray) else val)
-        mujoco.mj_forward(self.model, self.data)
+        with _no_callback():
+            mujoco.mj_forward(self.model, self.data)
 
     # -- the passive callback -----------------------------------------------------------
     def _passive(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -602,7 +618,7 @@ class CartSim:
     def _diverged(self, why: str) -> None:
         t = self.k * self.model.opt.timestep
         raise SimulationError(
-            f"MuJoCo simulation diverged at t = {t:.6g} s: {why}. A smaller time step "
+            f"MuJoCo simulation diverged (detected at t = {t:.6g} s): {why}. A smaller time step "
             f"(dt = {self.model.opt.timestep:g} s now) or a softer friction model may help; "
             "see docs/mujoco.md for the stability limit"
         )

@@ -1,0 +1,360 @@
+"""MuJoCo engine against the analytic engine and against closed forms.
+
+References are independent of mjsim: the analytic engine (SciPy LSODA on eqs. 15-17), eq. (13)
+for rolling, μ·g for sliding, and the core friction/controller classes for the scalar kernels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from mjtraction import Case, PhysicalParams, simulate
+from mjtraction.analysis import outcome
+from mjtraction.control import PDController, SlipController
+from mjtraction.friction import Coulomb, FriedlandHysteresis, LuGre, SoftCoulomb
+from mjtraction.mjsim import (
+    C_ONE,
+    CartSim,
+    build_model,
+    controller_kernel,
+    friction_kernel,
+    passive_callback,
+    physical_params,
+    simulate_mujoco,
+)
+from mjtraction.plant import SimulationError
+
+DT = 1e-3
+
+FRICTIONS = {
+    "soft-coulomb": "soft-coulomb:sharpness=50",
+    "friedland": "friedland",  # eqs. (8)-(9)
+    "lugre": "lugre",
+}
+SETUPS = {
+    "pd-step-1": dict(controller="pd", x_r=1.0, duration=12.0),  # eq. (18), Figure 5
+    "slip-step-50": dict(controller="slip", u_max=10.0, x_r=50.0, duration=12.0),  # eq. (22)
+    "observer-0.8": dict(  # Figure 8: observer level underestimated by 20%
+        controller="slip",
+        u_max=10.0,
+        x_r=50.0,
+        duration=12.0,
+        observer="soft-coulomb:sharpness=50,scale=0.8",
+    ),
+}
+
+
+# --------------------------------------------------------------------------- model
+def test_scene_has_named_elements_and_wheels_carry_the_weight():
+    case = Case.from_specs(dt=DT, duration=1.0)
+    sim = CartSim(case, contact="native")
+    m, d = sim.model, sim.data
+    for kind, name in [
+        (mujoco.mjtObj.mjOBJ_BODY, "cart"),
+        (mujoco.mjtObj.mjOBJ_BODY, "drive_axle"),
+        (mujoco.mjtObj.mjOBJ_JOINT, "slide"),
+        (mujoco.mjtObj.mjOBJ_JOINT, "axle"),
+        (mujoco.mjtObj.mjOBJ_ACTUATOR, "drive"),
+        (mujoco.mjtObj.mjOBJ_SENSOR, "cart_pos"),
+        (mujoco.mjtObj.mjOBJ_SENSOR, "cart_vel"),
+        (mujoco.mjtObj.mjOBJ_SENSOR, "axle_vel"),
+        (mujoco.mjtObj.mjOBJ_CAMERA, "track"),
+        (mujoco.mjtObj.mjOBJ_GEOM, "floor"),
+    ]:
+        assert mujoco.mj_name2id(m, kind, name) >= 0, name
+    # At rest the only contacts are the two drive-wheel spheres, and together they carry
+    # m g: the settled state has no vertical acceleration, so this holds to solver
+    # tolerance (1e-10 relative asked of Newton; 1e-6 leaves room for the soft settling).
+    wheels = {m.geom("wheel_left").id, m.geom("wheel_right").id}
+    normal = 0.0
+    for j in range(d.ncon):
+        assert {d.contact[j].geom1, d.contact[j].geom2} & wheels
+        force = np.zeros(6)
+        mujoco.mj_contactForce(m, d, j, force)
+        normal += force[0]
+    assert d.ncon == 2
+    assert normal == pytest.approx(sim.mass * sim.physical.g, rel=1e-6)
+    idler = m.geom("idler")
+    assert idler.contype[0] == 0 and idler.conaffinity[0] == 0  # no traction from the idler
+
+
+def test_mjspec_sets_physical_parameters_exactly():
+    p = PhysicalParams(m=2.5, J=0.04, r=0.15, g=9.0, mu_max=0.3)
+    model = build_model(p, "native", dt=5e-4)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    slide, axle = model.joint("slide").dofadr[0], model.joint("axle").dofadr[0]
+    # The mass matrix is what MuJoCo integrates with: m on the slide, J on the axle.
+    assert M[slide, slide] == pytest.approx(p.m, rel=1e-12)
+    assert M[axle, axle] == pytest.approx(p.J, rel=1e-12)
+    assert M[slide, axle] == 0.0
+    assert model.geom("wheel_left").size[0] == pytest.approx(p.r)
+    assert model.geom("wheel_left").friction[0] == pytest.approx(p.mu_max)
+    assert model.opt.gravity[2] == pytest.approx(-p.g)
+    assert model.opt.timestep == 5e-4
+    injected = build_model(p, "injected")
+    assert injected.geom("wheel_left").condim[0] == 1  # normal force only
+
+
+def test_c_one_is_approximated_by_a_large_inertia():
+    p = physical_params(Case.from_specs(c=1.0, g_mu_max=2.0))
+    assert p.c == pytest.approx(C_ONE, rel=1e-12)
+    assert p.J == pytest.approx(1000 * p.m * p.r**2, rel=1e-9)
+    assert p.g_mu_max == pytest.approx(2.0, rel=1e-12)
+    p3 = physical_params(Case.from_specs(c=3.0))
+    assert p3.J == pytest.approx(p3.m * p3.r**2 / 2.0, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [dict(m=-1.0), dict(r=0.0), dict(mu_max=-0.1), dict(m=math.nan), dict(J=math.inf)],
+)
+def test_bad_physical_parameters_refused(kwargs):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        PhysicalParams(**{**dict(m=1.0, J=1.0, r=0.1, g=9.81, mu_max=0.1), **kwargs})
+
+
+@pytest.mark.parametrize(
+    ("physical", "match"),
+    [
+        (PhysicalParams(m=1.0, J=1.0, r=1e-5, mu_max=0.1 / 0.981), "r = "),
+        (PhysicalParams(m=1.0, J=10.0, r=0.1, mu_max=0.5), "g·mu_max"),
+        (PhysicalParams(m=1.0, J=0.01, r=0.1, mu_max=1 / 9.81), "c = 1"),
+    ],
+)
+def test_physical_parameters_checked_before_mujoco(physical, match):
+    with pytest.raises(ValueError, match=match):
+        simulate_mujoco(Case.from_specs(c=1.0, dt=DT, duration=0.01), physical=physical)
+
+
+def test_bad_engine_options_refused():
+    case = Case.from_specs(dt=DT, duration=0.01)
+    with pytest.raises(ValueError, match="contact"):
+        simulate_mujoco(case, contact="glue")
+    with pytest.raises(ValueError, match="integrator"):
+        simulate_mujoco(case, integrator="leapfrog")
+    with pytest.raises(ValueError, match="multiple"):
+        simulate_mujoco(case, control_dt=1.5e-3)
+
+
+# --------------------------------------------------------------------------- kernels
+@pytest.mark.parametrize(
+    "model",
+    [
+        SoftCoulomb(level=0.7, sharpness=80),
+        Coulomb(level=1.3, stiction=1.2),
+        FriedlandHysteresis(),
+        LuGre(level=0.9),
+    ],
+    ids=lambda m: m.name,
+)
+def test_scalar_friction_kernels_equal_the_core_models(model):
+    force, advance, _ = friction_kernel(model)
+    rng = np.random.default_rng(3)
+    for vs, z, hold in zip(
+        np.concatenate([rng.normal(0, 1e-3, 200), rng.normal(0, 2, 200), [0.0]]),
+        np.concatenate([rng.normal(0, 1e-5, 200), rng.normal(0, 1e-2, 200), [0.0]]),
+        rng.normal(0, 2, 401),
+        strict=True,
+    ):
+        zz = np.array([z]) if model.n_states else None
+        ref = float(model.force(vs, zz, hold=hold))
+        assert force(vs, z, 0.0, hold) == pytest.approx(ref, rel=1e-12, abs=1e-12)
+        if model.n_states:
+            ref_z = float(model.advance(vs, zz, DT)[0])
+            assert advance(vs, z, DT) == pytest.approx(ref_z, rel=1e-12, abs=1e-18)
+
+
+@pytest.mark.parametrize(
+    "ctrl", [PDController(), PDController(u_max=0.5), SlipController(), SlipController(u_max=10)]
+)
+def test_scalar_controller_kernels_equal_the_core_controllers(ctrl):
+    law = controller_kernel(ctrl, 3.0)
+    for x, v, vs in np.random.default_rng(4).normal(0, 2, (100, 3)):
+        assert law(x, v, vs) == pytest.approx(float(ctrl(3.0, x, v, vs)), rel=1e-13, abs=1e-13)
+
+
+# --------------------------------------------------------------------------- injected
+@pytest.mark.parametrize("setup", list(SETUPS))
+@pytest.mark.parametrize("friction", list(FRICTIONS))
+def test_injected_friction_matches_analytic(friction, setup):
+    case = Case.from_specs(friction=FRICTIONS[friction], dt=DT, **SETUPS[setup])
+    ref = simulate(case)
+    got = simulate(case, "mujoco", contact="injected")
+    assert got.engine == "mujoco-injected"
+    # Tolerances: two first-order effects, each bounded a priori. (1) c = 1 runs as
+    # c = 1 + 1e-3 (C_ONE): the rolling acceleration u/c is 0.1% lower, so at most
+    # (C_ONE - 1)·|x_r| in position. (2) MuJoCo's semi-implicit Euler is first order: its
+    # sampled signals lag or lead by about one step, dt·max|ẋ| in x and dt·max|v̇_s| in v_s.
+    # Both stay well under the 1% aim (at most 0.15% of the step here); measured errors
+    # are 1% to 85% of these bounds (docs/mujoco.md).
+    tol_x = (C_ONE - 1.0) * abs(case.x_r) + DT * np.max(np.abs(ref.v))
+    tol_vs = np.max(np.abs(np.diff(ref.v_s)))  # = dt·max|v̇_s|
+    assert tol_x < 0.01 * abs(case.x_r)
+    assert np.max(np.abs(got.x - ref.x)) < tol_x
+    assert np.max(np.abs(got.v_s - ref.v_s)) < tol_vs
+    if case.observer is not None:
+        assert np.max(np.abs(got.v_s_hat - ref.v_s_hat)) < tol_vs
+    # v = ∫f: the same two effects, (C_ONE − 1)·max|v| and one step of v̇.
+    tol_v = (C_ONE - 1.0) * np.max(np.abs(ref.v)) + np.max(np.abs(np.diff(ref.v)))
+    assert np.max(np.abs(got.v - ref.v)) < tol_v
+    # Traction per unit mass f jumps by up to 2·level within a step where the slip reverses,
+    # so a one-step timing offset makes single samples differ by that jump; on average over
+    # the run the two engines' f agree within 1% of the level (measured <= 0.14%).
+    assert np.mean(np.abs(got.f - ref.f)) < 0.01 * case.plant.g_mu_max
+
+
+def test_coulomb_sticks_in_the_discrete_step():
+    # Rolling without slipping under Coulomb friction: the stuck slip stays zero up to
+    # rounding (float eps·|v| ~ 1e-16 m/s; 1e-12 asserted) because the discrete hold zeroes
+    # it in one step, and the traction equals hold = u/c (the 1e-16 slip times the
+    # deadbeat gain 1/(c dt) = 1e3 gives 1e-13).
+    case = Case.from_specs(friction="coulomb", controller="pd", x_r=1.0, dt=DT, duration=5.0)
+    got = simulate(case, "mujoco")
+    assert np.max(np.abs(got.v_s)) < 1e-12
+    sim = CartSim(case)
+    np.testing.assert_allclose(got.f, got.u / sim.c, rtol=1e-12, atol=1e-12)
+
+
+def test_control_rate_zero_order_hold():
+    case = Case.from_specs(friction=FRICTIONS["soft-coulomb"], x_r=1.0, dt=DT, duration=2.0)
+    got = simulate(case, "mujoco", control_dt=10 * DT)
+    blocks = got.u[: len(got.u) // 10 * 10].reshape(-1, 10)
+    assert np.all(blocks == blocks[:, :1])  # held for 10 physics steps
+    assert not np.all(blocks[1:, 0] == blocks[:-1, 0])  # and updated between blocks
+
+
+# --------------------------------------------------------------------------- native
+def _open_loop(c: float, u: float, duration: float) -> tuple[np.ndarray, np.ndarray, CartSim]:
+    """Constant drive u [m/s²] on the native-contact cart; returns v, v_s per step."""
+    sim = CartSim(Case.from_specs(c=c, dt=DT, duration=duration), contact="native")
+    m, d = sim.model, sim.data
+    d.ctrl[0] = sim.torque_per_u * u
+    n = round(duration / DT)
+    v, vs = np.empty(n), np.empty(n)
+    for i in range(n):
+        mujoco.mj_step(m, d)
+        v[i] = d.qvel[sim._iv]
+        vs[i] = sim.r * d.qvel[sim._iw] - v[i]
+    return v, vs, sim
+
+
+@pytest.mark.parametrize("c", [1.0, 2.0])
+def test_native_rolling_acceleration_is_eq_13(c):
+    u = 0.5  # needs traction u/c <= 0.5 m/s², half the limit g·μmax = 1
+    v, vs, sim = _open_loop(c, u, 1.0)
+    t = np.arange(1, len(v) + 1) * DT
+    late = t > 0.2  # 20 contact time constants after the start
+    accel = np.polyfit(t[late], v[late], 1)[0]
+    # eq. (13), (m + J/r²) v̇ = τ/r, is v̇ = u/c with the model's own c. The issue asks
+    # for 1%; the measured error is 2e-5, so 1e-3 is asserted.
+    assert accel == pytest.approx(u / sim.c, rel=1e-3)
+    # Creep: soft contacts roll with a small steady slip instead of none (#3328).
+    # Measured 5e-6 m/s (c = 1); 1e-4 m/s is 0.01% of the 1 m/s reached.
+    assert np.max(np.abs(vs[late])) < 1e-4
+
+
+@pytest.mark.parametrize("u", [2.0, 5.0])
+def test_native_slipping_acceleration_is_mu_g(u):
+    v, vs, sim = _open_loop(1.0, u, 2.0)
+    assert np.min(vs[len(vs) // 4 :]) > 0.1  # really sliding
+    t = np.arange(1, len(v) + 1) * DT
+    late = t > 0.5
+    accel = np.polyfit(t[late], v[late], 1)[0]
+    # Sliding, the contact force stays on the friction cone, but the cart hops: MuJoCo's
+    # soft contact pushes sliding bodies apart and the wheels are off the floor part of
+    # the time, with more traction while on it. The mean acceleration is μ·g within
+    # 0.1% measured at u = 2 and 5 (1.2% at u = 20, docs/mujoco.md); 1% is asserted.
+    assert accel == pytest.approx(sim.physical.g_mu_max, rel=0.01)
+
+
+@pytest.mark.parametrize(
+    ("setup", "duration"),
+    [
+        (dict(controller="pd", x_r=1.0), 20.0),  # Figure 5: converges
+        (dict(controller="pd", x_r=5.0), 20.0),  # above the critical step: diverges
+        (dict(controller="slip", u_max=10.0, x_r=50.0), 40.0),  # Figure 7: converges
+    ],
+    ids=["pd-1", "pd-5", "slip-50"],
+)
+def test_native_outcome_matches_analytic(setup, duration):
+    case = Case.from_specs(friction="coulomb", dt=DT, duration=duration, **setup)
+    expected = outcome(simulate(case))
+    assert expected in ("converged", "diverged")  # the reference must decide
+    assert outcome(simulate(case, "mujoco", contact="native")) == expected
+
+
+# --------------------------------------------------------------------------- state
+def _arrays(traj):
+    return [traj.x, traj.v, traj.v_s, traj.u, traj.f, traj.v_s_hat]
+
+
+def test_reset_and_restore_replay_bit_identically():
+    case = Case.from_specs(
+        friction="lugre",
+        controller="slip",
+        u_max=10.0,
+        x_r=5.0,
+        dt=DT,
+        duration=1.0,
+        observer="soft-coulomb:sharpness=50,scale=0.8",
+    )
+    sim = CartSim(case)
+    first = sim.run()
+    snapshot = sim.get_state()
+    second = sim.run()  # continues from t = 1 s
+    assert sim.z != snapshot[1]["z"]  # the dynamic friction state is in the snapshot
+    sim.set_state(snapshot)
+    again = sim.run()
+    for a, b in zip(_arrays(second), _arrays(again), strict=True):
+        np.testing.assert_array_equal(a, b)
+    sim.reset()
+    # Extra mj_forward calls with the callback installed (what a renderer does) must not
+    # advance the friction state: the callback is a pure function of the state.
+    with passive_callback(sim):
+        for _ in range(5):
+            mujoco.mj_forward(sim.model, sim.data)
+    replay = sim.run()
+    for a, b in zip(_arrays(first), _arrays(replay), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_callback_restored_after_a_failing_run():
+    def sentinel(m, d):
+        pass
+
+    # LuGre at dt = 0.01: its damping term σ1·ż ≈ σ1·v_s gives the slip an explicit decay
+    # factor 1 − c·level·σ1·dt = 1 − 3.16 per step, beyond Euler's limit (|.| <= 1): the
+    # slip oscillation grows until MuJoCo flags a bad acceleration and resets its data.
+    case = Case.from_specs(friction="lugre", dt=0.01, duration=5.0)
+    mujoco.set_mjcb_passive(sentinel)
+    try:
+        with pytest.raises(SimulationError, match=r"diverged.*BADQACC"):
+            simulate(case, "mujoco")
+        assert mujoco.get_mjcb_passive() is sentinel
+    finally:
+        mujoco.set_mjcb_passive(None)
+    assert mujoco.get_mjcb_passive() is None
+
+
+def test_two_simulators_cannot_be_mixed():
+    case = Case.from_specs(friction="soft-coulomb", dt=DT, duration=0.1)
+    a, b = CartSim(case), CartSim(case)
+    with pytest.raises(SimulationError, match="another model"), passive_callback(a):
+        mujoco.mj_step(b.model, b.data)
+    assert mujoco.get_mjcb_passive() is None
+    # Each still runs, and both give the same trajectory (nothing leaked between them).
+    np.testing.assert_array_equal(a.run().x, b.run().x)
+
+
+def test_non_finite_state_raises():
+    sim = CartSim(Case.from_specs(dt=DT, duration=0.1))
+    sim.data.qvel[sim._iv] = math.nan
+    with pytest.raises(SimulationError, match="not finite"):
+        sim.run()

@@ -1,0 +1,52 @@
+"""An installed (non-editable) mjtraction finds its MJCF models, not the checkout's."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_installed_copy_loads_scene_from_itself(tmp_path):
+    target = tmp_path / "site"
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--target",
+            str(target),
+            str(ROOT),
+        ],
+        check=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
+    code = (
+        "import mujoco, mjtraction.assets as a\n"
+        "p = a.scene_path()\n"
+        "m = mujoco.MjModel.from_xml_path(str(p))\n"
+        "print(p.resolve())\n"
+        "print(a.cart_path().resolve())\n"
+        "print(m.joint('axle').id >= 0)\n"
+    )
+    # -I: isolated mode, so neither the working directory nor PYTHONPATH (the checkout)
+    # is on sys.path; only the installed copy is.
+    out = subprocess.run(
+        [sys.executable, "-I", "-c", f"import sys; sys.path.insert(0, {str(target)!r})\n{code}"],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=60,
+    ).stdout.split()
+    scene, cart, ok = Path(out[0]), Path(out[1]), out[2]
+    assert scene == (target / "mjtraction" / "models" / "scene.xml").resolve()
+    assert cart.parent == scene.parent
+    assert ROOT not in scene.parents
+    assert ok == "True"
