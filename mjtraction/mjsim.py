@@ -379,7 +379,7 @@ def passive_callback(sim: CartSim) -> Iterator[None]:
     one cart's friction to another.
     """
     previous = mujoco.get_mjcb_passive()
-    mujoco.set_mjcb_passive(sim._passive)
+    mujoco.set_mjcb_passive(sim._passive)  # built in CartSim.__init__
     _ACTIVE.append(sim)
     try:
         yield
@@ -433,10 +433,11 @@ class CartSim:
         )
         self.data = mujoco.MjData(self.model)
         m = self.model
-        self._ix = m.jnt_qposadr[m.joint("slide").id]
-        self._iv = m.jnt_dofadr[m.joint("slide").id]
-        self._iw = m.jnt_dofadr[m.joint("axle").id]
-        self._act = m.actuator("drive").id
+        # Python ints: indexing a NumPy array with NumPy integers is slower.
+        self._ix = int(m.jnt_qposadr[m.joint("slide").id])
+        self._iv = int(m.jnt_dofadr[m.joint("slide").id])
+        self._iw = int(m.jnt_dofadr[m.joint("axle").id])
+        self._act = int(m.actuator("drive").id)
         # The masses MuJoCo integrates with, read back from its mass matrix.
         with _no_callback():
             mujoco.mj_forward(m, self.data)
@@ -463,6 +464,7 @@ class CartSim:
         if obs is not None:
             self._obs_force, _, _ = friction_kernel(obs.friction)
             self._obs_dk = stick_correction(obs.friction, obs.c + obs.K2, self.control_dt)
+        self._passive = self._make_passive()
         self._settle()
         self.reset()
 
@@ -516,107 +518,125 @@ class CartSim:
             mujoco.mj_forward(self.model, self.data)
 
     # -- the passive callback -----------------------------------------------------------
-    def _passive(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        """Injected traction: +m a on the slide, −r m a on the axle (a per unit mass)."""
-        if m is not self.model or d is not self.data:
-            raise SimulationError(
-                "the injected-friction callback of one CartSim was called with another "
-                "model/data: two simulators are being stepped inside one callback context"
-            )
-        if self.contact != "injected":
-            return
-        qvel = d.qvel
-        v = qvel[self._iv]
-        vs = self.r * qvel[self._iw] - v
-        hold = self.hold
-        if self._needs_hold:
-            hold += self._dk * vs
-        a = self._force(vs, self.z, v, hold)
-        self.a = a
-        f = self.mass * a
-        qfrc = d.qfrc_passive
-        qfrc[self._iv] += f
-        qfrc[self._iw] -= self.r * f
+    def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        """The injected traction callback: +m a on the slide, −r m a on the axle.
+
+        A closure over this simulator's model, data and constants (attribute lookups cost
+        as much as the physics here); it reads the state, hold and z, writes only forces
+        and ``self.a``, so calling it more than once per step changes nothing.
+        """
+        model, data, sim = self.model, self.data, self
+        qvel, qfrc = data.qvel, data.qfrc_passive  # views into MjData, valid for its life
+        iv, iw, r, mass = self._iv, self._iw, self.r, self.mass
+        force, dk = self._force, (self._dk if self._needs_hold else 0.0)
+        injected = self.contact == "injected"
+
+        def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            if m is not model or d is not data:
+                raise SimulationError(
+                    "the injected-friction callback of one CartSim was called with another "
+                    "model/data: two simulators are being stepped inside one callback context"
+                )
+            if not injected:
+                return
+            v = qvel.item(iv)
+            vs = r * qvel.item(iw) - v
+            a = force(vs, sim.z, v, sim.hold + dk * vs)
+            sim.a = a
+            f = mass * a
+            qfrc[iv] += f
+            qfrc[iw] -= r * f
+
+        return passive
 
     # -- the step loop ----------------------------------------------------------------
     def run(self, progress: bool = False) -> Trajectory:
         """Simulate case.duration from the present state; sample every physics step."""
         case = self.case
         n = len(case.t)
-        cols = np.empty((6, n))
-        X, V, VS, U, F, VH = cols
         m, d = self.model, self.data
-        qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
+        qpos, qvel, ctrl, qfrc_c = d.qpos, d.qvel, d.ctrl, d.qfrc_constraint
         ix, iv, iw, iact = self._ix, self._iv, self._iw, self._act
         r, c, dt, every = self.r, self.c, m.opt.timestep, self.control_every
         law, uses_slip, obs = self._law, self._uses_slip, self._obs
         advance, tq = self._advance, self.torque_per_u
         injected = self.contact == "injected"
         inv_m = 1.0 / self.mass
-        qfrc_c = d.qfrc_constraint
         if obs is not None:
             K1, K2, cK2, dtc = obs.K1, obs.K2, obs.c + obs.K2, self.control_dt
             c_obs, of, odk = obs.c, self._obs_force, self._obs_dk
         warn = [d.warning[int(w)] for w in _BAD_WARNINGS]
         step = mujoco.mj_step
+        # Logged to lists (appending a float is cheaper than storing into an ndarray).
+        X: list[float] = []
+        V: list[float] = []
+        VS: list[float] = []
+        U: list[float] = []
+        F: list[float] = []
+        VH: list[float] = []
+        u, w, vh = self.u, self.w, self.v_s_hat
+        phase = 0  # steps since the last control update, counted from this run's start
         k0 = self.k
         with passive_callback(self) if injected else contextlib.nullcontext():
             for i in range(n):
-                x = qpos[ix]
-                v = qvel[iv]
-                vs = r * qvel[iw] - v
+                x = qpos.item(ix)
+                v = qvel.item(iv)
+                vs = r * qvel.item(iw) - v
                 if not (abs(x) < RUNAWAY and abs(v) < RUNAWAY and abs(vs) < RUNAWAY):
                     self._diverged(
-                        f"state ran away or is not finite (x={x:g}, v={v:g}, v_s={vs:g})"
+                        k0 + i, f"state ran away or is not finite (x={x:g}, v={v:g}, v_s={vs:g})"
                     )
-                if (self.k - k0) % every == 0:
+                if phase == 0:
                     if obs is not None:
-                        w = self.w
                         vh = K1 * x + K2 * v + w
                         u = law(x, v, vh)
-                        hold_o = u / c_obs + odk * vh
-                        self.w = w + dtc * (-cK2 * of(vh, None, v, hold_o) - K1 * v + u)
-                        self.v_s_hat = vh
+                        w += dtc * (-cK2 * of(vh, None, v, u / c_obs + odk * vh) - K1 * v + u)
+                        self.w, self.v_s_hat = w, vh
                     else:
                         u = law(x, v, vs) if uses_slip else law(x, v, 0.0)
                     self.u = u
                     self.hold = u / c
                     ctrl[iact] = tq * u
+                phase = phase + 1 if phase + 1 < every else 0
                 step(m, d)
                 if advance is not None:
                     self.z = advance(vs, self.z, dt)
-                self.k += 1
-                X[i], V[i], VS[i], U[i] = x, v, vs, self.u
-                F[i] = self.a if injected else qfrc_c[iv] * inv_m
-                VH[i] = self.v_s_hat
+                X.append(x)
+                V.append(v)
+                VS.append(vs)
+                U.append(u)
+                F.append(self.a if injected else qfrc_c.item(iv) * inv_m)
+                VH.append(vh)
                 if i % WARNINGS_EVERY == 0:
-                    self._check_warnings(warn)
-            self._check_warnings(warn)
-        if not np.all(np.isfinite(cols[:5])):
-            self._diverged("the trajectory has NaN or inf")
+                    self._check_warnings(k0 + i + 1, warn)
+            self.k = k0 + n
+            self._check_warnings(self.k, warn)
+        cols = np.array([X, V, VS, U, F])
+        if not np.all(np.isfinite(cols)):
+            self._diverged(self.k, "the trajectory has NaN or inf")
         return Trajectory(
             t=case.t,
-            x=X,
-            v=V,
-            v_s=VS,
-            u=U,
-            f=F,
-            v_s_hat=None if obs is None else VH,
+            x=cols[0],
+            v=cols[1],
+            v_s=cols[2],
+            u=cols[3],
+            f=cols[4],
+            v_s_hat=None if obs is None else np.array(VH),
             case=case,
             engine=f"mujoco-{self.contact}",
         )
 
-    def _check_warnings(self, warn: list) -> None:
+    def _check_warnings(self, k: int, warn: list) -> None:
         bad = [
             f"{mujoco.mjtWarning(int(w)).name} (x{s.number})"
             for w, s in zip(_BAD_WARNINGS, warn, strict=True)
             if s.number > 0
         ]
         if bad:
-            self._diverged("MuJoCo warned: " + ", ".join(bad))
+            self._diverged(k, "MuJoCo warned: " + ", ".join(bad))
 
-    def _diverged(self, why: str) -> None:
-        t = self.k * self.model.opt.timestep
+    def _diverged(self, k: int, why: str) -> None:
+        t = k * self.model.opt.timestep
         raise SimulationError(
             f"MuJoCo simulation diverged (detected at t = {t:.6g} s): {why}. A smaller time step "
             f"(dt = {self.model.opt.timestep:g} s now) or a softer friction model may help; "
