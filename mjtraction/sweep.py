@@ -366,7 +366,9 @@ def _per_case(cases: Sequence[Case], engine: str, options: dict) -> dict[str, ND
         try:
             traj = simulate(case, engine, **options)
         except SimulationError as e:
-            if "ran away" in str(e):  # the per-case engines' runaway: a divergence
+            # the per-case engines' runaway (analytic: "ran away"; MuJoCo: "diverged", a
+            # runaway or a bad MuJoCo warning) is an outcome, the batched engines' NaN lane
+            if "ran away" in str(e) or "diverged" in str(e):
                 continue
             raise
         for k in cols:
