@@ -288,3 +288,17 @@ def test_plot_stability_map_uses_given_axes(serial):
     plt.close(fig)
     with pytest.raises(ValueError, match="two axes"):
         plot_stability_map(serial.isel({"controller.G2": 0}))
+
+
+def test_mujoco_sweep_batched_equals_per_case():
+    # Both MuJoCo engines on the grid: the same outcomes as the analytic engine (the steps
+    # are far from the boundary), and batched = single-cart callback path to rounding.
+    base = BASE.replace(dt=0.002)
+    ds = sweep(base, GRID, engine="mujoco", executor=SerialExecutor(), progress=False)
+    ref = sweep(base, GRID, engine="mujoco-per-case", executor=SerialExecutor(), progress=False)
+    assert ds["outcome"].values.tolist() == WANT
+    assert ref["outcome"].values.tolist() == WANT
+    for k in ("settling_time", "overshoot", "peak_slip", "peak_u", "final_error"):
+        np.testing.assert_allclose(
+            ds[k].values, ref[k].values, rtol=1e-9, atol=1e-9, equal_nan=True
+        )
