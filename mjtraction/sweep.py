@@ -59,6 +59,7 @@ __all__ = [
     "SerialExecutor",
     "SweepError",
     "apply_params",
+    "compare_boundaries",
     "critical_boundary",
     "load_results",
     "metrics_arrays",
@@ -777,11 +778,13 @@ def plot_stability_map(
     ax=None,
     boundary: bool = True,
     title: str | None = None,
+    log: Sequence[str] = (),
 ) -> Figure:
     """Outcome map over two grid axes (x horizontal, y vertical), boundary along x drawn.
 
     ds: a sweep Dataset with exactly two axes of more than one value (select the others
-    with ``ds.sel``). Returns the figure; draws into ``ax`` when given.
+    with ``ds.sel``); log: axes drawn on a log scale. Returns the figure; draws into
+    ``ax`` when given.
     """
     import matplotlib.pyplot as plt
     from matplotlib.colors import BoundaryNorm, ListedColormap
@@ -819,6 +822,10 @@ def plot_stability_map(
         ax.plot(
             np.where(np.isfinite(est), est, np.nan), ds[y].values, "k-", lw=1.5, label="boundary"
         )
+    if x in log:
+        ax.set_xscale("log")
+    if y in log:
+        ax.set_yscale("log")
     ax.set_xlabel(x)
     ax.set_ylabel(y)
     handles = [Patch(color=_COLORS[n], label=n) for n in OUTCOMES]
@@ -854,25 +861,28 @@ def observer_scale_map(
     *,
     steps: ArrayLike | None = None,
     scales: ArrayLike | None = None,
-    friction: str = "soft-coulomb:sharpness=50",
+    friction: str = "soft-coulomb",
     u_max: float = 10.0,
-    duration: float = 40.0,
+    duration: float = 120.0,
     dt: float | None = None,
     **sweep_options: Any,
 ) -> xr.Dataset:
     """Outcome map of law (22) on the observer's v̂_s over (x_r [m] × observer friction scale).
 
     Scale is the observer's friction level over the true one: < 1 underestimates (the paper
-    finds it safe), > 1 overestimates (unstable for large steps). Defaults: 32 × 32,
-    x_r 1..50 m log-spaced, scale 0.5..1.5, the paper's Figure 7/8 gains, |u| <= 10.
+    finds it safe), > 1 overestimates (unstable for large steps). The paper's Figure 8
+    setting as the reproduction report runs it: soft Coulomb (sharpness 100 s/m) in plant
+    and observer, K1 = 0, K2 = 1, gains G1 = 1, G2 = 4, G3 = 25, |u| <= 10 m/s².
+    Defaults: 32 × 32, x_r 2..100 m log-spaced, scale 0.25..3, 120 s (enough for the
+    slowest underestimating observer at the largest step to settle).
     """
-    steps = np.geomspace(1.0, 50.0, 32) if steps is None else steps
-    scales = np.linspace(0.5, 1.5, 32) if scales is None else scales
+    steps = np.geomspace(2.0, 100.0, 32) if steps is None else steps
+    scales = np.linspace(0.25, 3.0, 32) if scales is None else scales
     dt = (0.01 if engine.startswith("analytic") else 0.001) if dt is None else dt
     base = Case.from_specs(
         friction=friction,
         controller="slip",
-        observer=f"{friction}",
+        observer=f"{friction}:K1=0,K2=1",
         u_max=u_max,
         duration=duration,
         dt=dt,
@@ -880,3 +890,26 @@ def observer_scale_map(
     return sweep(
         base, Grid.of({"observer.scale": scales, "x_r": steps}), engine=engine, **sweep_options
     )
+
+
+def compare_boundaries(a: xr.Dataset, b: xr.Dataset, along: str = "x_r") -> xr.Dataset:
+    """The critical boundaries of two sweeps of one grid (e.g. the two engines) side by side.
+
+    Returns lower/upper of each (suffixes _a, _b), ``overlap`` (the brackets [lower, upper]
+    intersect: the two agree to the grid's resolution) and ``difference`` of the estimates.
+    """
+    ba, bb = critical_boundary(a, along), critical_boundary(b, along)
+    if ba.sizes != bb.sizes or any(not np.array_equal(ba[d].values, bb[d].values) for d in ba.dims):
+        raise ValueError("compare_boundaries needs two sweeps of the same grid")
+    lo = np.fmax(ba["lower"].values, bb["lower"].values)
+    hi = np.fmin(ba["upper"].values, bb["upper"].values)
+    same_bracket = (ba["lower"].values == bb["lower"].values) | (
+        np.isnan(ba["lower"].values) & np.isnan(bb["lower"].values)
+    )
+    out = ba.rename({k: f"{k}_a" for k in ba.data_vars}).merge(
+        bb.rename({k: f"{k}_b" for k in bb.data_vars})
+    )
+    out["overlap"] = (ba["lower"].dims, same_bracket | (lo < hi))
+    with np.errstate(invalid="ignore"):
+        out["difference"] = out["estimate_b"] - out["estimate_a"]
+    return out

@@ -13,9 +13,12 @@ from mjtraction.sweep import (
     SerialExecutor,
     SweepError,
     apply_params,
+    compare_boundaries,
     critical_boundary,
     load_results,
     metrics_arrays,
+    observer_scale_map,
+    pd_step_map,
     plot_stability_map,
     save_results,
     sweep,
@@ -302,3 +305,31 @@ def test_mujoco_sweep_batched_equals_per_case():
         np.testing.assert_allclose(
             ds[k].values, ref[k].values, rtol=1e-9, atol=1e-9, equal_nan=True
         )
+
+
+def test_paper_maps_show_the_papers_findings():
+    # Law (18): a small step converges, a large one does not (Figures 5 and 6).
+    pd = pd_step_map(
+        steps=[1.0, 5.0], G2=[1.414], duration=40.0, executor=SerialExecutor(), progress=False
+    )
+    assert pd["outcome"].values.tolist() == [["converged", "diverged"]]
+    # Observer (section 3.3): underestimated friction is safe at step 50, a 3x overestimate
+    # is not; both converge at a small step.
+    obs = observer_scale_map(
+        steps=[2.0, 50.0],
+        scales=[0.5, 3.0],
+        duration=60.0,
+        executor=SerialExecutor(),
+        progress=False,
+    )
+    assert obs["outcome"].values.tolist() == [["converged", "converged"], ["converged", "diverged"]]
+
+
+def test_compare_boundaries(serial):
+    same = compare_boundaries(serial, serial)
+    assert same["overlap"].all() and np.all(same["difference"].values == 0)
+    other = serial.copy(deep=True)
+    other["outcome"][1, 1] = "diverged"  # G2 = 3 now fails at 4.5 instead of 8
+    cmp = compare_boundaries(serial, other)
+    assert cmp["overlap"].values.tolist() == [True, False]
+    np.testing.assert_allclose(cmp["difference"].values, [0.0, -3.5])
