@@ -181,20 +181,16 @@ def test_scalar_controller_kernels_equal_the_core_controllers(ctrl):
 
 
 # --------------------------------------------------------------------------- injected
-@pytest.mark.parametrize("setup", list(SETUPS))
-@pytest.mark.parametrize("friction", list(FRICTIONS))
-def test_injected_friction_matches_analytic(friction, setup):
-    case = Case.from_specs(friction=FRICTIONS[friction], dt=DT, **SETUPS[setup])
-    ref = simulate(case)
-    got = simulate(case, "mujoco", contact="injected")
-    assert got.engine == "mujoco-injected"
+def _assert_engines_agree(case: Case, ref, got) -> None:
+    """MuJoCo (got) against the analytic engine (ref) for the same case."""
     # Tolerances: two first-order effects, each bounded a priori. (1) c = 1 runs as
     # c = 1 + 1e-3 (C_ONE): the rolling acceleration u/c is 0.1% lower, so at most
-    # (C_ONE - 1)·|x_r| in position. (2) MuJoCo's semi-implicit Euler is first order: its
-    # sampled signals lag or lead by about one step, dt·max|ẋ| in x and dt·max|v̇_s| in v_s.
-    # Both stay well under the 1% aim (at most 0.15% of the step here); measured errors
-    # are 1% to 85% of these bounds (docs/mujoco.md).
-    tol_x = (C_ONE - 1.0) * abs(case.x_r) + DT * np.max(np.abs(ref.v))
+    # (C_ONE - 1)·|x_r| in position (nothing when c > 1). (2) MuJoCo's semi-implicit Euler
+    # is first order: its sampled signals lag or lead by about one step, dt·max|ẋ| in x
+    # and dt·max|v̇_s| in v_s. Both stay well under the 1% aim (at most 0.15% of the step
+    # here); measured errors are 1% to 85% of these bounds (docs/mujoco.md).
+    c_off = (C_ONE - 1.0) if case.plant.c == 1.0 else 0.0
+    tol_x = c_off * abs(case.x_r) + DT * np.max(np.abs(ref.v))
     tol_vs = np.max(np.abs(np.diff(ref.v_s)))  # = dt·max|v̇_s|
     assert tol_x < 0.01 * abs(case.x_r)
     assert np.max(np.abs(got.x - ref.x)) < tol_x
@@ -202,12 +198,50 @@ def test_injected_friction_matches_analytic(friction, setup):
     if case.observer is not None:
         assert np.max(np.abs(got.v_s_hat - ref.v_s_hat)) < tol_vs
     # v = ∫f: the same two effects, (C_ONE − 1)·max|v| and one step of v̇.
-    tol_v = (C_ONE - 1.0) * np.max(np.abs(ref.v)) + np.max(np.abs(np.diff(ref.v)))
+    tol_v = c_off * np.max(np.abs(ref.v)) + np.max(np.abs(np.diff(ref.v)))
     assert np.max(np.abs(got.v - ref.v)) < tol_v
     # Traction per unit mass f jumps by up to 2·level within a step where the slip reverses,
     # so a one-step timing offset makes single samples differ by that jump; on average over
     # the run the two engines' f agree within 1% of the level (measured <= 0.14%).
     assert np.mean(np.abs(got.f - ref.f)) < 0.01 * case.plant.g_mu_max
+
+
+@pytest.mark.parametrize("setup", list(SETUPS))
+@pytest.mark.parametrize("friction", list(FRICTIONS))
+def test_injected_friction_matches_analytic(friction, setup):
+    case = Case.from_specs(friction=FRICTIONS[friction], dt=DT, **SETUPS[setup])
+    got = simulate(case, "mujoco", contact="injected")
+    assert got.engine == "mujoco-injected"
+    _assert_engines_agree(case, simulate(case), got)
+
+
+@pytest.mark.parametrize(
+    ("friction", "c"),
+    [
+        ("coulomb:stiction=1.3", 1.0),  # stick-slip through the discrete hold
+        ("hysteresis", 1.0),  # needs hold: branch choice
+        ("adhesion", 1.0),  # needs the cart velocity
+        ("reset-integrator", 1.0),  # dynamic, through the core's generic methods
+        ("soft-coulomb", 2.0),  # c > 1: a finite J, no c offset
+        ("lugre", 3.0),
+    ],
+)
+def test_injected_other_models_and_inertia_ratios(friction, c):
+    case = Case.from_specs(
+        friction=friction, c=c, controller="slip", u_max=10.0, x_r=5.0, dt=DT, duration=6.0
+    )
+    _assert_engines_agree(case, simulate(case), simulate(case, "mujoco"))
+
+
+def test_only_the_normalized_plant_matters():
+    # Eqs. (15)-(17) depend on c and g·μmax alone: another mass, radius and gravity with
+    # the same c and g·μmax give the same trajectory to rounding (1e-12 m: float eps
+    # times the few hundred operations that differ).
+    case = Case.from_specs(friction="soft-coulomb", c=2.0, x_r=1.0, dt=DT, duration=3.0)
+    other = PhysicalParams(m=3.0, J=3.0 * 0.25**2, r=0.25, g=5.0, mu_max=0.2)
+    a, b = simulate(case, "mujoco"), simulate(case, "mujoco", physical=other)
+    np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.v_s, a.v_s, rtol=0, atol=1e-12)
 
 
 def test_coulomb_sticks_in_the_discrete_step():
