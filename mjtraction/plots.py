@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-__all__ = ["plot_trajectory"]
+__all__ = ["plot_describing_function", "plot_near_critical", "plot_outcome_map", "plot_trajectory"]
 
 PANELS = ("x", "v", "v_s", "u", "f")
 LABELS = {
@@ -58,4 +58,152 @@ def plot_trajectory(
     axes[-1].set_xlabel("time t [s]")
     if title:
         fig.suptitle(title, fontsize=10)
+    return fig
+
+
+OUTCOME_COLORS = {"converged": "#2ca02c", "undecided": "#ffbf00", "diverged": "#d62728"}
+
+
+def plot_describing_function(
+    amplitude,
+    gains: dict,
+    n_star: float,
+    a_star: dict | None = None,
+    measured: dict | None = None,
+    ax: Axes | None = None,
+) -> Figure:
+    """N(A) of each friction model against the stability boundary N* of eq. (20).
+
+    amplitude: slip amplitudes A [m/s]; gains: {model name: N(A) [1/s]} (real parts);
+    n_star: boundary G1/(c G2) [1/s]; a_star: {model: predicted A* [m/s]};
+    measured: {label: simulated orbit slip amplitude [m/s]} drawn as vertical lines.
+    Below the boundary (right of A*) the describing function predicts instability.
+    """
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
+    else:
+        fig = ax.figure
+    for name, n in gains.items():
+        ax.loglog(amplitude, n, lw=1.5, label=f"N(A), {name}")
+    ax.axhline(n_star, color="k", ls="--", lw=1, label=f"N* = G1/(c G2) = {n_star:.3g} 1/s")
+    for name, a in (a_star or {}).items():
+        ax.plot([a], [n_star], "o", ms=6, label=f"A* {name} = {a:.3g} m/s")
+    styles = iter(("-.", ":", (0, (5, 2)), (0, (1, 3))))
+    for label, a in (measured or {}).items():
+        ax.axvline(a, color="0.3", ls=next(styles, "-."), lw=1, label=f"simulated orbit, {label}")
+    ax.set_xlabel("slip amplitude A [m/s]")
+    ax.set_ylabel("describing function N [1/s]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title("eq. (20): stable where N(A) > N*", fontsize=9)
+    return fig
+
+
+def plot_near_critical(
+    near: dict,
+    shadow: dict | None = None,
+    omega: float | None = None,
+    a_star: float | None = None,
+    axes: Sequence[Axes] | None = None,
+) -> Figure:
+    """Runs either side of the critical step, and the orbit shadowed at it.
+
+    near: {engine: (below, above)} trajectories (steps just under / over the critical
+    step); shadow: {engine: trajectory at the critical step}; omega: eq. (21) Ω [rad/s];
+    a_star: describing-function slip amplitude [m/s], drawn as ±A* on the slip panel.
+    """
+    if axes is None:
+        fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, layout="constrained")
+    else:
+        fig = axes[0].figure
+    styles = {"analytic": "-", "mujoco": "--"}
+    for engine, (lo, hi) in near.items():
+        st = styles.get(engine, "-.")
+        axes[0].plot(
+            lo.t,
+            lo.x - lo.case.x_r,
+            st,
+            color="C0",
+            lw=1,
+            label=f"{engine}, step {lo.case.x_r:.4g}",
+        )
+        axes[0].plot(
+            hi.t,
+            hi.x - hi.case.x_r,
+            st,
+            color="C3",
+            lw=1,
+            label=f"{engine}, step {hi.case.x_r:.4g}",
+        )
+    axes[0].set_ylabel("error x − x_r [m]", fontsize=8)
+    lim = max((abs(lo.case.x_r) for lo, _ in near.values()), default=1.0) * 2
+    axes[0].set_ylim(-lim, lim)
+    for engine, tr in (shadow or {}).items():
+        axes[1].plot(
+            tr.t, tr.v_s, styles.get(engine, "-."), lw=1, label=f"{engine}, step {tr.case.x_r:.5g}"
+        )
+    if a_star is not None:
+        for sgn in (1, -1):
+            axes[1].axhline(
+                sgn * a_star,
+                color="k",
+                ls=":",
+                lw=1,
+                label="±A* (describing fn)" if sgn > 0 else None,
+            )
+    title = "slip velocity at the critical step"
+    if omega is not None:
+        title += f" (eq. 21: period 2π/Ω = {2 * 3.141592653589793 / omega:.3g} s)"
+    axes[1].set_title(title, fontsize=8)
+    axes[1].set_ylabel("slip velocity v_s [m/s]", fontsize=8)
+    axes[1].set_xlabel("time t [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    return fig
+
+
+def plot_outcome_map(steps, scales, outcomes, ax: Axes | None = None) -> Figure:
+    """Converge/diverge over step command [m] (x) × observer friction level [× true] (y).
+
+    outcomes: array (len(scales), len(steps)) of 'converged'|'undecided'|'diverged'.
+    The dashed line is the true level: below it the observer underestimates the friction.
+    """
+    import numpy as np
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    outcomes = np.asarray(outcomes)
+    if outcomes.shape != (len(scales), len(steps)):
+        raise ValueError(
+            f"outcomes must have shape ({len(scales)}, {len(steps)}), got {outcomes.shape}"
+        )
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.5, 4.5), layout="constrained")
+    else:
+        fig = ax.figure
+    names = list(OUTCOME_COLORS)
+    codes = np.vectorize(names.index)(outcomes)
+    ax.imshow(
+        codes,
+        origin="lower",
+        aspect="auto",
+        cmap=ListedColormap(list(OUTCOME_COLORS.values())),
+        vmin=-0.5,
+        vmax=len(names) - 0.5,
+        interpolation="nearest",
+    )
+    ax.set_xticks(range(len(steps)), [f"{s:g}" for s in steps])
+    ax.set_yticks(range(len(scales)), [f"{s:g}" for s in scales])
+    ax.set_xlabel("step command x_r [m]")
+    ax.set_ylabel("observer friction level [× true g·μmax]")
+    true_row = np.interp(1.0, np.asarray(scales, float), np.arange(len(scales)))
+    ax.axhline(true_row, color="k", ls="--", lw=1)
+    ax.legend(
+        handles=[Patch(color=c, label=n) for n, c in OUTCOME_COLORS.items()],
+        fontsize=7,
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+    )
+    ax.set_title("law (22) with the slip observer (dashed: true level)", fontsize=9)
     return fig
