@@ -296,12 +296,17 @@ def friction_kernel(model: FrictionModel) -> tuple[ForceFn, AdvanceFn | None, An
             q = vs / vst
             return s0 * abs(vs) / (1.0 + st1 * exp(-q * q))
 
+        last = [math.nan, 0.0]  # (v_s, rate) of the last force call: advance reuses it
+
         def lugre(vs: float, z: float, v: float, hold: float) -> float:
-            zdot = vs - rate(vs) * z
-            return L * (s0 * z + s1 * zdot + s2 * vs)
+            q = vs / vst
+            b = s0 * abs(vs) / (1.0 + st1 * exp(-q * q))  # rate(vs), inlined: one call less
+            last[0] = vs
+            last[1] = b
+            return L * (s0 * z + s1 * (vs - b * z) + s2 * vs)
 
         def lugre_advance(vs: float, z: float, dt: float) -> float:
-            b = rate(vs)
+            b = last[1] if vs == last[0] else rate(vs)
             return z + (vs - b * z) * _phi(b, dt)
 
         return lugre, lugre_advance, 0.0
@@ -526,7 +531,9 @@ class CartSim:
         and ``self.a``, so calling it more than once per step changes nothing.
         """
         model, data, sim = self.model, self.data, self
-        qvel, qfrc = data.qvel, data.qfrc_passive  # views into MjData, valid for its life
+        # memoryviews of MjData's buffers (valid for its life): indexing them gives Python
+        # floats at a third of the cost of ndarray indexing.
+        qvel, qfrc = memoryview(data.qvel), memoryview(data.qfrc_passive)
         iv, iw, r, mass = self._iv, self._iw, self.r, self.mass
         force, dk = self._force, (self._dk if self._needs_hold else 0.0)
         injected = self.contact == "injected"
@@ -539,8 +546,8 @@ class CartSim:
                 )
             if not injected:
                 return
-            v = qvel.item(iv)
-            vs = r * qvel.item(iw) - v
+            v = qvel[iv]
+            vs = r * qvel[iw] - v
             a = force(vs, sim.z, v, sim.hold + dk * vs)
             sim.a = a
             f = mass * a
@@ -555,7 +562,8 @@ class CartSim:
         case = self.case
         n = len(case.t)
         m, d = self.model, self.data
-        qpos, qvel, ctrl, qfrc_c = d.qpos, d.qvel, d.ctrl, d.qfrc_constraint
+        qpos, qvel = memoryview(d.qpos), memoryview(d.qvel)
+        ctrl, qfrc_c = memoryview(d.ctrl), memoryview(d.qfrc_constraint)
         ix, iv, iw, iact = self._ix, self._iv, self._iw, self._act
         r, c, dt, every = self.r, self.c, m.opt.timestep, self.control_every
         law, uses_slip, obs = self._law, self._uses_slip, self._obs
@@ -579,9 +587,9 @@ class CartSim:
         k0 = self.k
         with passive_callback(self) if injected else contextlib.nullcontext():
             for i in range(n):
-                x = qpos.item(ix)
-                v = qvel.item(iv)
-                vs = r * qvel.item(iw) - v
+                x = qpos[ix]
+                v = qvel[iv]
+                vs = r * qvel[iw] - v
                 if not (abs(x) < RUNAWAY and abs(v) < RUNAWAY and abs(vs) < RUNAWAY):
                     self._diverged(
                         k0 + i, f"state ran away or is not finite (x={x:g}, v={v:g}, v_s={vs:g})"
@@ -605,7 +613,7 @@ class CartSim:
                 V.append(v)
                 VS.append(vs)
                 U.append(u)
-                F.append(self.a if injected else qfrc_c.item(iv) * inv_m)
+                F.append(self.a if injected else qfrc_c[iv] * inv_m)
                 VH.append(vh)
                 if i % WARNINGS_EVERY == 0:
                     self._check_warnings(k0 + i + 1, warn)
