@@ -424,7 +424,9 @@ def _fingerprint(
     tol: float,
     chunk_size: int,
 ) -> str:
-    text = repr((repr(base), grid.axes, engine, sorted(options.items()), window, tol, chunk_size))
+    # nthread changes no result (a Batch is bit-identical at any thread count)
+    opts = sorted((k, v) for k, v in options.items() if k != "nthread")
+    text = repr((repr(base), grid.axes, engine, opts, window, tol, chunk_size))
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -573,6 +575,8 @@ def sweep(
         disable=not progress,
     )
     ex, close = _open_executor(executor, scheduler, workers, max(1, len(todo)))
+    if engine == "mujoco" and isinstance(ex, ProcessPoolExecutor) and "nthread" not in options:
+        options = {**options, "nthread": 1}  # one process per core, one Batch thread each
     try:
         attempts = {ch.index: 0 for ch in todo}
         pending: dict[Future, Chunk] = {}
