@@ -237,6 +237,63 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import dataclasses
+    import time
+
+    from .reproduce import Settings, reproduce
+
+    if args.fps < 1:
+        raise UsageError(f"--fps must be >= 1, got {args.fps}")
+    base = Settings.quick_settings() if args.quick else Settings()
+    settings = dataclasses.replace(
+        base,
+        engines=("analytic",) if args.analytic_only else ("analytic", "mujoco"),
+        videos=not args.no_videos,
+        gl=args.gl,
+        fps=args.fps if args.fps != 30 or not args.quick else base.fps,
+    )
+    t0 = time.perf_counter()
+    rep = reproduce(args.out, settings, progress=not args.no_progress)
+    agree = {k: sum(c.agree == k for c in rep.claims) for k in ("yes", "approximately", "no")}
+    for note in rep.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(
+        f"{len(rep.claims)} claims: {agree['yes']} agree, {agree['approximately']} "
+        f"approximately, {agree['no']} do not; {len(rep.files)} files in {args.out} "
+        f"({time.perf_counter() - t0:.0f} s); open {rep.files['report_html']}"
+    )
+    return 0
+
+
+def _cmd_video(args: argparse.Namespace) -> int:
+    from .render import RenderError, VideoSettings, use_gl, write_video
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".mp4":
+        raise UsageError(f"--out must end in .mp4, got {args.out!r}")
+    settings = VideoSettings(width=args.width, height=args.height, fps=args.fps, speed=args.speed)
+    try:
+        use_gl(args.gl)  # before anything imports mujoco: it reads MUJOCO_GL at import
+    except RenderError as e:
+        print(f"mjtraction video: {e}", file=sys.stderr)
+        return 1
+    case, options = _case_and_options(args)
+    traj = simulate(case, args.engine, **options)
+    try:
+        write_video(traj, out, settings)
+    except RenderError as e:
+        print(f"mjtraction video: {e}", file=sys.stderr)
+        return 1
+    from .analysis import outcome
+
+    print(
+        f"{outcome(traj)}: wrote {out} ({settings.width}×{settings.height}, {settings.fps} fps, "
+        f"{traj.t[-1]:g} s at {settings.speed:g}× speed)"
+    )
+    return 0
+
+
 # --------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -310,6 +367,52 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retries", type=int, default=2, help="resubmissions of a failing chunk")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="the paper's Figures 5-9, describing function vs simulation, videos, report",
+        description="Run the paper's case study on both engines and write the figures, "
+        "the Fig. 6/7 videos and report.md/report.html (each claim of the paper beside "
+        "what this run measured) into DIR.",
+    )
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="fast check: small map, coarse critical steps, 2 s tiny videos",
+    )
+    p.add_argument("--analytic-only", action="store_true", help="skip the MuJoCo engine")
+    p.add_argument("--no-videos", action="store_true", help="figures and report only")
+    p.add_argument(
+        "--gl",
+        choices=("egl", "osmesa"),
+        default=None,
+        help="MuJoCo GL backend for the videos (default: $MUJOCO_GL, else egl)",
+    )
+    p.add_argument("--fps", type=int, default=30, help="video frame rate (default: 30)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser(
+        "video",
+        help="render an MP4 of one step response off-screen",
+        description="Simulate a case (same options as simulate) and replay it in MuJoCo's "
+        "off-screen renderer: the camera follows the cart, a red gate marks x_r, the "
+        "wheels turn red with slip, and a text line shows t, x and v_s.",
+    )
+    _add_case_options(p, duration=30.0)
+    p.add_argument("--out", required=True, metavar="FILE.mp4", help="output video")
+    p.add_argument("--fps", type=int, default=30, help="frames per second (default: 30)")
+    p.add_argument("--width", type=int, default=640, help="frame width [px], even")
+    p.add_argument("--height", type=int, default=360, help="frame height [px], even")
+    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per video second")
+    p.add_argument(
+        "--gl",
+        choices=("egl", "osmesa"),
+        default=None,
+        help="MuJoCo GL backend (default: $MUJOCO_GL, else egl); set before mujoco loads",
+    )
+    p.set_defaults(func=_cmd_video)
 
     return parser
 

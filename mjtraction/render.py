@@ -159,7 +159,10 @@ def render_frames(traj: Trajectory, settings: VideoSettings | None = None) -> ND
     try:
         import mujoco
     except Exception as e:  # e.g. an invalid MUJOCO_GL makes the import itself fail
-        raise RenderError(f"cannot import mujoco for rendering: {e}. {INSTALL_HINT}") from e
+        raise RenderError(
+            f"cannot import mujoco with MUJOCO_GL={os.environ.get('MUJOCO_GL')}: "
+            f"{type(e).__name__}: {e}. {INSTALL_HINT}"
+        ) from e
 
     model, data, r = _scene_model(traj)
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, settings.width)
