@@ -360,9 +360,6 @@ def controller_kernel(ctrl: Controller, x_r: float) -> Callable[[float, float, f
 
 
 # --------------------------------------------------------------------------- callback
-_ACTIVE: list[CartSim] = []
-
-
 @contextlib.contextmanager
 def _no_callback() -> Iterator[None]:
     """No passive callback for the block (compiling, settling); the previous one after."""
@@ -385,11 +382,9 @@ def passive_callback(sim: CartSim) -> Iterator[None]:
     """
     previous = mujoco.get_mjcb_passive()
     mujoco.set_mjcb_passive(sim._passive)  # built in CartSim.__init__
-    _ACTIVE.append(sim)
     try:
         yield
     finally:
-        _ACTIVE.remove(sim)
         mujoco.set_mjcb_passive(previous)
 
 
@@ -557,8 +552,12 @@ class CartSim:
         return passive
 
     # -- the step loop ----------------------------------------------------------------
-    def run(self, progress: bool = False) -> Trajectory:
-        """Simulate case.duration from the present state; sample every physics step."""
+    def run(self) -> Trajectory:
+        """Simulate case.duration from the present state; sample every physics step.
+
+        The trajectory's t restarts at 0 (times relative to this run's start); a run after
+        :meth:`reset` is the case from rest. The control phase restarts with each run.
+        """
         case = self.case
         n = len(case.t)
         m, d = self.model, self.data
@@ -668,7 +667,8 @@ def simulate_mujoco(
     control_dt: controller/observer period [s], a multiple of case.dt (zero-order hold)
     physical: the physical cart; default m = 1 kg, r = 0.1 m, g = 9.81, J from c
     integrator: MuJoCo integrator ('Euler' default; passive-callback forces are explicit
-        in every integrator, google-deepmind/mujoco #2433)
+        in every integrator, google-deepmind/mujoco #2433). Under 'RK4' the friction state
+        is frozen over the four stages and the logged f is the last stage's.
     native: contact settings for 'native' (default :class:`NativeContact`)
 
     Raises SimulationError on divergence (runaway or non-finite state, MuJoCo warnings).
