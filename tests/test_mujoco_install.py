@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +11,15 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_installed_copy_loads_scene_from_itself(tmp_path):
+    # Build from a copy of the sources: pip builds in-tree and would leave build/ behind.
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md", "LICENSE"):
+        if (ROOT / name).is_file():
+            shutil.copy2(ROOT / name, src / name)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for name in ("mjtraction", "models"):
+        shutil.copytree(ROOT / name, src / name, ignore=ignore)
     target = tmp_path / "site"
     subprocess.run(
         [
@@ -21,7 +31,7 @@ def test_installed_copy_loads_scene_from_itself(tmp_path):
             "--no-deps",
             "--target",
             str(target),
-            str(ROOT),
+            str(src),
         ],
         check=True,
         cwd=tmp_path,
