@@ -263,6 +263,9 @@ def write_video(
     os.close(fd)
     try:
         mediapy.write_video(tmp, frames, fps=settings.fps)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files
         os.replace(tmp, path)
     except Exception as e:
         raise RenderError(f"could not write {path}: {e}") from e

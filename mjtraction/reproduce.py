@@ -235,6 +235,7 @@ class Settings:
     map_scales: tuple[float, ...] = (0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.25, 1.5, 1.75, 2, 2.5, 3)
     video_size: tuple[int, int] = (640, 360)
     fps: int = 30
+    df_frictions: tuple[str, ...] = ("coulomb", "soft-coulomb")
 
     def __post_init__(self) -> None:
         bad = [e for e in self.engines if e not in ENGINE_DT]
@@ -246,10 +247,15 @@ class Settings:
             raise ValueError("map_steps and map_scales must not be empty")
         if any(s <= 0 for s in (*self.map_steps, *self.map_scales)):
             raise ValueError("map_steps and map_scales must be > 0")
+        if "coulomb" not in self.df_frictions or not set(self.df_frictions) <= {
+            "coulomb",
+            "soft-coulomb",
+        }:
+            raise ValueError("df_frictions must include 'coulomb' and may add 'soft-coulomb'")
 
     @classmethod
     def quick_settings(cls, **changes) -> Settings:
-        """Small and fast: a 3 × 3 map, short runs, analytic only, no videos."""
+        """Small and fast: a 3 × 3 map, coarser bisection, Coulomb only, analytic, no videos."""
         base = dict(
             engines=("analytic",),
             quick=True,
@@ -258,6 +264,7 @@ class Settings:
             map_scales=(0.5, 1.0, 3.0),
             video_size=(160, 96),
             fps=10,
+            df_frictions=("coulomb",),
         )
         base.update(changes)
         return cls(**base)
@@ -392,7 +399,7 @@ def run_reproduction(
     cases = paper_cases()
     engines = settings.engines
     n_map = len(settings.map_steps) * len(settings.map_scales)
-    total = len(cases) * len(engines) + 2 * len(engines) + n_map + 4
+    total = len(cases) * len(engines) + len(settings.df_frictions) * len(engines) + n_map + 4
     bar = tqdm(total=total, desc="reproduce", unit="task", disable=not progress)
 
     def step(label: str = "") -> None:
@@ -417,9 +424,7 @@ def run_reproduction(
     timings["paper cases"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    df = {
-        f: _df_study(f, engines, settings.quick, errors, step) for f in ("coulomb", "soft-coulomb")
-    }
+    df = {f: _df_study(f, engines, settings.quick, errors, step) for f in settings.df_frictions}
     timings["describing-function study"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -723,6 +728,14 @@ def _approx(predicted: float, measured, rel: float) -> str:
 
 
 # --------------------------------------------------------------------------- figures
+def _publish(tmp: str, path: Path) -> None:
+    """Move a finished temp file into place with the permissions a new file would get."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files
+    os.replace(tmp, path)
+
+
 def _save_png(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
@@ -731,7 +744,7 @@ def _save_png(fig, path: Path) -> Path:
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=100)
-        os.replace(tmp, path)
+        _publish(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)
         plt.close(fig)
@@ -921,7 +934,7 @@ def _write_text(path: Path, text: str) -> Path:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
-        os.replace(tmp, path)
+        _publish(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -946,6 +959,19 @@ def _df_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
             + [_fmt(2 * math.pi / st.period[e]) if e in st.period else "n/a" for e in engines]
         )
     return header, rows
+
+
+def _df_summary(rep: Reproduction) -> str:
+    st = rep.df["coulomb"]
+    a, p = st.amplitude.get("analytic", math.nan), st.period.get("analytic", math.nan)
+    if not (math.isfinite(a) and math.isfinite(p)):
+        return "no orbit was measured in this run"
+    w = 2 * math.pi / p
+    return (
+        f"the simulated Coulomb orbit (analytic) is {abs(w / st.omega - 1):.0%} "
+        f"{'slower' if w < st.omega else 'faster'} than Ω = √(G1/c) and its slip amplitude "
+        f"{abs(a / st.a_star - 1):.0%} {'larger' if a > st.a_star else 'smaller'} than A*"
+    )
 
 
 def _errata_link(out: Path) -> str:
@@ -994,22 +1020,27 @@ def write_report(rep: Reproduction, out: Path) -> tuple[Path, Path]:
 
     doc.heading(2, "Honest notes")
     xc = rep.df["coulomb"].critical.get("analytic", math.nan)
+    t6 = rep.runs["fig6a"].get("analytic")
+    fate = (
+        f"{outcome(t6)} (2 % settling after {_fmt(settling_time(t6), 3)} s)"
+        if t6 is not None
+        else "not run"
+    )
     doc.bullets(
         [
             f"**Figure 6.** With the stated parameters (c = 1, g·μmax = 1, G1 = 1, G2 = 1.414, "
-            f"Coulomb) the largest converging step of law (18) is {_fmt(xc)} m here, so the "
-            "paper's 3.1 converges (slowly, after a few large swings). We show 3.1 as stated "
-            f"(fig6a) and the divergence at {STEP_ABOVE:g} m, just above our boundary (fig6b).",
+            f"Coulomb) the largest converging step of law (18) is {_fmt(xc)} m here; the "
+            f"paper's 3.1 is {fate}. We show 3.1 as stated (fig6a) and the divergence at "
+            f"{STEP_ABOVE:g} m, just above our boundary (fig6b).",
             f"**Figure 7.** The paper says the torque saturates but gives no limit; we use "
             f"u_max = {U_MAX:g} m/s² (u = rτ/J, erratum E2) for Figures 7-9 and the map.",
             "**Figures 8-9.** The observer gains K1, K2 are not given; we use K1 = 0, K2 = 1 "
             "(the error dynamics do not depend on K1). The observer levels "
             f"({OBSERVER_UNDER:g}× and {OBSERVER_OVER:g}×) are our choice; the map below shows "
             "the whole range.",
-            "**Describing function.** It predicts the boundary well in kind (an unstable "
-            "orbit at a finite slip amplitude, disappearing when the slip is fed back), and in "
-            "number to within its first-harmonic accuracy: the simulated orbit is slower and "
-            "larger than Ω = √(G1/c) and A* predict.",
+            "**Describing function.** It predicts the boundary in kind (an unstable orbit at "
+            "a finite slip amplitude, gone when the slip is fed back) and in number to within "
+            f"its first-harmonic accuracy: {_df_summary(rep)}.",
             "**MuJoCo.** Friction is injected through the passive callback (`contact="
             f"injected`); c = 1 needs J → ∞, so MuJoCo runs c = {_mujoco_c(rep)}.",
         ]

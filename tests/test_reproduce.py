@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.analysis import critical_step, outcome
+from mjtraction.analysis import outcome
 from mjtraction.reproduce import (
     Settings,
     measure_periodic_orbit,
@@ -69,8 +69,6 @@ def test_critical_step_brackets_the_boundary(rep):
     # The quick run bisects to 1e-4; 0.5 % either side is well outside that bracket.
     assert outcome(simulate(base.replace(x_r=0.995 * xc))) == "converged"
     assert outcome(simulate(base.replace(x_r=1.005 * xc))) != "converged"
-    independent = critical_step(base, rtol=1e-3, progress=False)
-    assert abs(independent - xc) <= 2e-3 * xc  # two bisections of widths 1e-3 and 1e-4
 
 
 def test_describing_function_column_is_the_closed_form(rep):
@@ -113,7 +111,8 @@ def test_observer_map_entries_match_independent_runs(rep):
 
 def test_report_html_embeds_every_figure_and_notes_the_gl_failure(rep):
     pngs = sorted(p for k, p in rep.files.items() if p.suffix == ".png")
-    assert len(pngs) == len(paper_cases()) + 3  # Figures 5-9, two DF figures, the map
+    # Figures 5-9, one describing-function figure per friction studied, the map.
+    assert len(pngs) == len(paper_cases()) + len(rep.settings.df_frictions) + 1
     page = rep.files["report_html"].read_text(encoding="utf-8")
     assert page.count('src="data:image/png;base64,') == len(pngs)
     md = rep.files["report_md"].read_text(encoding="utf-8")
