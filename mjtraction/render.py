@@ -229,7 +229,7 @@ def _add_goal(mujoco, scene, x_r: float) -> None:
     """The commanded position: a red stripe across the floor and a post, as user geoms."""
     eye = np.eye(3).ravel()
     for size, pos, rgba in (
-        ([0.015, 0.4, 0.002], [x_r, 0.0, 0.002], [0.9, 0.1, 0.1, 1.0]),
+        ([0.025, 0.4, 0.002], [x_r, 0.0, 0.002], [0.9, 0.1, 0.1, 1.0]),
         ([0.01, 0.01, 0.25], [x_r, 0.42, 0.25], [0.9, 0.1, 0.1, 1.0]),
     ):
         if scene.ngeom >= scene.maxgeom:
