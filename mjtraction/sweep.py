@@ -393,6 +393,28 @@ def _run_engine(cases: Sequence[Case], engine: str, options: dict) -> dict[str, 
     raise ValueError(f"unknown sweep engine {engine!r}; allowed: {', '.join(SWEEP_ENGINES)}")
 
 
+def _check_options(engine: str, options: Mapping[str, Any]) -> None:
+    """Refuse engine options the engine does not take, before any chunk is sent."""
+    import inspect
+
+    names = sorted(options)
+    if engine == "analytic":
+        from .batch import simulate_batch as fn
+    elif engine == "mujoco":
+        from .batch_mujoco import simulate_batch_mujoco as fn
+    elif engine == "analytic-per-case":
+        from .plant import ClosedLoop
+
+        fn = ClosedLoop.integrate
+        options = {"self": None, "t_eval": None, **options}
+    else:
+        from .mjsim import simulate_mujoco as fn
+    try:
+        inspect.signature(fn).bind(*([] if "self" in options else [()]), **options)
+    except TypeError as e:
+        raise ValueError(f"engine {engine!r} options {names}: {e}") from None
+
+
 def run_chunk(
     chunk: Chunk, engine: str, options: Mapping[str, Any], window: float, tol: float
 ) -> dict[str, NDArray]:
@@ -540,6 +562,7 @@ def sweep(
     if int(retries) != retries or retries < 0:
         raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
     outcome_arrays(np.array([0.0, 1.0]), np.zeros((1, 2)), np.zeros(1), window=window, tol=tol)
+    _check_options(engine, options)
     cases = grid.cases(base)
     chunks = [
         Chunk(i, s, tuple(cases[s : s + chunk_size]))

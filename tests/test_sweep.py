@@ -109,6 +109,11 @@ def test_apply_params_errors_name_the_parameter(params, match):
         apply_params(BASE, params)
 
 
+def test_unknown_engine_option_is_refused_before_running():
+    with pytest.raises(ValueError, match="max_stp"):
+        sweep(BASE, GRID, executor=SerialExecutor(), progress=False, max_stp=0.1)
+
+
 # --------------------------------------------------------------------------- metrics
 def test_metrics_against_second_order_closed_form():
     # x = x_r (1 − e^{−ζωt}(cos ω_d t + ζ/√(1−ζ²) sin ω_d t)): overshoot e^{−πζ/√(1−ζ²)}.
