@@ -28,7 +28,8 @@ from mjtraction.sim import Trajectory
 def rep(tmp_path_factory):
     out = tmp_path_factory.mktemp("repro")
     # gl="bogus": the videos must fail cleanly and the figures and report still build.
-    return reproduce(out, Settings.quick_settings(videos=True, gl="bogus"), progress=False)
+    settings = Settings.quick_settings(videos=True, gl="bogus", engines=("analytic", "mujoco"))
+    return reproduce(out, settings, progress=False)
 
 
 @pytest.fixture(scope="module")
@@ -53,6 +54,19 @@ def test_figure_outcomes_in_table_match_independent_runs(rep, table):
         row = _row(table, pc.figure, pc.claim[:30])
         assert f"analytic: {got}" in row[2]
         assert row[3] == ("yes" if got == pc.paper_outcome else "no")
+
+
+def test_mujoco_entries_match_independent_mujoco_runs(rep, table):
+    assert not rep.errors
+    by_key = {pc.key: pc for pc in paper_cases()}
+    for key in ("fig5", "fig6b", "fig8b"):
+        pc = by_key[key]
+        traj = simulate(pc.case.replace(dt=0.001), "mujoco", contact="injected")
+        assert f"mujoco: {outcome(traj)}" in _row(table, pc.figure, pc.claim[:30])[2]
+    xc = rep.df["coulomb"].critical["mujoco"]
+    base = Case.from_specs(x_r=1.0, duration=40.0, dt=0.001)
+    assert outcome(simulate(base.replace(x_r=0.995 * xc), "mujoco")) == "converged"
+    assert outcome(simulate(base.replace(x_r=1.005 * xc), "mujoco")) != "converged"
 
 
 def test_fig6_as_stated_is_reported_as_disagreeing_because_it_converges(table):
