@@ -831,7 +831,7 @@ def plot_stability_map(
     for i, name in enumerate(OUTCOMES):
         codes[o == name] = i
     if ax is None:
-        fig, ax = plt.subplots(figsize=(6, 4.5))
+        fig, ax = plt.subplots(figsize=(6.5, 4.5), layout="constrained")
     else:
         fig = ax.figure
     cmap = ListedColormap([_COLORS[n] for n in OUTCOMES])
