@@ -10,6 +10,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from .atomic import save_figure
 from .friction import FRICTION_MODELS
 from .plant import SimulationError
 from .sim import Case, simulate
@@ -151,26 +152,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from .plots import plot_trajectory
 
         fig = plot_trajectory(traj, title=f"{args.engine}: step {case.x_r:g}")
-        _save_figure(fig, Path(args.plot))
+        save_figure(fig, args.plot)
     print(
         f"{outcome(traj)}: x({traj.t[-1]:g} s) = {traj.x[-1]:.6g} m for step {case.x_r:g} m; "
         f"wrote {out}"
     )
     return 0
-
-
-def _save_figure(fig, path: Path) -> None:
-    import os
-    import tempfile
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
 
 
 def _cmd_critical_step(args: argparse.Namespace) -> int:
@@ -229,7 +216,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         x = "x_r" if "x_r" in varying else varying[-1]
         y = next(n for n in varying if n != x)
         fig = plot_stability_map(ds, x=x, y=y, title=f"{args.engine}: outcome over {y} × {x}")
-        _save_figure(fig, Path(args.plot))
+        save_figure(fig, args.plot)
     counts = {
         k: int((ds["outcome"].values == k).sum()) for k in ("converged", "diverged", "undecided")
     }

@@ -25,13 +25,13 @@ from __future__ import annotations
 import math
 import os
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .atomic import atomic_path
 from .sim import Trajectory
 
 __all__ = [
@@ -258,17 +258,9 @@ def write_video(
         raise ValueError(f"video file must end in .mp4, got {path.name!r}")
     frames = render_frames(traj, settings)
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".mp4")
-    os.close(fd)
     try:
-        mediapy.write_video(tmp, frames, fps=settings.fps)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            mediapy.write_video(tmp, frames, fps=settings.fps)
     except Exception as e:
         raise RenderError(f"could not write {path}: {e}") from e
-    finally:
-        Path(tmp).unlink(missing_ok=True)
     return path

@@ -22,7 +22,6 @@ import math
 import os
 import platform
 import re
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -41,6 +40,7 @@ from .analysis import (
     outcome,
     printed_slip_criterion,
 )
+from .atomic import save_figure, write_text
 from .control import SlipController
 from .sim import Case, Trajectory, simulate
 
@@ -728,27 +728,8 @@ def _approx(predicted: float, measured, rel: float) -> str:
 
 
 # --------------------------------------------------------------------------- figures
-def _publish(tmp: str, path: Path) -> None:
-    """Move a finished temp file into place with the permissions a new file would get."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600 files
-    os.replace(tmp, path)
-
-
 def _save_png(fig, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=100)
-        _publish(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
-        plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 ENGINE_STYLE = {"analytic": "-", "mujoco": "--"}
@@ -928,19 +909,6 @@ def _agree_class(cell: str) -> str:
     return {"yes": "yes", "no": "no", "approximately": "approx"}.get(cell, "")
 
 
-def _write_text(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        _publish(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def _df_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
     engines = rep.settings.engines
     header = ["quantity", "describing function", *[f"simulation: {e}" for e in engines]]
@@ -1107,8 +1075,8 @@ def write_report(rep: Reproduction, out: Path) -> tuple[Path, Path]:
 
     doc.heading(2, "Timings")
     doc.table(["phase", "wall time [s]"], [[k, f"{v:.1f}"] for k, v in rep.timings.items()])
-    md = _write_text(out / "report.md", doc.markdown())
-    page = _write_text(out / "report.html", doc.to_html("mjtraction: reproduction of Friedland"))
+    md = write_text(out / "report.md", doc.markdown())
+    page = write_text(out / "report.html", doc.to_html("mjtraction: reproduction of Friedland"))
     return md, page
 
 

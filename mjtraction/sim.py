@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .atomic import atomic_path
 from .control import Controller, PDController
 from .friction import Coulomb, FrictionModel
 from .observer import SlipObserver
@@ -165,21 +165,15 @@ class Trajectory:
         bad = [k for k, a in cols.items() if not np.all(np.isfinite(a))]
         if bad:
             raise SimulationError(f"refusing to write non-finite columns: {', '.join(bad)}")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                if suffix == ".csv":
-                    data = np.column_stack(list(cols.values()))
-                    np.savetxt(
-                        fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g"
-                    )
-                else:
+        with atomic_path(path) as tmp:
+            if suffix == ".csv":
+                data = np.column_stack(list(cols.values()))
+                np.savetxt(
+                    tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g"
+                )
+            else:
+                with open(tmp, "wb") as fh:
                     np.savez(fh, **cols)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
         return path
 
     @classmethod

@@ -168,3 +168,13 @@ def test_cli_critical_step_prints_a_number_last(capsys):
     assert rc == 0
     value = float(capsys.readouterr().out.strip().splitlines()[-1])
     assert 3.0 < value < 3.5  # the boundary checked by direct simulation in test_analysis
+
+
+def test_outputs_get_ordinary_permissions(traj, tmp_path):
+    import os
+
+    umask = os.umask(0)
+    os.umask(umask)
+    path = traj.save(tmp_path / "perm.csv")
+    # mkstemp creates 0600 files; a saved result must be readable like any new file.
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask
