@@ -45,16 +45,15 @@ def videos(tmp_path_factory):
 
 
 def _decode(path: Path) -> np.ndarray:
-    """All frames, (n, H, W, 3) uint8, decoded by ffmpeg independently of the writer.
+    """All frames, (n, H, W, 3) uint8, read back with mediapy (the library users read with).
 
-    Not mediapy.read_video: mediapy 1.2.7 passes ffmpeg '-vsync', which the ffmpeg 9 that
-    imageio-ffmpeg bundles no longer accepts (its writer does not, so writing works).
+    mediapy 1.2.7 passes ffmpeg '-vsync', which ffmpeg 9 removed (google/mediapy#88); the
+    package pins imageio-ffmpeg < 0.8, whose ffmpeg 7 still reads it.
     """
-    gen = imageio_ffmpeg.read_frames(str(path))
-    meta = next(gen)
-    w, h = meta["size"]
-    frames = [np.frombuffer(f, dtype=np.uint8).reshape(h, w, 3) for f in gen]
-    return np.stack(frames)
+    import mediapy
+
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    return np.asarray(mediapy.read_video(str(path)))
 
 
 def test_video_decodes_to_the_expected_frames(videos):
