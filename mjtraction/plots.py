@@ -50,7 +50,8 @@ def plot_trajectory(
         ax.plot(traj.t, getattr(traj, key), style, label=label, lw=1.2)
         ax.set_ylabel(LABELS[key], fontsize=8)
         ax.grid(True, alpha=0.3)
-    axes[0].axhline(traj.case.x_r, color="k", ls=":", lw=1, label="command x_r")
+    if "command x_r" not in axes[0].get_legend_handles_labels()[1]:  # once per overlay
+        axes[0].axhline(traj.case.x_r, color="k", ls=":", lw=1, label="command x_r")
     if traj.v_s_hat is not None:
         axes[2].plot(traj.t, traj.v_s_hat, "--", lw=1, label=f"{label} estimate v̂_s")
     for ax in axes[:3]:

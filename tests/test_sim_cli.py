@@ -178,3 +178,12 @@ def test_outputs_get_ordinary_permissions(traj, tmp_path):
     path = traj.save(tmp_path / "perm.csv")
     # mkstemp creates 0600 files; a saved result must be readable like any new file.
     assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_overlaid_plot_draws_the_command_once(traj):
+    from mjtraction.plots import plot_trajectory
+
+    fig = plot_trajectory(traj, label="a")
+    plot_trajectory(traj, fig.axes, label="b", style="--")
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert labels.count("command x_r") == 1 and {"a", "b"} <= set(labels)
