@@ -33,7 +33,14 @@ import math
 import os
 import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    BrokenExecutor,
+    Executor,
+    Future,
+    ProcessPoolExecutor,
+    wait,
+)
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -597,6 +604,7 @@ def sweep(
         desc=f"sweep ({engine})",
         disable=not progress,
     )
+    owned = executor is None and scheduler is None
     ex, close = _open_executor(executor, scheduler, workers, max(1, len(todo)))
     if engine == "mujoco" and isinstance(ex, ProcessPoolExecutor) and "nthread" not in options:
         options = {**options, "nthread": 1}  # one process per core, one Batch thread each
@@ -605,8 +613,19 @@ def sweep(
         pending: dict[Future, Chunk] = {}
 
         def submit(ch: Chunk) -> None:
+            nonlocal ex, close
             attempts[ch.index] += 1
-            pending[ex.submit(run_chunk, ch, engine, options, window, tol)] = ch
+            try:
+                fut = ex.submit(run_chunk, ch, engine, options, window, tol)
+            except BrokenExecutor:
+                if not owned:
+                    raise
+                # a worker died (the pool is unusable): our own pool is replaced
+                log.warning("sweep: the process pool broke; starting a new one")
+                close()
+                ex, close = _open_executor(None, None, workers, max(2, len(pending) + 1))
+                fut = ex.submit(run_chunk, ch, engine, options, window, tol)
+            pending[fut] = ch
 
         for ch in todo:
             submit(ch)

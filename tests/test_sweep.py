@@ -20,9 +20,12 @@ from mjtraction.sweep import (
     observer_scale_map,
     pd_step_map,
     plot_stability_map,
+    run_chunk,
     save_results,
     sweep,
 )
+
+REAL_RUN_CHUNK = run_chunk  # the tests below patch the module's name
 
 BASE = Case.from_specs(friction="coulomb", controller="pd", duration=30.0)
 # Law (18) with Coulomb friction: the critical step is ~2.5-3 m at G2 = 1 and ~5.5-6 m at
@@ -338,3 +341,26 @@ def test_compare_boundaries(serial):
     cmp = compare_boundaries(serial, other)
     assert cmp["overlap"].values.tolist() == [True, False]
     np.testing.assert_allclose(cmp["difference"].values, [0.0, -3.5])
+
+
+def _crash_once(chunk, engine, options, window, tol):
+    """run_chunk, except that chunk 1's first attempt kills its worker process."""
+    import os
+    from pathlib import Path
+
+    flag = Path(options["flag"])
+    options = {k: v for k, v in options.items() if k != "flag"}
+    if chunk.index == 1 and not flag.exists():
+        flag.touch()
+        os._exit(1)  # the worker dies: the pool breaks under every pending chunk
+    return REAL_RUN_CHUNK(chunk, engine, options, window, tol)
+
+
+def test_worker_crash_breaks_pool_and_chunks_are_retried(serial, tmp_path, monkeypatch):
+    import mjtraction.sweep as sw
+
+    monkeypatch.setattr(sw, "run_chunk", _crash_once)
+    monkeypatch.setattr(sw, "_check_options", lambda engine, options: None)
+    ds = sweep(BASE, GRID, workers=2, chunk_size=2, progress=False, flag=str(tmp_path / "f"))
+    assert (tmp_path / "f").exists() and ds.attrs["chunk_retries"] >= 1
+    np.testing.assert_array_equal(ds["outcome"].values, serial["outcome"].values)
