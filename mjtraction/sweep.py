@@ -31,7 +31,6 @@ import json
 import logging
 import math
 import os
-import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import (
     FIRST_COMPLETED,
@@ -49,6 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .analysis import outcome_arrays
+from .atomic import atomic_path
 from .friction import FrictionModel
 from .plant import SimulationError
 from .sim import Case
@@ -460,14 +460,9 @@ def _fingerprint(
 
 
 def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+    """``write(tmp)`` to a temp file that becomes ``path`` only once written whole."""
+    with atomic_path(path) as tmp:
+        write(str(tmp))
 
 
 class _Store:

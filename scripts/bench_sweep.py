@@ -17,14 +17,13 @@ import argparse
 import json
 import os
 import platform
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
 from mjtraction import Case, simulate
 from mjtraction.analysis import outcome_arrays
+from mjtraction.atomic import write_text
 from mjtraction.batch import simulate_batch
 from mjtraction.plant import SimulationError
 from mjtraction.sweep import Grid, compare_boundaries, pd_step_map, sweep
@@ -178,11 +177,7 @@ def main() -> None:
         results["maps"] = bench_maps(64, side, args.map_duration)
         print(json.dumps(results["maps"], indent=1), flush=True)
     if args.json:
-        path = Path(args.json)
-        fd, tmp = tempfile.mkstemp(dir=path.parent or ".", suffix=".json")
-        with os.fdopen(fd, "w") as fh:
-            json.dump(results, fh, indent=1)
-        os.replace(tmp, path)
+        write_text(args.json, json.dumps(results, indent=1))
 
 
 if __name__ == "__main__":
