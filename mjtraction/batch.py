@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,7 +46,7 @@ from .friction import FrictionModel, FriedlandHysteresis
 from .observer import SlipObserver
 from .sim import Case, Trajectory
 
-__all__ = ["BatchResult", "LaneModels", "simulate_batch", "structure_key"]
+__all__ = ["BatchResult", "LaneModels", "run_grouped", "simulate_batch", "structure_key"]
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 
@@ -340,17 +340,34 @@ def simulate_batch(
         raise ValueError(f"all cases of a batch must share duration and dt; got {sorted(grids)}")
     if not (math.isfinite(max_step) and max_step > 0):
         raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
+    return run_grouped(cases, lambda group: _simulate_group(group, max_step, bound))
+
+
+SIGNALS = ("x", "v", "v_s", "u", "f", "v_s_hat")
+
+
+def run_grouped(
+    cases: tuple[Case, ...],
+    run_group: Callable[[list[Case]], dict[str, NDArray]],
+    engine: str = "analytic-batch",
+) -> BatchResult:
+    """Run each structure group of ``cases`` with ``run_group``; lanes back in case order.
+
+    One group (the usual sweep) is returned as computed, without a second copy.
+    """
     groups: dict[tuple, list[int]] = {}
     for i, k in enumerate(cases):
         groups.setdefault(structure_key(k), []).append(i)
     t = cases[0].t
-    cols = {
-        k: np.full((len(cases), len(t)), np.nan) for k in ("x", "v", "v_s", "u", "f", "v_s_hat")
-    }
-    runaway = np.full(len(cases), np.nan)
-    for idx in groups.values():
-        res = _simulate_group([cases[i] for i in idx], max_step, bound)
-        for k in cols:
-            cols[k][idx] = res[k]
-        runaway[idx] = res["runaway_time"]
-    return BatchResult(t=t, runaway_time=runaway, cases=cases, **cols)
+    if len(groups) == 1:
+        res = run_group(list(cases))
+        cols, runaway = {k: res[k] for k in SIGNALS}, res["runaway_time"]
+    else:
+        cols = {k: np.full((len(cases), len(t)), np.nan) for k in SIGNALS}
+        runaway = np.full(len(cases), np.nan)
+        for idx in groups.values():
+            res = run_group([cases[i] for i in idx])
+            for k in cols:
+                cols[k][idx] = res[k]
+            runaway[idx] = res["runaway_time"]
+    return BatchResult(t=t, runaway_time=runaway, cases=cases, engine=engine, **cols)

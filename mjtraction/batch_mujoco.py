@@ -29,7 +29,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 from numpy.typing import NDArray
 
-from .batch import BatchResult, LaneModels, structure_key
+from .batch import BatchResult, LaneModels, run_grouped
 from .friction import FrictionModel
 from .mjsim import _BAD_WARNINGS, RUNAWAY, CartSim
 from .params import check_positive
@@ -194,23 +194,10 @@ def simulate_batch_mujoco(
         raise ValueError(f"nthread must be an integer >= 0, got {nthread!r}")
     if not (math.isfinite(bound) and bound > 0):
         raise ValueError(f"bound must be finite and > 0, got {bound!r}")
-    groups: dict[tuple, list[int]] = {}
-    for i, k in enumerate(cases):
-        groups.setdefault(structure_key(k), []).append(i)
-    t = cases[0].t
-    cols = {
-        k: np.full((len(cases), len(t)), np.nan) for k in ("x", "v", "v_s", "u", "f", "v_s_hat")
-    }
-    runaway = np.full(len(cases), np.nan)
-    for idx in groups.values():
-        res = _simulate_group(
-            [cases[i] for i in idx],
-            nthread=nthread,
-            control_every=every,
-            integrator=integrator,
-            bound=bound,
-        )
-        for k in cols:
-            cols[k][idx] = res[k]
-        runaway[idx] = res["runaway_time"]
-    return BatchResult(t=t, runaway_time=runaway, cases=cases, engine="mujoco-batch", **cols)
+    return run_grouped(
+        cases,
+        lambda group: _simulate_group(
+            group, nthread=nthread, control_every=every, integrator=integrator, bound=bound
+        ),
+        engine="mujoco-batch",
+    )
