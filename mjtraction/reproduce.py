@@ -1015,8 +1015,8 @@ def write_report(rep: Reproduction, out: Path) -> tuple[Path, Path]:
     )
     doc.heading(2, "Errata")
     doc.para(
-        "The paper's printed equations contain errors; the lead keeps them, with "
-        f"derivations, in {_errata_link(out)}:"
+        "Six of the paper's printed equations have typographical errors; each is derived, "
+        f"with the test that checks it, in {_errata_link(out)}:"
     )
     doc.bullets(
         [
