@@ -224,6 +224,7 @@ class Settings:
     engines: which engines ('analytic', 'mujoco'); quick: short runs and a small map
     (tests); videos: render the Fig. 6/7 videos; gl: MUJOCO_GL backend for the videos;
     map_steps, map_scales: the observer map's grid (step [m] × observer level [-]);
+    pd_map_steps, pd_map_G2: the sweep of law (18) over step [m] × G2 [1/s], both engines;
     video_size: (width, height) [px]; fps: video frame rate [1/s].
     """
 
@@ -236,6 +237,8 @@ class Settings:
     video_size: tuple[int, int] = (640, 360)
     fps: int = 30
     df_frictions: tuple[str, ...] = ("coulomb", "soft-coulomb")
+    pd_map_steps: tuple[float, ...] = tuple(np.linspace(0.5, 8.0, 16).round(4))
+    pd_map_G2: tuple[float, ...] = tuple(np.linspace(0.5, 4.0, 16).round(4))
 
     def __post_init__(self) -> None:
         bad = [e for e in self.engines if e not in ENGINE_DT]
@@ -265,6 +268,8 @@ class Settings:
             video_size=(160, 96),
             fps=10,
             df_frictions=("coulomb",),
+            pd_map_steps=(1.0, 3.0, 6.0),
+            pd_map_G2=(1.0, 2.0),
         )
         base.update(changes)
         return cls(**base)
@@ -321,6 +326,7 @@ class Reproduction:
     df: dict[str, DFStudy]
     obs_map: ObserverMap
     extra: dict[str, Trajectory]
+    pd_maps: dict = field(default_factory=dict)  # engine -> sweep Dataset of law (18)
     claims: list[Claim] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
@@ -389,6 +395,26 @@ def _observer_map(settings: Settings, tick) -> ObserverMap:
     return ObserverMap(steps, scales, out.astype(str))
 
 
+def _pd_maps(settings: Settings, errors: dict[str, str], progress: bool) -> dict:
+    """Law (18) over step × G2 with the sweep machinery (batched engines), every engine."""
+    from .sweep import pd_step_map
+
+    maps = {}
+    n = len(settings.pd_map_steps) * len(settings.pd_map_G2)
+    for engine in settings.engines:
+        try:
+            maps[engine] = pd_step_map(
+                engine,
+                steps=settings.pd_map_steps,
+                G2=settings.pd_map_G2,
+                chunk_size=max(1, math.ceil(n / 2)),  # one chunk per core
+                progress=progress,
+            )
+        except Exception as e:
+            errors[f"pd_map-{engine}"] = f"{type(e).__name__}: {e}"
+    return maps
+
+
 def run_reproduction(
     settings: Settings | None = None, progress: bool = True, tick: Callable | None = None
 ) -> Reproduction:
@@ -455,7 +481,13 @@ def run_reproduction(
     step("claims")
     bar.close()
 
-    rep = Reproduction(settings, cases, runs, errors, df, obs_map, extra, timings=timings)
+    t0 = time.perf_counter()
+    pd_maps = _pd_maps(settings, errors, progress)
+    timings["law (18) maps (sweep)"] = time.perf_counter() - t0
+
+    rep = Reproduction(
+        settings, cases, runs, errors, df, obs_map, extra, pd_maps=pd_maps, timings=timings
+    )
     rep.claims = judge_claims(rep)
     return rep
 
@@ -786,6 +818,25 @@ def make_figures(rep: Reproduction, out: Path) -> dict[str, Path]:
     files["observer_map"] = _save_png(
         plot_outcome_map(m.steps, m.scales, m.outcomes), out / "observer_map.png"
     )
+    if rep.pd_maps:
+        from .sweep import plot_stability_map
+
+        fig, axes = plt.subplots(
+            1,
+            len(rep.pd_maps),
+            figsize=(6.5 * len(rep.pd_maps), 4.5),
+            layout="constrained",
+            squeeze=False,
+        )
+        for ax, (engine, ds) in zip(axes[0], rep.pd_maps.items(), strict=True):
+            plot_stability_map(
+                ds,
+                x="x_r",
+                y="controller.G2",
+                ax=ax,
+                title=f"law (18), {engine}: outcome over G2 × step",
+            )
+        files["pd_map"] = _save_png(fig, out / "pd_map.png")
     return files
 
 
@@ -929,6 +980,49 @@ def _df_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
+def _pd_map_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
+    from .sweep import critical_boundary
+
+    bounds = {e: critical_boundary(ds) for e, ds in rep.pd_maps.items()}
+    header = ["G2 [1/s]", *[f"critical step, {e} [m]" for e in bounds]]
+    g2 = next(iter(bounds.values()))["controller.G2"].values
+    rows = []
+    for i, g in enumerate(g2):
+        cells = []
+        for b in bounds.values():
+            lo, hi = float(b["lower"].values[i]), float(b["upper"].values[i])
+            cells.append(f"{_fmt(lo)} to {_fmt(hi)}" if math.isfinite(hi) else f"> {_fmt(lo)}")
+        rows.append([f"{g:g}", *cells])
+    return header, rows
+
+
+def _pd_map_agreement(rep: Reproduction) -> str:
+    if not {"analytic", "mujoco"} <= set(rep.pd_maps):
+        return ""
+    from .sweep import compare_boundaries
+
+    a, b = (rep.pd_maps[e].sortby("x_r") for e in ("analytic", "mujoco"))
+    cmp = compare_boundaries(a, b)
+    same = int(cmp["overlap"].values.sum())
+    conv_a = (a["outcome"] == "converged").transpose("controller.G2", "x_r").values
+    conv_b = (b["outcome"] == "converged").transpose("controller.G2", "x_r").values
+    diff = conv_a != conv_b
+    # A differing cell is "at the boundary" if the converged/failed switch of either engine
+    # lies within one cell of it along the step axis.
+    edge = np.zeros_like(diff)
+    for conv in (conv_a, conv_b):
+        switch = np.diff(conv.astype(int), axis=1) != 0
+        edge[:, :-1] |= switch
+        edge[:, 1:] |= switch
+    at_edge = int((diff & edge).sum())
+    return (
+        f"The two engines' boundaries agree to the grid's resolution in {same} of "
+        f"{cmp['overlap'].size} rows; {int(diff.sum())} of {diff.size} converged/failed "
+        f"outcomes differ, {at_edge} of them next to a boundary. Larger maps: "
+        "`mjtraction sweep` (docs/sweeps.md)."
+    )
+
+
 def _df_summary(rep: Reproduction) -> str:
     st = rep.df["coulomb"]
     a, p = st.amplitude.get("analytic", math.nan), st.period.get("analytic", math.nan)
@@ -1062,6 +1156,21 @@ def write_report(rep: Reproduction, out: Path) -> tuple[Path, Path]:
     )
     if "observer_map" in rep.files:
         doc.image(rep.files["observer_map"], "converge/diverge map", out)
+
+    if rep.pd_maps:
+        doc.heading(2, "Stability maps at scale: law (18) over step × G2")
+        doc.para(
+            "The critical-step boundary of law (18) (Coulomb, c = 1, G1 = 1) over the "
+            "velocity gain G2, from `mjtraction.sweep.pd_step_map` on each engine's batched "
+            f"form ({len(rep.settings.pd_map_steps)} steps × {len(rep.settings.pd_map_G2)} "
+            "gains, 60 s runs). The black line is the boundary along the step axis."
+        )
+        if "pd_map" in rep.files:
+            doc.image(rep.files["pd_map"], "law (18) stability maps", out)
+        doc.table(*_pd_map_table(rep))
+        summary = _pd_map_agreement(rep)
+        if summary:
+            doc.para(summary)
 
     doc.heading(2, "Videos")
     vids = [k for k in rep.files if k.startswith("video_")]

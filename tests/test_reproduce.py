@@ -125,8 +125,9 @@ def test_observer_map_entries_match_independent_runs(rep):
 
 def test_report_html_embeds_every_figure_and_notes_the_gl_failure(rep):
     pngs = sorted(p for k, p in rep.files.items() if p.suffix == ".png")
-    # Figures 5-9, one describing-function figure per friction studied, the map.
-    assert len(pngs) == len(paper_cases()) + len(rep.settings.df_frictions) + 1
+    # Figures 5-9, one describing-function figure per friction studied, the observer map
+    # and the law (18) sweep maps.
+    assert len(pngs) == len(paper_cases()) + len(rep.settings.df_frictions) + 2
     page = rep.files["report_html"].read_text(encoding="utf-8")
     assert page.count('src="data:image/png;base64,') == len(pngs)
     md = rep.files["report_md"].read_text(encoding="utf-8")
@@ -158,3 +159,25 @@ def test_settings_refuse_bad_values():
         Settings(engines=("bullet",))
     with pytest.raises(ValueError, match="map_steps"):
         Settings(map_steps=(-1.0,))
+
+
+def test_law18_map_table_brackets_match_per_case_runs(rep):
+    # The report's sweep section brackets the critical step of (18) for each G2 on both
+    # engines; each bracket's ends are checked with one per-case simulation each.
+    text = rep.files["report_md"].read_text(encoding="utf-8")
+    section = text.split("## Stability maps at scale", 1)[1].split("\n## ", 1)[0]
+    rows = [r for r in section.splitlines() if r.startswith("| ") and "---" not in r][1:]
+    assert len(rows) == len(rep.settings.pd_map_G2)
+    for r in rows:
+        cells = [c.strip() for c in r.strip("|").split("|")]
+        g2 = float(cells[0])
+        for cell, engine in zip(cells[1:], ("analytic", "mujoco"), strict=True):
+            lo, hi = (float(v) for v in re.findall(r"[\d.]+", cell)[:2])
+            base = Case.from_specs(
+                controller=f"pd:G1=1,G2={g2}",
+                duration=60.0,
+                dt=0.01 if engine == "analytic" else 0.001,
+            )
+            assert outcome(simulate(base.replace(x_r=lo), engine)) == "converged"
+            assert outcome(simulate(base.replace(x_r=hi), engine)) != "converged"
+    assert "agree to the grid's resolution in 2 of 2 rows" in section
