@@ -319,6 +319,20 @@ def _simulate_group(cases: Sequence[Case], max_step: float, bound: float) -> dic
     return out
 
 
+def check_batch(cases: Sequence[Case], what: str) -> tuple[Case, ...]:
+    """The cases as a tuple, refused unless they are Cases sharing one duration and dt."""
+    cases = tuple(cases)
+    if not cases:
+        raise ValueError(f"{what} needs at least one case")
+    for k in cases:
+        if not isinstance(k, Case):
+            raise TypeError(f"cases must be Case objects, got {type(k).__name__}")
+    grids = {(k.duration, k.dt) for k in cases}
+    if len(grids) != 1:
+        raise ValueError(f"all cases of a batch must share duration and dt; got {sorted(grids)}")
+    return cases
+
+
 def simulate_batch(
     cases: Sequence[Case], *, max_step: float = 0.01, bound: float = 1e8
 ) -> BatchResult:
@@ -329,15 +343,7 @@ def simulate_batch(
         ceil(dt/max_step) equal steps.
     bound: a state past this magnitude is a runaway (the lane is frozen, NaN after).
     """
-    cases = tuple(cases)
-    if not cases:
-        raise ValueError("simulate_batch needs at least one case")
-    for k in cases:
-        if not isinstance(k, Case):
-            raise TypeError(f"cases must be Case objects, got {type(k).__name__}")
-    grids = {(k.duration, k.dt) for k in cases}
-    if len(grids) != 1:
-        raise ValueError(f"all cases of a batch must share duration and dt; got {sorted(grids)}")
+    cases = check_batch(cases, "simulate_batch")
     if not (math.isfinite(max_step) and max_step > 0):
         raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
     return run_grouped(cases, lambda group: _simulate_group(group, max_step, bound))

@@ -29,7 +29,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 from numpy.typing import NDArray
 
-from .batch import BatchResult, LaneModels, run_grouped
+from .batch import BatchResult, LaneModels, check_batch, run_grouped
 from .friction import FrictionModel
 from .mjsim import _BAD_WARNINGS, RUNAWAY, CartSim
 from .params import check_positive
@@ -171,15 +171,7 @@ def simulate_batch_mujoco(
     bound: |x|, |v| or |v_s| past this, a bad MuJoCo warning or a MuJoCo error makes the
         lane a runaway: frozen, NaN from ``runaway_time`` on (the single-cart engine raises).
     """
-    cases = tuple(cases)
-    if not cases:
-        raise ValueError("simulate_batch_mujoco needs at least one case")
-    for k in cases:
-        if not isinstance(k, Case):
-            raise TypeError(f"cases must be Case objects, got {type(k).__name__}")
-    grids = {(k.duration, k.dt) for k in cases}
-    if len(grids) != 1:
-        raise ValueError(f"all cases of a batch must share duration and dt; got {sorted(grids)}")
+    cases = check_batch(cases, "simulate_batch_mujoco")
     dt = cases[0].dt
     if control_dt is None:
         every = 1
