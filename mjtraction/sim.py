@@ -36,7 +36,8 @@ class Case:
     """Everything that defines one closed-loop run.
 
     plant: normalized plant (c, g·μmax)
-    friction: the plant's friction model (its level is the true g·μmax·scale)
+    friction: the plant's friction model (its level is the true g·μmax·scale); None (the
+        default) is Coulomb friction at the plant's g·μmax
     controller: eq. (18) or (22), optionally saturated
     observer: slip observer (24)-(25); when set, the controller uses v̂_s
     x_r: step command [m]
@@ -46,7 +47,7 @@ class Case:
     """
 
     plant: PlantParams = field(default_factory=PlantParams)
-    friction: FrictionModel = field(default_factory=Coulomb)
+    friction: FrictionModel | None = None
     controller: Controller = field(default_factory=PDController)
     observer: SlipObserver | None = None
     x_r: float = 1.0
@@ -54,6 +55,8 @@ class Case:
     dt: float = 0.01
 
     def __post_init__(self) -> None:
+        if self.friction is None and isinstance(self.plant, PlantParams):
+            object.__setattr__(self, "friction", Coulomb(level=self.plant.g_mu_max))
         for name, typ in (
             ("plant", PlantParams),
             ("friction", FrictionModel),

@@ -187,3 +187,10 @@ def test_overlaid_plot_draws_the_command_once(traj):
     plot_trajectory(traj, fig.axes, label="b", style="--")
     labels = fig.axes[0].get_legend_handles_labels()[1]
     assert labels.count("command x_r") == 1 and {"a", "b"} <= set(labels)
+
+
+def test_default_friction_follows_the_plants_level():
+    # Case(plant=...) alone must not keep a friction level of 1 when g·μmax is 2.
+    case = Case(plant=PlantParams(g_mu_max=2.0))
+    assert type(case.friction).__name__ == "Coulomb" and case.friction.level == 2.0
+    assert Case().friction.level == 1.0
