@@ -43,10 +43,6 @@ class ClosedLoop:
     observer: SlipObserver | None = None
     x_r: float = 1.0
 
-    def __post_init__(self) -> None:
-        if self.controller.uses_slip and self.observer is None:
-            pass  # the true slip velocity is measured (the paper's Figure 7)
-
     @property
     def n_z(self) -> int:
         return self.friction.n_states

@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 __all__ = ["plot_describing_function", "plot_near_critical", "plot_outcome_map", "plot_trajectory"]
 
 PANELS = ("x", "v", "v_s", "u", "f")
+ENGINE_STYLE = {"analytic": "-", "mujoco": "--"}  # line style per engine, in every figure
 LABELS = {
     "x": "position x [m]",
     "v": "velocity v [m/s]",
@@ -117,9 +118,8 @@ def plot_near_critical(
         fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, layout="constrained")
     else:
         fig = axes[0].figure
-    styles = {"analytic": "-", "mujoco": "--"}
     for engine, (lo, hi) in near.items():
-        st = styles.get(engine, "-.")
+        st = ENGINE_STYLE.get(engine, "-.")
         axes[0].plot(
             lo.t,
             lo.x - lo.case.x_r,
@@ -141,7 +141,11 @@ def plot_near_critical(
     axes[0].set_ylim(-lim, lim)
     for engine, tr in (shadow or {}).items():
         axes[1].plot(
-            tr.t, tr.v_s, styles.get(engine, "-."), lw=1, label=f"{engine}, step {tr.case.x_r:.5g}"
+            tr.t,
+            tr.v_s,
+            ENGINE_STYLE.get(engine, "-."),
+            lw=1,
+            label=f"{engine}, step {tr.case.x_r:.5g}",
         )
     if a_star is not None:
         for sgn in (1, -1):

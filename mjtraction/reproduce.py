@@ -764,14 +764,12 @@ def _save_png(fig, path: Path) -> Path:
     return save_figure(fig, path, dpi=100)
 
 
-ENGINE_STYLE = {"analytic": "-", "mujoco": "--"}
-
-
 def make_figures(rep: Reproduction, out: Path) -> dict[str, Path]:
     """Figures 5-9 (both engines overlaid), the describing-function study and the map."""
     import matplotlib.pyplot as plt
 
     from .plots import (
+        ENGINE_STYLE,
         plot_describing_function,
         plot_near_critical,
         plot_outcome_map,
