@@ -1,27 +1,37 @@
 """mjtraction: traction control of a friction-driven cart, after Friedland's
 *Aspects of Traction Control*, in a reduced analytic model (SciPy) and in MuJoCo."""
 
-from .control import PDController, SlipController
+from .case import Case, Trajectory
+from .closedloop import ClosedLoop
+from .engines import ENGINES, simulate, simulate_batch
+from .engines.batching import BatchResult
+from .errors import Diverged, SimulationError
 from .friction import (
     Adhesion,
     Coulomb,
+    FrictionModel,
     FriedlandHysteresis,
     Hysteresis,
     LuGre,
     ResetIntegrator,
     SoftCoulomb,
 )
+from .laws import Controller, PDController, SlipController, TorqueController
 from .observer import SlipObserver
 from .params import PhysicalParams, PlantParams
-from .plant import SimulationError
-from .sim import Case, Trajectory, simulate
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
+    "ENGINES",
     "Adhesion",
+    "BatchResult",
     "Case",
+    "ClosedLoop",
+    "Controller",
     "Coulomb",
+    "Diverged",
+    "FrictionModel",
     "FriedlandHysteresis",
     "Hysteresis",
     "LuGre",
@@ -33,6 +43,8 @@ __all__ = [
     "SlipController",
     "SlipObserver",
     "SoftCoulomb",
+    "TorqueController",
     "Trajectory",
     "simulate",
+    "simulate_batch",
 ]

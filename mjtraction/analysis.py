@@ -25,8 +25,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from .control import Controller, SlipController
 from .friction import FrictionModel, Hysteresis
+from .laws import Controller, SlipController
 from .params import PlantParams
 
 __all__ = [
@@ -213,7 +213,7 @@ def critical_step(
     """
     from tqdm.auto import tqdm
 
-    from .sim import simulate
+    from .engines import simulate
 
     def converges(x_r: float) -> bool:
         return outcome(simulate(case.replace(x_r=x_r), engine, **options)) == "converged"

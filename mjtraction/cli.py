@@ -11,11 +11,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .atomic import save_figure
+from .case import Case
+from .engines import ENGINES, simulate
+from .errors import SimulationError
 from .friction import FRICTION_MODELS
-from .plant import SimulationError
-from .sim import Case, simulate
 
-ENGINE_DT = {"analytic": 0.01, "mujoco": 0.001}
 
 
 class UsageError(Exception):
@@ -27,7 +27,7 @@ def _add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
     g = p.add_argument_group("plant and engine")
     g.add_argument(
         "--engine",
-        choices=("analytic", "mujoco"),
+        choices=tuple(ENGINES),
         default="analytic",
         help="analytic: eqs. (15)-(17) with SciPy; mujoco: the MJCF cart (default: %(default)s)",
     )
@@ -72,8 +72,8 @@ def _add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         "--controller",
         default="pd",
         metavar="SPEC",
-        help="pd (G1, G2; eq. 18) or slip (G1, G2, G3; eq. 22) (default: pd with "
-        "G1=1, G2=1.414; slip defaults G1=1, G2=4, G3=25)",
+        help="pd (G1, G2; eq. 18), slip (G1, G2, G3; eq. 22) or torque (u: an open-loop "
+        "drive [m/s²]) (default: pd with G1=1, G2=1.414; slip defaults G1=1, G2=4, G3=25)",
     )
     g.add_argument(
         "--observer",
@@ -98,13 +98,36 @@ def _add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         help="simulated time [s] (default: %(default)s)",
     )
     g.add_argument(
+        "--output-dt",
+        type=float,
+        default=None,
+        metavar="DT",
+        help="output sampling interval [s] (default: "
+        + ", ".join(f"{e.name} {e.output_dt:g}" for e in ENGINES.values())
+        + ")",
+    )
+    g.add_argument(
+        "--physics-dt",
+        type=float,
+        default=None,
+        metavar="DT",
+        help="mujoco only: physics time step [s], dividing --output-dt and --control-dt "
+        "(default: 0.001)",
+    )
+    g.add_argument(
+        "--control-dt",
+        type=float,
+        default=None,
+        metavar="DT",
+        help="the controller's sample period [s] with zero-order hold (default: continuous "
+        "on the analytic engine, every physics step on mujoco)",
+    )
+    g.add_argument(
         "--dt",
         type=float,
         default=None,
         metavar="DT",
-        help="analytic: output sampling interval [s] (the solver steps adaptively, "
-        f"default {ENGINE_DT['analytic']}); mujoco: physics time step [s] "
-        f"(default {ENGINE_DT['mujoco']})",
+        help="deprecated: --output-dt, and on mujoco --physics-dt too (the old meaning)",
     )
 
 
@@ -121,7 +144,19 @@ def _case_and_options(args: argparse.Namespace) -> tuple[Case, dict]:
             )
     elif args.contact is not None:
         raise UsageError("--contact applies only to --engine mujoco")
-    dt = ENGINE_DT[args.engine] if args.dt is None else args.dt
+    engine = ENGINES[args.engine]
+    output_dt = args.output_dt
+    if args.dt is not None:
+        if args.output_dt is not None or args.physics_dt is not None:
+            raise UsageError("--dt is the old name of --output-dt: give one of them")
+        print("mjtraction: --dt is deprecated; use --output-dt (and --physics-dt)", file=sys.stderr)
+        output_dt = args.dt
+        if args.engine == "mujoco":
+            options["physics_dt"] = args.dt
+    if args.physics_dt is not None:
+        if args.engine != "mujoco":
+            raise UsageError("--physics-dt applies only to --engine mujoco")
+        options["physics_dt"] = args.physics_dt
     case = Case.from_specs(
         c=args.c,
         g_mu_max=args.g_mu_max,
@@ -131,7 +166,8 @@ def _case_and_options(args: argparse.Namespace) -> tuple[Case, dict]:
         u_max=args.u_max,
         x_r=args.step,
         duration=args.duration,
-        dt=dt,
+        output_dt=engine.output_dt if output_dt is None else output_dt,
+        control_dt=args.control_dt,
     )
     return case, options
 

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .atomic import atomic_path
-from .sim import Trajectory
+from .case import Trajectory
 
 __all__ = [
     "GL_BACKENDS",
@@ -127,11 +127,11 @@ def qpos_track(traj: Trajectory, r: float) -> tuple[NDArray, NDArray]:
 
 
 def _scene_model(traj: Trajectory):
-    from .mjsim import CartSim
+    from .engines.cart import Cart
 
     # The same cart MuJoCo simulates for this case (its r, and its settled height).
-    sim = CartSim(traj.case.replace(dt=0.001), contact="injected")
-    return sim.model, sim.data, sim.physical.r
+    cart = Cart(traj.case.replace(output_dt=0.001), contact="injected")
+    return cart.model, cart.data, cart.physical.r
 
 
 def _overlay(frame: NDArray, text: str) -> NDArray:

@@ -41,8 +41,9 @@ from .analysis import (
     printed_slip_criterion,
 )
 from .atomic import save_figure, write_text
-from .control import SlipController
-from .sim import Case, Trajectory, simulate
+from .case import Case, Trajectory
+from .engines import simulate
+from .laws import SlipController
 
 __all__ = [
     "Claim",
@@ -382,8 +383,9 @@ def _observer_map(settings: Settings, tick) -> ObserverMap:
     for i, s in enumerate(scales):
         for j, x_r in enumerate(steps):
             # Long enough to settle: four minimum times 2√x_r plus room for a slow
-            # (underestimating) observer; 0.25× at step 100 needs about 70 s.
-            duration = 40.0 + 4.0 * minimum_time(x_r, 1.0)
+            # (underestimating) observer; 0.25× at step 100 needs about 70 s. Rounded up
+            # to the 0.02 s output grid (a duration is a whole number of outputs).
+            duration = math.ceil((40.0 + 4.0 * minimum_time(x_r, 1.0)) / 0.02) * 0.02
             case = _slip_case(
                 "soft-coulomb", f"soft-coulomb:scale={s:g},K1=0,K2=1", x_r, duration
             ).replace(dt=0.02)
@@ -1044,7 +1046,7 @@ def _errata_link(out: Path) -> str:
 
 def _mujoco_c(rep: Reproduction) -> str:
     try:
-        from .mjsim import C_ONE
+        from .engines.cartmodel import C_ONE
     except Exception:  # MuJoCo not importable: the note is moot
         return "n/a (MuJoCo did not run)"
     return f"{C_ONE:g} (J = m r²/(c − 1))"

@@ -49,9 +49,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from .analysis import outcome_arrays
 from .atomic import atomic_path
+from .case import Case
+from .errors import Diverged, SimulationError
 from .friction import FrictionModel
-from .plant import SimulationError
-from .sim import Case
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -366,19 +366,17 @@ class Chunk:
 
 
 def _per_case(cases: Sequence[Case], engine: str, options: dict) -> dict[str, NDArray]:
-    from .sim import simulate
+    from .engines import simulate
 
     t = cases[0].t
     cols = {k: np.full((len(cases), len(t)), np.nan) for k in ("x", "v_s", "u")}
     for i, case in enumerate(cases):
         try:
             traj = simulate(case, engine, **options)
-        except SimulationError as e:
-            # the per-case engines' runaway (analytic: "ran away"; MuJoCo: "diverged", a
-            # runaway or a bad MuJoCo warning) is an outcome, the batched engines' NaN lane
-            if "ran away" in str(e) or "diverged" in str(e):
-                continue
-            raise
+        except Diverged:
+            # the per-case engines' runaway (a state past the bound, a bad MuJoCo warning)
+            # is an outcome, the batched engines' NaN lane
+            continue
         for k in cols:
             cols[k][i] = getattr(traj, k)
     return {"t": t, **cols}
@@ -386,12 +384,12 @@ def _per_case(cases: Sequence[Case], engine: str, options: dict) -> dict[str, ND
 
 def _run_engine(cases: Sequence[Case], engine: str, options: dict) -> dict[str, NDArray]:
     if engine == "analytic":
-        from .batch import simulate_batch
+        from .engines.analytic_batch import simulate_batch
 
         r = simulate_batch(cases, **options)
         return {"t": r.t, "x": r.x, "v_s": r.v_s, "u": r.u}
     if engine == "mujoco":
-        from .batch_mujoco import simulate_batch_mujoco
+        from .engines.cart_batch import simulate_batch_mujoco
 
         r = simulate_batch_mujoco(cases, **options)
         return {"t": r.t, "x": r.x, "v_s": r.v_s, "u": r.u}
@@ -406,18 +404,15 @@ def _check_options(engine: str, options: Mapping[str, Any]) -> None:
 
     names = sorted(options)
     if engine == "analytic":
-        from .batch import simulate_batch as fn
+        from .engines.analytic_batch import simulate_batch as fn
     elif engine == "mujoco":
-        from .batch_mujoco import simulate_batch_mujoco as fn
+        from .engines.cart_batch import simulate_batch_mujoco as fn
     elif engine == "analytic-per-case":
-        from .plant import ClosedLoop
-
-        fn = ClosedLoop.integrate
-        options = {"self": None, "t_eval": None, **options}
+        from .engines.analytic import simulate_analytic as fn
     else:
-        from .mjsim import simulate_mujoco as fn
+        from .engines.cart import simulate_mujoco as fn
     try:
-        inspect.signature(fn).bind(*([] if "self" in options else [()]), **options)
+        inspect.signature(fn).bind((), **options)
     except TypeError as e:
         raise ValueError(f"engine {engine!r} options {names}: {e}") from None
 

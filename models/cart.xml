@@ -8,27 +8,36 @@
 
   The defaults here are mjtraction.PhysicalParams(): m = 1 kg, r = 0.1 m, J = 1 kg m^2
   (wheel inertia 2e-4 plus armature 0.9998, the motor rotor), g = 9.81 m/s^2,
-  mu = 1/9.81 (g mu = 1 m/s^2). mjtraction.mjsim changes them with mujoco.MjSpec.
+  mu = 1/9.81 (g mu = 1 m/s^2). mjtraction.engines.cartmodel.build_model changes them with
+  mujoco.MjSpec, together with the time step, the integrator, the torque limit (the motor's
+  ctrlrange and forcerange, +-J u_max / r; unlimited here) and the contact mode.
 
-  Contact settings (see docs/mujoco.md for how they were chosen and what they give):
-  elliptic cone, condim 3 wheels with priority over the floor, noslip iterations.
+  Contact settings are those of the native-friction mode, mjtraction's NativeContact()
+  (see docs/mujoco.md for how they were chosen and what they give): elliptic cone,
+  impratio 100, no noslip iterations, condim 3 wheels with priority over the floor,
+  solref (0.01, 1) (build_model raises the time constant to 2 dt when smaller) and
+  solimp (0.99, 0.999, 0.001, 0.5, 2). In the injected mode build_model makes the wheel
+  contacts frictionless (condim 1) and the engine applies the traction.
+
+  Menagerie conventions: visual geoms in group 2, collision geoms in group 3, the rest pose
+  as the keyframe "home" (the engine stores the pose settled into the soft contacts there).
 -->
 <mujoco model="traction_cart">
   <compiler angle="radian" autolimits="true"/>
 
-  <option timestep="0.001" integrator="Euler" cone="elliptic" impratio="10"
-          noslip_iterations="20" solver="Newton" tolerance="1e-10" iterations="100"/>
+  <option timestep="0.001" integrator="Euler" cone="elliptic" impratio="100"
+          noslip_iterations="0" solver="Newton" tolerance="1e-10" iterations="100"/>
 
   <default>
     <default class="cart">
-      <geom contype="0" conaffinity="0" group="1" density="0"/>
+      <geom contype="0" conaffinity="0" group="2" density="0"/>
       <default class="wheel">
         <geom type="sphere" size="0.1" contype="1" conaffinity="1" condim="3" priority="1"
-              friction="0.10193679918450561 0 0" solref="0.004 1" solimp="0.95 0.99 0.001"
+              friction="0.10193679918450561 0 0" solref="0.01 1" solimp="0.99 0.999 0.001 0.5 2"
               group="3" rgba="0.15 0.15 0.15 0.3"/>
       </default>
       <default class="visual">
-        <geom contype="0" conaffinity="0" group="1"/>
+        <geom contype="0" conaffinity="0" group="2"/>
       </default>
     </default>
   </default>
@@ -77,6 +86,10 @@
   <actuator>
     <motor name="drive" joint="axle" gear="1"/>
   </actuator>
+
+  <keyframe>
+    <key name="home" qpos="0 0 0"/>
+  </keyframe>
 
   <sensor>
     <jointpos name="cart_pos" joint="slide"/>

@@ -19,7 +19,7 @@ from mjtraction.analysis import (
     outcome_arrays,
     printed_slip_criterion,
 )
-from mjtraction.control import PDController, SlipController
+from mjtraction.closedloop import ClosedLoop
 from mjtraction.friction import (
     Adhesion,
     Coulomb,
@@ -29,8 +29,8 @@ from mjtraction.friction import (
     ResetIntegrator,
     SoftCoulomb,
 )
+from mjtraction.laws import PDController, SlipController
 from mjtraction.params import PlantParams
-from mjtraction.plant import ClosedLoop
 
 A = np.array([0.05, 0.3, 1.0, 3.0])
 
@@ -101,12 +101,14 @@ def _numeric_poly(plant, ctrl, n_gain):
     # equilibrium (x = x_r, v = v_s = 0). Soft Coulomb linearizes to a = K·sharpness·v_s.
     sharp = 10.0
     fr = SoftCoulomb(level=n_gain / sharp, sharpness=sharp)
-    loop = ClosedLoop(plant, fr, ctrl, None, x_r=2.0)
+    loop = ClosedLoop(fr, ctrl, None, c=plant.c, x_r=2.0)
     y = np.array([2.0, 0.0, 0.0])
     h = 1e-7
-    jac = np.column_stack(
-        [(loop.rhs(0, y + h * e) - loop.rhs(0, y - h * e)) / (2 * h) for e in np.eye(3)]
-    )
+
+    def rhs(y):
+        return loop.rhs(0.0, y[None, :])[0]
+
+    jac = np.column_stack([(rhs(y + h * e) - rhs(y - h * e)) / (2 * h) for e in np.eye(3)])
     return np.poly(jac), jac
 
 

@@ -5,7 +5,8 @@ import pytest
 
 from mjtraction import Case, simulate
 from mjtraction.analysis import outcome, outcome_arrays
-from mjtraction.batch import LaneModels, _inverse, simulate_batch, structure_key
+from mjtraction.closedloop import ClosedLoop, structure_key
+from mjtraction.engines.analytic_batch import _inverse, simulate_batch
 
 # One case per friction model, both laws, the observer, saturation; each with its step.
 SAMPLE = [
@@ -103,18 +104,19 @@ def test_runaway_lane_is_frozen_and_flagged():
 
 
 def test_lane_models_match_per_case_rhs():
-    # The lane-wise right-hand side is the per-case ClosedLoop.rhs, lane by lane.
+    # Stacked lane models give each lane the right-hand side of its own one-lane loop.
     cases = [
         Case.from_specs(
             friction="lugre", controller="slip", observer="soft-coulomb:scale=0.9", x_r=x, u_max=u
         )
         for x, u in [(1.0, 5.0), (4.0, 10.0)]
     ]
-    lanes = LaneModels.from_cases(cases)
+    lanes = ClosedLoop.of_cases(cases)
     rng = np.random.default_rng(0)
-    y = rng.normal(size=(2, lanes.n_states)) * [1, 1, 0.1, 1e-6, 0.1]
+    y = rng.normal(size=(2, lanes.n_y)) * [1, 1, 0.1, 1e-6, 0.1]
     for i, c in enumerate(cases):
-        np.testing.assert_allclose(lanes.rhs(y)[i], c.closed_loop().rhs(0.0, y[i]), rtol=1e-13)
+        one = ClosedLoop.of_cases([c]).rhs(0.0, y[i : i + 1])[0]
+        np.testing.assert_allclose(lanes.rhs(0.0, y)[i], one, rtol=1e-13)
 
 
 def test_inverse_closed_form():
@@ -126,7 +128,7 @@ def test_inverse_closed_form():
 
 def test_bad_batches_are_refused():
     a = Case.from_specs(duration=2.0)
-    with pytest.raises(ValueError, match="duration and dt"):
+    with pytest.raises(ValueError, match="duration, output_dt"):
         simulate_batch([a, a.replace(duration=3.0)])
     with pytest.raises(ValueError, match="max_step"):
         simulate_batch([a], max_step=0.0)

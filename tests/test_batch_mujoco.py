@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.batch_mujoco import simulate_batch_mujoco
+from mjtraction.engines.cart_batch import simulate_batch_mujoco
 
 SPECS = [
     dict(friction="coulomb", controller="pd", x_r=2.0),
@@ -25,8 +25,9 @@ COLUMNS = ("x", "v", "v_s", "u", "f")
 
 @pytest.fixture(scope="module")
 def pair():
-    cases = [Case.from_specs(duration=2.0, dt=0.002, **s) for s in SPECS]
-    return cases, [simulate(c, "mujoco") for c in cases], simulate_batch_mujoco(cases, nthread=2)
+    cases = [Case.from_specs(duration=2.0, output_dt=0.002, **s) for s in SPECS]
+    refs = [simulate(c, "mujoco", physics_dt=0.002) for c in cases]
+    return cases, refs, simulate_batch_mujoco(cases, nthread=2, physics_dt=0.002)
 
 
 def test_equals_passive_callback_path(pair):
@@ -48,8 +49,11 @@ def test_equals_passive_callback_path(pair):
 def test_control_period_and_lane_independence(pair):
     cases, _, _ = pair
     case = cases[2]
-    ref = simulate(case, "mujoco", control_dt=0.01)
-    b = simulate_batch_mujoco([case, cases[0].replace(x_r=-3.0)], control_dt=0.01, nthread=1)
+    case = case.replace(control_dt=0.01)
+    ref = simulate(case, "mujoco", physics_dt=0.002)
+    b = simulate_batch_mujoco(
+        [case, cases[0].replace(x_r=-3.0, control_dt=0.01)], nthread=1, physics_dt=0.002
+    )
     np.testing.assert_allclose(b.x[0], ref.x, rtol=0, atol=1e-11)
     np.testing.assert_allclose(b.u[0], ref.u, rtol=0, atol=1e-11)
 
@@ -58,18 +62,21 @@ def test_runaway_lane_is_flagged_others_unaffected(pair):
     cases, _, _ = pair
     small = cases[0].replace(x_r=0.5)
     big = small.replace(x_r=8.0)
-    b = simulate_batch_mujoco([small, big], bound=2.0)  # the big step's slip passes 2 m/s
+    b = simulate_batch_mujoco([small, big], bound=2.0, physics_dt=0.002)  # big: v_s > 2 m/s
     assert np.isnan(b.runaway_time[0]) and 0 < b.runaway_time[1] < 2.0
     assert np.all(np.isnan(b.x[1][b.t >= b.runaway_time[1]]))
     assert np.all(np.isfinite(b.x[1][b.t < b.runaway_time[1]]))
-    np.testing.assert_allclose(b.x[0], simulate(small, "mujoco").x, rtol=0, atol=1e-11)
+    ref = simulate(small, "mujoco", physics_dt=0.002).x
+    np.testing.assert_allclose(b.x[0], ref, rtol=0, atol=1e-11)
 
 
 def test_bad_arguments():
-    a = Case.from_specs(duration=0.1, dt=0.002)
+    a = Case.from_specs(duration=0.1, output_dt=0.002)
     with pytest.raises(ValueError, match="control_dt"):
-        simulate_batch_mujoco([a], control_dt=0.003)
-    with pytest.raises(ValueError, match="duration and dt"):
+        simulate_batch_mujoco([a.replace(control_dt=0.003)], physics_dt=0.002)
+    with pytest.raises(ValueError, match="output_dt"):
+        simulate_batch_mujoco([a], physics_dt=0.003)
+    with pytest.raises(ValueError, match="duration, output_dt"):
         simulate_batch_mujoco([a, a.replace(dt=0.001)])
     with pytest.raises(ValueError, match="nthread"):
         simulate_batch_mujoco([a], nthread=-1)

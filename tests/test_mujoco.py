@@ -1,7 +1,7 @@
 """MuJoCo engine against the analytic engine and against closed forms.
 
-References are independent of mjsim: the analytic engine (SciPy LSODA on eqs. 15-17), eq. (13)
-for rolling, μ·g for sliding, and the core friction/controller classes for the scalar kernels.
+References are independent of the MuJoCo engine: the analytic engine (SciPy LSODA on eqs.
+15-17), eq. (13) for rolling, μ·g for sliding.
 """
 
 from __future__ import annotations
@@ -12,21 +12,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjtraction import Case, PhysicalParams, simulate
+from mjtraction import Case, PhysicalParams, SimulationError, simulate
 from mjtraction.analysis import outcome
-from mjtraction.control import PDController, SlipController
-from mjtraction.friction import Coulomb, FriedlandHysteresis, LuGre, SoftCoulomb
-from mjtraction.mjsim import (
-    C_ONE,
-    CartSim,
-    build_model,
-    controller_kernel,
-    friction_kernel,
-    passive_callback,
-    physical_params,
-    simulate_mujoco,
-)
-from mjtraction.plant import SimulationError
+from mjtraction.engines import callback
+from mjtraction.engines.cart import Cart, simulate_mujoco
+from mjtraction.engines.cartmodel import C_ONE, build_model, physical_params
 
 DT = 1e-3
 
@@ -50,8 +40,8 @@ SETUPS = {
 
 # --------------------------------------------------------------------------- model
 def test_scene_has_named_elements_and_wheels_carry_the_weight():
-    case = Case.from_specs(dt=DT, duration=1.0)
-    sim = CartSim(case, contact="native")
+    case = Case.from_specs(output_dt=DT, duration=1.0)
+    sim = Cart(case, contact="native")
     m, d = sim.model, sim.data
     for kind, name in [
         (mujoco.mjtObj.mjOBJ_BODY, "cart"),
@@ -130,54 +120,17 @@ def test_bad_physical_parameters_refused(kwargs):
 )
 def test_physical_parameters_checked_before_mujoco(physical, match):
     with pytest.raises(ValueError, match=match):
-        simulate_mujoco(Case.from_specs(c=1.0, dt=DT, duration=0.01), physical=physical)
+        simulate_mujoco(Case.from_specs(c=1.0, output_dt=DT, duration=0.01), physical=physical)
 
 
 def test_bad_engine_options_refused():
-    case = Case.from_specs(dt=DT, duration=0.01)
+    case = Case.from_specs(output_dt=DT, duration=0.01)
     with pytest.raises(ValueError, match="contact"):
         simulate_mujoco(case, contact="glue")
     with pytest.raises(ValueError, match="integrator"):
         simulate_mujoco(case, integrator="leapfrog")
     with pytest.raises(ValueError, match="multiple"):
-        simulate_mujoco(case, control_dt=1.5e-3)
-
-
-# --------------------------------------------------------------------------- kernels
-@pytest.mark.parametrize(
-    "model",
-    [
-        SoftCoulomb(level=0.7, sharpness=80),
-        Coulomb(level=1.3, stiction=1.2),
-        FriedlandHysteresis(),
-        LuGre(level=0.9),
-    ],
-    ids=lambda m: m.name,
-)
-def test_scalar_friction_kernels_equal_the_core_models(model):
-    force, advance, _ = friction_kernel(model)
-    rng = np.random.default_rng(3)
-    for vs, z, hold in zip(
-        np.concatenate([rng.normal(0, 1e-3, 200), rng.normal(0, 2, 200), [0.0]]),
-        np.concatenate([rng.normal(0, 1e-5, 200), rng.normal(0, 1e-2, 200), [0.0]]),
-        rng.normal(0, 2, 401),
-        strict=True,
-    ):
-        zz = np.array([z]) if model.n_states else None
-        ref = float(model.force(vs, zz, hold=hold))
-        assert force(vs, z, 0.0, hold) == pytest.approx(ref, rel=1e-12, abs=1e-12)
-        if model.n_states:
-            ref_z = float(model.advance(vs, zz, DT)[0])
-            assert advance(vs, z, DT) == pytest.approx(ref_z, rel=1e-12, abs=1e-18)
-
-
-@pytest.mark.parametrize(
-    "ctrl", [PDController(), PDController(u_max=0.5), SlipController(), SlipController(u_max=10)]
-)
-def test_scalar_controller_kernels_equal_the_core_controllers(ctrl):
-    law = controller_kernel(ctrl, 3.0)
-    for x, v, vs in np.random.default_rng(4).normal(0, 2, (100, 3)):
-        assert law(x, v, vs) == pytest.approx(float(ctrl(3.0, x, v, vs)), rel=1e-13, abs=1e-13)
+        simulate_mujoco(case.replace(control_dt=1.5e-3))
 
 
 # --------------------------------------------------------------------------- injected
@@ -209,7 +162,7 @@ def _assert_engines_agree(case: Case, ref, got) -> None:
 @pytest.mark.parametrize("setup", list(SETUPS))
 @pytest.mark.parametrize("friction", list(FRICTIONS))
 def test_injected_friction_matches_analytic(friction, setup):
-    case = Case.from_specs(friction=FRICTIONS[friction], dt=DT, **SETUPS[setup])
+    case = Case.from_specs(friction=FRICTIONS[friction], output_dt=DT, **SETUPS[setup])
     got = simulate(case, "mujoco", contact="injected")
     assert got.engine == "mujoco-injected"
     _assert_engines_agree(case, simulate(case), got)
@@ -228,7 +181,7 @@ def test_injected_friction_matches_analytic(friction, setup):
 )
 def test_injected_other_models_and_inertia_ratios(friction, c):
     case = Case.from_specs(
-        friction=friction, c=c, controller="slip", u_max=10.0, x_r=5.0, dt=DT, duration=6.0
+        friction=friction, c=c, controller="slip", u_max=10.0, x_r=5.0, output_dt=DT, duration=6.0
     )
     _assert_engines_agree(case, simulate(case), simulate(case, "mujoco"))
 
@@ -237,7 +190,7 @@ def test_only_the_normalized_plant_matters():
     # Eqs. (15)-(17) depend on c and g·μmax alone: another mass, radius and gravity with
     # the same c and g·μmax give the same trajectory to rounding (1e-12 m: float eps
     # times the few hundred operations that differ).
-    case = Case.from_specs(friction="soft-coulomb", c=2.0, x_r=1.0, dt=DT, duration=3.0)
+    case = Case.from_specs(friction="soft-coulomb", c=2.0, x_r=1.0, output_dt=DT, duration=3.0)
     other = PhysicalParams(m=3.0, J=3.0 * 0.25**2, r=0.25, g=5.0, mu_max=0.2)
     a, b = simulate(case, "mujoco"), simulate(case, "mujoco", physical=other)
     np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-12)
@@ -249,15 +202,15 @@ def test_coulomb_sticks_in_the_discrete_step():
     # rounding (float eps·|v| ~ 1e-16 m/s; 1e-12 asserted) because the discrete hold zeroes
     # it in one step, and the traction equals hold = u/c (the 1e-16 slip times the
     # deadbeat gain 1/(c dt) = 1e3 gives 1e-13).
-    case = Case.from_specs(friction="coulomb", controller="pd", x_r=1.0, dt=DT, duration=5.0)
+    case = Case.from_specs(friction="coulomb", controller="pd", x_r=1.0, output_dt=DT, duration=5.0)
     got = simulate(case, "mujoco")
     assert np.max(np.abs(got.v_s)) < 1e-12
-    sim = CartSim(case)
+    sim = Cart(case)
     np.testing.assert_allclose(got.f, got.u / sim.c, rtol=1e-12, atol=1e-12)
 
 
 def test_control_rate_zero_order_hold():
-    case = Case.from_specs(friction=FRICTIONS["soft-coulomb"], x_r=1.0, dt=DT, duration=2.0)
+    case = Case.from_specs(friction=FRICTIONS["soft-coulomb"], x_r=1.0, output_dt=DT, duration=2.0)
     got = simulate(case, "mujoco", control_dt=10 * DT)
     blocks = got.u[: len(got.u) // 10 * 10].reshape(-1, 10)
     assert np.all(blocks == blocks[:, :1])  # held for 10 physics steps
@@ -265,9 +218,9 @@ def test_control_rate_zero_order_hold():
 
 
 # --------------------------------------------------------------------------- native
-def _open_loop(c: float, u: float, duration: float) -> tuple[np.ndarray, np.ndarray, CartSim]:
+def _open_loop(c: float, u: float, duration: float) -> tuple[np.ndarray, np.ndarray, Cart]:
     """Constant drive u [m/s²] on the native-contact cart; returns v, v_s per step."""
-    sim = CartSim(Case.from_specs(c=c, dt=DT, duration=duration), contact="native")
+    sim = Cart(Case.from_specs(c=c, output_dt=DT, duration=duration), contact="native")
     m, d = sim.model, sim.data
     d.ctrl[0] = sim.torque_per_u * u
     n = round(duration / DT)
@@ -318,7 +271,7 @@ def test_native_slipping_acceleration_is_mu_g(u):
     ids=["pd-1", "pd-5", "slip-50"],
 )
 def test_native_outcome_matches_analytic(setup, duration):
-    case = Case.from_specs(friction="coulomb", dt=DT, duration=duration, **setup)
+    case = Case.from_specs(friction="coulomb", output_dt=DT, duration=duration, **setup)
     expected = outcome(simulate(case))
     assert expected in ("converged", "diverged")  # the reference must decide
     assert outcome(simulate(case, "mujoco", contact="native")) == expected
@@ -335,15 +288,15 @@ def test_reset_and_restore_replay_bit_identically():
         controller="slip",
         u_max=10.0,
         x_r=5.0,
-        dt=DT,
+        output_dt=DT,
         duration=1.0,
         observer="soft-coulomb:sharpness=50,scale=0.8",
     )
-    sim = CartSim(case)
+    sim = Cart(case)
     first = sim.run()
     snapshot = sim.get_state()
     second = sim.run()  # continues from t = 1 s
-    assert sim.z != snapshot[1]["z"]  # the dynamic friction state is in the snapshot
+    assert sim.get_state()[1].z != snapshot[1].z  # the dynamic friction state is in it
     sim.set_state(snapshot)
     again = sim.run()
     for a, b in zip(_arrays(second), _arrays(again), strict=True):
@@ -351,7 +304,7 @@ def test_reset_and_restore_replay_bit_identically():
     sim.reset()
     # Extra mj_forward calls with the callback installed (what a renderer does) must not
     # advance the friction state: the callback is a pure function of the state.
-    with passive_callback(sim):
+    with callback.shared():
         for _ in range(5):
             mujoco.mj_forward(sim.model, sim.data)
     replay = sim.run()
@@ -359,36 +312,116 @@ def test_reset_and_restore_replay_bit_identically():
         np.testing.assert_array_equal(a, b)
 
 
-def test_callback_restored_after_a_failing_run():
+def test_a_foreign_callback_keeps_serving_its_own_data():
+    # mjtraction's dispatcher takes over MuJoCo's global callback but passes data it does
+    # not know to the callback installed before it, even after a run that failed.
+    seen = []
+
     def sentinel(m, d):
-        pass
+        seen.append(id(d))
 
     # LuGre at dt = 0.01: its damping term σ1·ż ≈ σ1·v_s gives the slip an explicit decay
     # factor 1 − c·level·σ1·dt = 1 − 3.16 per step, beyond Euler's limit (|.| <= 1): the
     # slip oscillation grows until MuJoCo flags a bad acceleration and resets its data.
-    case = Case.from_specs(friction="lugre", dt=0.01, duration=5.0)
+    case = Case.from_specs(friction="lugre", output_dt=0.01, duration=5.0)
+    cart = Cart(case, physics_dt=0.01)  # compiled before: MuJoCo compiles without callbacks
+    other = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    data = mujoco.MjData(other)
     mujoco.set_mjcb_passive(sentinel)
     try:
         with pytest.raises(SimulationError, match=r"diverged.*BADQACC"):
-            simulate(case, "mujoco")
-        assert mujoco.get_mjcb_passive() is sentinel
+            cart.run()
+        seen.clear()
+        mujoco.mj_step(other, data)
+        assert seen == [id(data)]
+        assert mujoco.get_mjcb_passive() is sentinel  # put back after the run
     finally:
         mujoco.set_mjcb_passive(None)
-    assert mujoco.get_mjcb_passive() is None
 
 
-def test_two_simulators_cannot_be_mixed():
-    case = Case.from_specs(friction="soft-coulomb", dt=DT, duration=0.1)
-    a, b = CartSim(case), CartSim(case)
-    with pytest.raises(SimulationError, match="another model"), passive_callback(a):
-        mujoco.mj_step(b.model, b.data)
-    assert mujoco.get_mjcb_passive() is None
-    # Each still runs, and both give the same trajectory (nothing leaked between them).
-    np.testing.assert_array_equal(a.run().x, b.run().x)
+def test_interleaved_carts_each_get_their_own_friction():
+    # Two carts stepped alternately in one thread: MuJoCo's one global callback applies
+    # each cart's own traction to its own data, so each equals its solo run bit for bit.
+    cases = [
+        Case.from_specs(friction="soft-coulomb", output_dt=DT, duration=0.5, x_r=2.0),
+        Case.from_specs(friction="lugre", controller="slip", output_dt=DT, duration=0.5),
+    ]
+    solo = [Cart(k).run() for k in cases]
+    a, b = Cart(cases[0]), Cart(cases[1])
+    xs = [[], []]
+    for _ in range(500):
+        for cart, x in ((a, xs[0]), (b, xs[1])):
+            x.append(cart.data.qpos[cart._ix])
+            cart.closed_loop_step()
+    for i in range(2):
+        np.testing.assert_array_equal(np.array(xs[i]), solo[i].x[:500])
+
+
+def test_threads_running_and_building_carts_match_serial_runs():
+    # Four carts run in four threads while a fifth thread keeps compiling new ones (the
+    # compiler must run without a Python callback): every run equals its serial run.
+    import threading
+
+    cases = [
+        Case.from_specs(friction=f, controller="pd", x_r=x, output_dt=DT, duration=1.0)
+        for f, x in (("coulomb", 1.0), ("lugre", 2.0), ("soft-coulomb", 3.0), ("friedland", 4.0))
+    ]
+    serial = [simulate(k, "mujoco").x for k in cases]
+    got: dict[int, np.ndarray] = {}
+    errors: list[BaseException] = []
+    stop = threading.Event()
+
+    def run(i):
+        try:
+            got[i] = simulate(cases[i], "mujoco").x
+        except BaseException as e:  # reported below
+            errors.append(e)
+
+    def build():
+        while not stop.is_set():
+            Cart(cases[0])
+
+    builder = threading.Thread(target=build)
+    builder.start()
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(len(cases))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    stop.set()
+    builder.join()
+    assert not errors, errors
+    for i, x in enumerate(serial):
+        np.testing.assert_array_equal(got[i], x)
+
+
+def test_one_cart_in_two_threads_is_refused():
+    import threading
+
+    cart = Cart(Case.from_specs(output_dt=DT, duration=5.0))
+    started = threading.Event()
+    errors = []
+
+    def slow_run():
+        started.set()
+        cart.run()
+
+    t = threading.Thread(target=slow_run)
+    t.start()
+    started.wait()
+    import time
+
+    time.sleep(0.05)
+    try:
+        cart.step(0.0)
+    except RuntimeError as e:
+        errors.append(e)
+    t.join()
+    assert errors and "another thread" in str(errors[0])
 
 
 def test_non_finite_state_raises():
-    sim = CartSim(Case.from_specs(dt=DT, duration=0.1))
+    sim = Cart(Case.from_specs(output_dt=DT, duration=0.1))
     sim.data.qvel[sim._iv] = math.nan
     with pytest.raises(SimulationError, match="not finite"):
         sim.run()

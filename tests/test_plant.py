@@ -4,13 +4,14 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from mjtraction import Case, simulate
+from mjtraction import Case, Diverged, simulate
 from mjtraction.analysis import outcome
-from mjtraction.control import PDController, SlipController
+from mjtraction.closedloop import ClosedLoop
+from mjtraction.engines.analytic import integrate
 from mjtraction.friction import Coulomb, SoftCoulomb
+from mjtraction.laws import PDController, SlipController
 from mjtraction.observer import SlipObserver
 from mjtraction.params import PlantParams
-from mjtraction.plant import ClosedLoop, SimulationError
 
 
 def test_rolling_without_slipping_follows_eq13():
@@ -20,7 +21,12 @@ def test_rolling_without_slipping_follows_eq13():
     plant = PlantParams(c=2.5, g_mu_max=10.0)
     ctrl = PDController(G1=1.0, G2=1.414)
     case = Case(
-        plant=plant, friction=Coulomb(level=10.0), controller=ctrl, x_r=1.0, duration=15.0, dt=0.05
+        plant=plant,
+        friction=Coulomb(level=10.0),
+        controller=ctrl,
+        x_r=1.0,
+        duration=15.0,
+        output_dt=0.05,
     )
     traj = simulate(case)
     assert np.max(np.abs(traj.v_s)) == 0.0  # stuck exactly: the slip acceleration is 0
@@ -35,7 +41,7 @@ def test_slipping_at_full_friction_accelerates_at_g_mu_max():
     # A step of 10 asks for u = 10 > c·g·μmax: the wheel spins up and the cart accelerates
     # at exactly g·μmax (Coulomb) while v_s > 0.
     plant = PlantParams(c=1.0, g_mu_max=0.8)
-    case = Case(plant=plant, friction=Coulomb(level=0.8), x_r=10.0, duration=2.0, dt=0.01)
+    case = Case(plant=plant, friction=Coulomb(level=0.8), x_r=10.0, duration=2.0, output_dt=0.01)
     traj = simulate(case)
     slipping = traj.v_s > 1e-3
     assert slipping[1:50].all()
@@ -56,12 +62,12 @@ def test_observer_error_decays_when_its_friction_matches():
     plant = PlantParams(c=1.5)
     fr = SoftCoulomb(sharpness=5.0)
     obs = SlipObserver(friction=fr, K1=0.3, K2=1.0, c=plant.c)
-    loop = ClosedLoop(plant, fr, SlipController(u_max=5.0), obs, x_r=3.0)
-    y0 = loop.initial_state()
+    loop = ClosedLoop(fr, SlipController(u_max=5.0), obs, c=plant.c, x_r=3.0)
+    y0 = loop.y0(1)[0]
     y0[-1] = obs.w0(0.0, 0.0, v_s_hat=0.4)  # start with a wrong estimate
     t = np.linspace(0, 6, 601)
-    y = loop.integrate(t, y0)
-    e = np.abs(y[2] - loop.signals(y)["v_s_hat"])
+    y = integrate(loop, t, y0, max_step=0.01)
+    e = np.abs(y[2] - loop.drive(t, y.T)[1])
     assert e[0] == pytest.approx(0.4)
     assert np.all(np.diff(e) <= 1e-9)  # monotone up to the solver's tolerance
     assert e[-1] < 1e-6
@@ -103,7 +109,7 @@ def test_runaway_raises_instead_of_returning_garbage():
         controller=SlipController(G1=1.0, G2=0.0, G3=-5.0),
         x_r=1.0,
         duration=60.0,
-        dt=0.1,
+        output_dt=0.1,
     )
-    with pytest.raises(SimulationError, match="ran away"):
+    with pytest.raises(Diverged, match="ran away"):
         simulate(case)

@@ -15,9 +15,8 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-from mjtraction import Case
+from mjtraction import Case, Trajectory
 from mjtraction.render import RenderError, VideoSettings, frame_times, qpos_track, use_gl
-from mjtraction.sim import Trajectory
 
 ROOT = Path(__file__).resolve().parent.parent
 W, H, FPS, DURATION = 160, 96, 10, 3.0

@@ -12,7 +12,7 @@ import re
 import numpy as np
 import pytest
 
-from mjtraction import Case, simulate
+from mjtraction import Case, Trajectory, simulate
 from mjtraction.analysis import outcome
 from mjtraction.reproduce import (
     Settings,
@@ -21,7 +21,6 @@ from mjtraction.reproduce import (
     reproduce,
     settling_time,
 )
-from mjtraction.sim import Trajectory
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +63,7 @@ def test_mujoco_entries_match_independent_mujoco_runs(rep, table):
         traj = simulate(pc.case.replace(dt=0.001), "mujoco", contact="injected")
         assert f"mujoco: {outcome(traj)}" in _row(table, pc.figure, pc.claim[:30])[2]
     xc = rep.df["coulomb"].critical["mujoco"]
-    base = Case.from_specs(x_r=1.0, duration=40.0, dt=0.001)
+    base = Case.from_specs(x_r=1.0, duration=40.0, output_dt=0.001)
     assert outcome(simulate(base.replace(x_r=0.995 * xc), "mujoco")) == "converged"
     assert outcome(simulate(base.replace(x_r=1.005 * xc), "mujoco")) != "converged"
 
@@ -113,8 +112,8 @@ def test_observer_map_entries_match_independent_runs(rep):
             observer=f"soft-coulomb:scale={m.scales[i]:g},K1=0,K2=1",
             u_max=10.0,
             x_r=float(m.steps[j]),
-            duration=40.0 + 4.0 * minimum_time(m.steps[j], 1.0),
-            dt=0.02,
+            duration=math.ceil((40.0 + 4.0 * minimum_time(m.steps[j], 1.0)) / 0.02) * 0.02,
+            output_dt=0.02,
         )
         try:
             got = outcome(simulate(case))
@@ -176,7 +175,7 @@ def test_law18_map_table_brackets_match_per_case_runs(rep):
             base = Case.from_specs(
                 controller=f"pd:G1=1,G2={g2}",
                 duration=60.0,
-                dt=0.01 if engine == "analytic" else 0.001,
+                output_dt=0.01 if engine == "analytic" else 0.001,
             )
             assert outcome(simulate(base.replace(x_r=lo), engine)) == "converged"
             assert outcome(simulate(base.replace(x_r=hi), engine)) != "converged"

@@ -6,7 +6,7 @@ import pytest
 from mjtraction import Case, SimulationError, Trajectory, simulate
 from mjtraction.cli import main
 from mjtraction.params import PlantParams
-from mjtraction.spec import SpecError, make_friction, make_observer
+from mjtraction.specstrings import SpecError, make_friction, make_observer
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +79,7 @@ def test_case_validation():
     with pytest.raises(ValueError, match="x_r"):
         Case(x_r=float("nan"))
     with pytest.raises(ValueError, match="dt"):
-        Case(dt=2.0, duration=1.0)
+        Case(output_dt=2.0, duration=1.0)
 
 
 def test_cli_simulate_writes_the_contract_columns(tmp_path, capsys):

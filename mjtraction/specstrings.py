@@ -11,8 +11,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .control import CONTROLLERS, Controller
 from .friction import FRICTION_MODELS, FrictionModel
+from .laws import CONTROLLERS, Controller
 from .observer import SlipObserver
 from .params import PlantParams
 

@@ -1,0 +1,232 @@
+"""What a run is and what it returns: :class:`Case` and :class:`Trajectory`, whatever the engine.
+
+>>> from mjtraction import Case, simulate
+>>> traj = simulate(Case.from_specs(controller="slip", x_r=50.0, u_max=10.0, duration=40.0))
+>>> traj.x[-1]  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .atomic import atomic_path
+from .errors import SimulationError
+from .friction import Coulomb, FrictionModel
+from .laws import Controller, PDController
+from .observer import SlipObserver
+from .params import PlantParams, check_finite, check_positive
+from .specstrings import make_controller, make_friction, make_observer
+
+__all__ = ["Case", "Trajectory", "whole_multiple"]
+
+MAX_SAMPLES = 10_000_000
+
+
+@dataclass(frozen=True)
+class Case:
+    """Everything that defines one closed-loop run, whatever the engine.
+
+    plant: normalized plant (c, g·μmax)
+    friction: the plant's friction model (its level is the true g·μmax·scale); None (the
+        default) is Coulomb friction at the plant's g·μmax
+    controller: the drive law (eq. 18, eq. 22, an open-loop torque, or one's own)
+    observer: slip observer (24)-(25); when set, the controller uses v̂_s
+    x_r: step command [m]
+    duration: simulated time [s], a whole multiple of output_dt
+    output_dt: output sampling interval [s] (an engine's own step is an engine option:
+        the analytic solver steps adaptively, MuJoCo's physics step is ``physics_dt``)
+    control_dt: the law's sample period [s] with zero-order hold; None (default): the law
+        acts in continuous time (analytic engines) or every physics step (MuJoCo)
+    """
+
+    plant: PlantParams = field(default_factory=PlantParams)
+    friction: FrictionModel | None = None
+    controller: Controller = field(default_factory=PDController)
+    observer: SlipObserver | None = None
+    x_r: float = 1.0
+    duration: float = 30.0
+    output_dt: float = 0.01
+    control_dt: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.friction is None and isinstance(self.plant, PlantParams):
+            object.__setattr__(self, "friction", Coulomb(level=self.plant.g_mu_max))
+        for name, typ in (
+            ("plant", PlantParams),
+            ("friction", FrictionModel),
+            ("controller", Controller),
+        ):
+            if not isinstance(getattr(self, name), typ):
+                raise ValueError(f"{name} must be a {typ.__name__}, got {getattr(self, name)!r}")
+        if self.observer is not None and not isinstance(self.observer, SlipObserver):
+            raise ValueError(f"observer must be a SlipObserver or None, got {self.observer!r}")
+        object.__setattr__(self, "x_r", check_finite("x_r (step command)", self.x_r))
+        object.__setattr__(self, "duration", check_positive("duration", self.duration))
+        object.__setattr__(self, "output_dt", check_positive("output_dt", self.output_dt))
+        dt = self.output_dt
+        if dt > self.duration:
+            raise ValueError(f"output_dt ({dt:g} s) must not exceed duration ({self.duration:g} s)")
+        if self.duration / dt > MAX_SAMPLES:
+            raise ValueError(
+                f"duration/output_dt = {self.duration / dt:.3g} samples is more than "
+                f"{MAX_SAMPLES:.0e}; raise output_dt or shorten duration"
+            )
+        whole_multiple("duration", self.duration, "output_dt", dt)
+        if self.control_dt is not None:
+            object.__setattr__(self, "control_dt", check_positive("control_dt", self.control_dt))
+            if self.control_dt > self.duration:
+                raise ValueError(
+                    f"control_dt ({self.control_dt:g} s) must not exceed duration "
+                    f"({self.duration:g} s)"
+                )
+        elif self.controller.sampled:
+            raise ValueError(
+                f"controller {self.controller.name or type(self.controller).__name__} has a "
+                "state and is sampled: give control_dt [s]"
+            )
+
+    @property
+    def dt(self) -> float:
+        """Deprecated alias of :attr:`output_dt` [s]."""
+        return self.output_dt
+
+    @classmethod
+    def from_specs(
+        cls,
+        *,
+        c: float = 1.0,
+        g_mu_max: float = 1.0,
+        friction: str | FrictionModel = "coulomb",
+        controller: str | Controller = "pd",
+        observer: str | SlipObserver | None = None,
+        u_max: float | None = None,
+        x_r: float = 1.0,
+        duration: float = 30.0,
+        output_dt: float = 0.01,
+        control_dt: float | None = None,
+        dt: float | None = None,
+    ) -> Case:
+        """A case from the CLI's SPEC strings (see :mod:`mjtraction.specstrings`).
+
+        dt: deprecated alias of output_dt.
+        """
+        if dt is not None:
+            warnings.warn("Case.from_specs(dt=) is now output_dt=", DeprecationWarning, 2)
+            output_dt = dt
+        plant = PlantParams(c=c, g_mu_max=g_mu_max)
+        return cls(
+            plant=plant,
+            friction=make_friction(friction, plant.g_mu_max),
+            controller=make_controller(controller, u_max),
+            observer=make_observer(observer, plant),
+            x_r=x_r,
+            duration=duration,
+            output_dt=output_dt,
+            control_dt=control_dt,
+        )
+
+    def replace(self, **changes: Any) -> Case:
+        """A copy with some fields changed (validated again); ``dt`` means output_dt."""
+        if "dt" in changes:
+            changes["output_dt"] = changes.pop("dt")
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def n_samples(self) -> int:
+        """Number of output samples, t = 0 and t = duration included."""
+        return round(self.duration / self.output_dt) + 1
+
+    @property
+    def t(self) -> NDArray:
+        """Output sample times [s]."""
+        return np.arange(self.n_samples) * self.output_dt
+
+
+def whole_multiple(name: str, value: float, of_name: str, of: float) -> int:
+    """value / of as an int, or a ValueError naming both when it is not a whole number."""
+    ratio = value / of
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise ValueError(f"{name} ({value:g} s) must be a whole multiple of {of_name} ({of:g} s)")
+    return n
+
+
+COLUMNS = ("t", "x", "v", "v_s", "u", "f", "v_s_hat")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Sampled closed-loop signals; arrays are read-only.
+
+    t [s], x [m], v [m/s], v_s slip velocity [m/s], u drive r τ/J [m/s²],
+    f traction per unit mass g·μ [m/s²] (× m for newtons), v_s_hat observer's estimate
+    [m/s] (None without an observer).
+    """
+
+    t: NDArray
+    x: NDArray
+    v: NDArray
+    v_s: NDArray
+    u: NDArray
+    f: NDArray
+    v_s_hat: NDArray | None
+    case: Case
+    engine: str = "analytic"
+
+    def __post_init__(self) -> None:
+        n = len(self.t)
+        for name in COLUMNS:
+            a = getattr(self, name)
+            if a is None:
+                continue
+            a = np.array(a, dtype=float)
+            if a.shape != (n,):
+                raise ValueError(f"trajectory column {name} has shape {a.shape}, expected ({n},)")
+            a.flags.writeable = False
+            object.__setattr__(self, name, a)
+
+    def columns(self) -> dict[str, NDArray]:
+        """The output columns in file order (v_s_hat only with an observer)."""
+        return {k: getattr(self, k) for k in COLUMNS if getattr(self, k) is not None}
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write CSV (header row) or NPZ, whole or not at all.
+
+        Refuses a trajectory with NaN or inf: a file of garbage is worse than none.
+        """
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix not in (".csv", ".npz"):
+            raise ValueError(f"output file must end in .csv or .npz, got {path.name!r}")
+        cols = self.columns()
+        bad = [k for k, a in cols.items() if not np.all(np.isfinite(a))]
+        if bad:
+            raise SimulationError(f"refusing to write non-finite columns: {', '.join(bad)}")
+        with atomic_path(path) as tmp:
+            if suffix == ".csv":
+                data = np.column_stack(list(cols.values()))
+                np.savetxt(
+                    tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g"
+                )
+            else:
+                with open(tmp, "wb") as fh:
+                    np.savez(fh, **cols)
+        return path
+
+    @classmethod
+    def load_columns(cls, path: str | os.PathLike) -> dict[str, NDArray]:
+        """Read back the columns written by :meth:`save`."""
+        path = Path(path)
+        if path.suffix.lower() == ".npz":
+            with np.load(path) as z:
+                return {k: z[k] for k in z.files}
+        data = np.genfromtxt(path, delimiter=",", names=True)
+        return {k: np.asarray(data[k]) for k in data.dtype.names}

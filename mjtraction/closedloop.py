@@ -1,0 +1,344 @@
+"""The closed loop, composed once: friction + drive law + observer + how traction acts.
+
+Every engine runs this one definition (the analytic engines integrate :meth:`ClosedLoop.rhs`;
+the MuJoCo engines call :meth:`ClosedLoop.sample` and :meth:`ClosedLoop.traction` in their
+step loop), so a friction model, a law or an observer written once runs everywhere.
+
+Lanes first: the loop's parameters are the models of one case (``lanes=False``: floats, the
+per-step scalar path of one cart stepped from Python) or of many cases of one structure
+stacked into *lane models* (``lanes=True``: the same model classes whose differing fields
+are (N,) arrays; the models broadcast). One case is a batch of one.
+
+The reduced plant (eqs. 15-17) in the state y = [x, v, v_s, z...]:
+
+    ẋ = v,   v̇ = a,   v̇_s = c (hold − a),   hold = u / c,
+
+a = the friction's traction per unit mass (g·μ). Writing v̇_s as c (hold − a) makes a
+sticking contact (a = hold) give exactly zero slip acceleration.
+
+The drive u comes from the law either in continuous time (``control_dt`` None: u is a
+function of the state, and an observer's w is a state of the ODE) or sampled (u computed at
+t_k = k·control_dt and held; the observer's w is advanced by one Euler step of eq. (25) per
+sample). A fixed-step engine (MuJoCo) with ``control_dt`` None samples every physics step.
+
+Discrete-time stick correction (fixed-step engines): a stick term k·v_s (Coulomb,
+hysteresis) is limited to the fastest stable discrete decay, k_eff = min(k, 1/(c·dt)): the
+discrete slip update v_s ← v_s (1 − c dt k) is stable and monotone only for c dt k <= 1, and
+k_eff = 1/(c dt) zeroes the slip in one step (deadbeat sticking).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .friction import FrictionModel
+from .laws import Controller
+from .observer import SlipObserver
+
+__all__ = [
+    "RUNAWAY",
+    "ClosedLoop",
+    "saturate",
+    "stack",
+    "stick_correction",
+    "structure_key",
+]
+
+RUNAWAY = 1e8
+"""|x| [m], |v|, |v_s| [m/s] (or any state) beyond this: the closed loop diverged."""
+
+
+def saturate(u: Any, u_max: Any) -> Any:
+    """u clipped to ±u_max (None: no limit); floats stay floats, arrays stay arrays."""
+    if u_max is None:
+        return u
+    if isinstance(u, float):
+        return -u_max if u < -u_max else (u_max if u > u_max else u)
+    return np.clip(u, -u_max, u_max)
+
+
+def stick_correction(model: FrictionModel, c: Any, dt: float | None) -> Any:
+    """Δk [1/s] that turns a stick term k·v_s into k_eff·v_s, k_eff = min(k, 1/(c·dt)).
+
+    The engine adds Δk·v_s to ``hold`` (see the module doc). 0 for continuous time
+    (dt None) and for models without a stick term; broadcasts over lanes of c and k.
+    """
+    k = getattr(model, "stick_rate", None) if model.needs_hold else None
+    if dt is None or k is None:
+        return 0.0
+    if np.ndim(k) == 0 and np.ndim(c) == 0:
+        k = float(k)
+        return min(k, 1.0 / (c * dt)) - k if k > 0 else 0.0
+    k, c = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(c, dtype=float))
+    return np.where(k > 0, np.minimum(k, 1.0 / (c * dt)) - k, 0.0)
+
+
+# --------------------------------------------------------------------------- lanes
+def _structural(obj: Any) -> tuple:
+    """Fields that are not numbers: they select code, so every lane must share them."""
+    out = []
+    for f in dataclasses.fields(obj):
+        val = getattr(obj, f.name)
+        if isinstance(val, FrictionModel):
+            out.append((f.name, type(val), _structural(val)))
+        elif val is not None and not isinstance(val, int | float):
+            out.append((f.name, val))
+    return tuple(out)
+
+
+def structure_key(case: Any) -> tuple:
+    """Cases with equal keys can share one set of lane models."""
+    obs = case.observer
+    return (
+        type(case.friction),
+        _structural(case.friction),
+        type(case.controller),
+        _structural(case.controller),
+        None if obs is None else (type(obs.friction), _structural(obs)),
+        case.duration,
+        case.output_dt,
+        case.control_dt,
+    )
+
+
+def stack(objs: Sequence[Any]) -> Any:
+    """One instance of the objects' common dataclass whose differing fields are (N,) arrays.
+
+    Built without __post_init__: every object was validated when it was made. ``None`` in
+    u_max (no saturation) becomes inf so that mixed lanes still clip correctly; fields that
+    are not numbers must be equal in every lane (:func:`structure_key`).
+    """
+    cls = type(objs[0])
+    out = object.__new__(cls)
+    for f in dataclasses.fields(cls):
+        vals = [getattr(o, f.name) for o in objs]
+        if isinstance(vals[0], FrictionModel):
+            value = stack(vals)
+        elif f.name == "u_max":
+            arr = np.array([math.inf if v is None else v for v in vals], dtype=float)
+            value = None if all(v is None for v in vals) else _scalar_or_array(arr)
+        elif not isinstance(vals[0], int | float):
+            if any(v != vals[0] for v in vals):
+                raise ValueError(f"{cls.__name__}.{f.name} differs between lanes")
+            value = vals[0]
+        else:
+            value = _scalar_or_array(np.asarray(vals, dtype=float))
+        object.__setattr__(out, f.name, value)
+    return out
+
+
+def _scalar_or_array(arr: NDArray) -> float | NDArray:
+    return float(arr[0]) if np.all(arr == arr[0]) else arr
+
+
+# --------------------------------------------------------------------------- the loop
+@dataclass(frozen=True)
+class ClosedLoop:
+    """Friction, law and observer of one case (``lanes`` False) or of N lanes (True).
+
+    c: the plant's inertia ratio as the engine integrates it [-] (float or (N,))
+    x_r: step command [m] (float or (N,))
+    control_dt: the law's sample period [s], None for continuous time
+    physics_dt: a fixed-step engine's time step [s] (stick correction, and the sample
+        period when control_dt is None); None for the analytic engines
+    lanes: True when the models are lane models and the signals (N,) arrays
+    """
+
+    friction: FrictionModel
+    controller: Controller
+    observer: SlipObserver | None
+    c: Any
+    x_r: Any
+    control_dt: float | None = None
+    physics_dt: float | None = None
+    lanes: bool = False
+
+    def __post_init__(self) -> None:
+        if self.controller.sampled and self.control_dt is None:
+            raise ValueError(
+                f"controller {self.controller.name or type(self.controller).__name__} has a "
+                "state and is sampled: set the case's control_dt [s]"
+            )
+        fr, obs = self.friction, self.observer
+        if self.lanes:
+
+            def force(vs, z, v, hold):
+                return fr.force(vs, z, v=v, hold=hold)
+
+            def advance(vs, z, dt):
+                return fr.advance(vs, z, dt)
+
+            def obs_force(vs, z, v, hold):
+                return obs.friction.force(vs, v=v, hold=hold)
+
+            f, adv, of = force, (advance if fr.n_states else None), obs_force
+        else:
+            f, adv = fr.scalar_force(), fr.scalar_advance()
+            of = None if obs is None else obs.friction.scalar_force()
+        set_ = object.__setattr__
+        set_(self, "_force", f)
+        set_(self, "_advance", adv)
+        set_(self, "_obs_force", of)
+        set_(self, "dk", stick_correction(fr, self.c, self.physics_dt))
+        dt = self.sample_dt
+        set_(
+            self,
+            "obs_dk",
+            0.0 if obs is None else stick_correction(obs.friction, obs.c + obs.K2, dt),
+        )
+
+    @classmethod
+    def of_cases(
+        cls,
+        cases: Sequence[Any],
+        *,
+        c: Any = None,
+        physics_dt: float | None = None,
+        lanes: bool = True,
+    ) -> ClosedLoop:
+        """The loop of cases of one structure (``lanes=False``: exactly one case).
+
+        c: the inertia ratio the engine integrates (default: the cases' plant c)
+        """
+        cases = list(cases)
+        if len({structure_key(k) for k in cases}) != 1:
+            raise ValueError("ClosedLoop.of_cases needs cases of one structure")
+        if not lanes:
+            if len(cases) != 1:
+                raise ValueError("a scalar closed loop is one case")
+            k = cases[0]
+            return cls(
+                k.friction,
+                k.controller,
+                k.observer,
+                float(k.plant.c if c is None else c),
+                float(k.x_r),
+                k.control_dt,
+                physics_dt,
+                lanes=False,
+            )
+        obs = [k.observer for k in cases]
+        return cls(
+            stack([k.friction for k in cases]),
+            stack([k.controller for k in cases]),
+            None if obs[0] is None else stack(obs),
+            np.array([k.plant.c for k in cases]) if c is None else np.asarray(c, dtype=float),
+            np.array([k.x_r for k in cases], dtype=float),
+            cases[0].control_dt,
+            physics_dt,
+            lanes=True,
+        )
+
+    # -- sizes and initial states -----------------------------------------------------
+    @property
+    def n_z(self) -> int:
+        return self.friction.n_states
+
+    @property
+    def sample_dt(self) -> float | None:
+        """The period of :meth:`sample` [s] (None: continuous time)."""
+        return self.control_dt if self.control_dt is not None else self.physics_dt
+
+    @property
+    def continuous(self) -> bool:
+        """True when u is a function of the state (no sampling at all)."""
+        return self.sample_dt is None
+
+    def z0(self, n: int | None = None) -> Any:
+        """The friction state at rest: scalar form for one lane, (n, n_z) for lanes."""
+        if n is None:
+            return self.friction.scalar_z0()
+        return self.friction.z0((n,))
+
+    def q0(self, n: int | None = None) -> Any:
+        """The law's initial state ((n_states,) or (n, n_states))."""
+        return self.controller.initial_state(() if n is None else (n,))
+
+    def w0(self, x: Any = 0.0, v: Any = 0.0) -> Any:
+        """The observer state that believes there is no slip (NaN without an observer)."""
+        if self.observer is None:
+            return math.nan
+        w = self.observer.w0(x, v)
+        return float(w) if np.ndim(w) == 0 else w
+
+    # -- the pieces every engine calls --------------------------------------------------
+    def traction(self, v_s: Any, z: Any, v: Any, hold: Any) -> Any:
+        """Traction per unit mass a [m/s²] on the plant (stick correction included)."""
+        return self._force(v_s, z, v, hold + self.dk * v_s)
+
+    def advance(self, v_s: Any, z: Any) -> Any:
+        """The friction state one physics step later (fixed-step engines)."""
+        return self._advance(v_s, z, self.physics_dt)
+
+    def sample(self, t: Any, x: Any, v: Any, v_s: Any, q: Any, w: Any) -> tuple:
+        """One sample of the law (and observer) at time t [s]: (u, q, w, v̂_s).
+
+        u [m/s²] is saturated; the observer's w [m/s] advances by one Euler step of eq. (25)
+        over the sample period; v̂_s is NaN without an observer. The law sees v̂_s when there
+        is an observer, the true v_s when it uses slip, and 0 otherwise.
+        """
+        ctrl, obs = self.controller, self.observer
+        if obs is None:
+            u, q = ctrl.update(t, self.x_r, x, v, v_s if ctrl.uses_slip else 0.0, q, self.sample_dt)
+            return saturate(u, ctrl.u_max), q, w, math.nan
+        vh = obs.estimate(x, v, w)
+        u, q = ctrl.update(t, self.x_r, x, v, vh, q, self.sample_dt)
+        u = saturate(u, ctrl.u_max)
+        a_hat = self._obs_force(vh, 0.0, v, u / obs.c + self.obs_dk * vh)
+        return u, q, w + self.sample_dt * obs.rate(v, u, a_hat), vh
+
+    # -- the analytic engines' ODE --------------------------------------------------------
+    @property
+    def n_y(self) -> int:
+        """Length of the analytic state y: x, v, v_s, z..., and w in continuous time."""
+        return 3 + self.n_z + (1 if self.observer is not None and self.continuous else 0)
+
+    def y0(self, n: int = 1) -> NDArray:
+        """Analytic state at rest, (n, n_y): unloaded friction, the observer seeing no slip."""
+        y = np.zeros((n, self.n_y))
+        if self.n_z:
+            y[:, 3 : 3 + self.n_z] = self.friction.z0((n,))
+        if self.n_y > 3 + self.n_z:
+            y[:, -1] = self.observer.w0(y[:, 0], y[:, 1])
+        return y
+
+    def drive(self, t: Any, y: NDArray) -> tuple[Any, Any]:
+        """Continuous-time (u, v̂_s) at states y (N, n_y): the law evaluated on the state."""
+        x, v, vs = y[:, 0], y[:, 1], y[:, 2]
+        ctrl, obs = self.controller, self.observer
+        if obs is not None:
+            vh = obs.estimate(x, v, y[:, -1])
+            u, _ = ctrl.update(t, self.x_r, x, v, vh, None, None)
+        else:
+            vh = None
+            u, _ = ctrl.update(t, self.x_r, x, v, vs if ctrl.uses_slip else 0.0, None, None)
+        return np.broadcast_to(saturate(u, ctrl.u_max), x.shape), vh
+
+    def rhs(self, t: Any, y: NDArray, u: Any = None) -> NDArray:
+        """dy/dt at states y (N, n_y); u: the held drive (sampled), None: continuous."""
+        if u is None:
+            u, _ = self.drive(t, y)
+        v, vs = y[:, 1], y[:, 2]
+        hold = u / self.c
+        z = y[:, 3 : 3 + self.n_z] if self.n_z else None
+        a = self.friction.force(vs, z, v=v, hold=hold)
+        dy = np.empty_like(y)
+        dy[:, 0] = v
+        dy[:, 1] = a
+        dy[:, 2] = self.c * (hold - a)
+        if self.n_z:
+            dy[:, 3 : 3 + self.n_z] = self.friction.dz(vs, z)
+        if self.n_y > 3 + self.n_z:
+            dy[:, -1] = self.observer.dw(y[:, 0], v, y[:, -1], u)
+        return dy
+
+    def stiff_columns(self) -> list[int]:
+        """States whose own rates can be stiff: v_s, the friction state, the observer's w."""
+        return list(range(2, self.n_y))

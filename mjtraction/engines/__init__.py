@@ -1,0 +1,129 @@
+"""The engines behind one interface: a registry of engines with their defaults.
+
+>>> from mjtraction.engines import ENGINES, simulate, simulate_batch
+>>> sorted(ENGINES)
+['analytic', 'mujoco']
+
+Every engine runs the one closed loop of :mod:`mjtraction.closedloop`:
+
+- ``analytic``: the reduced model (15)-(17); per case with SciPy
+  (:mod:`.analytic`), batched with a fixed-step Rosenbrock method (:mod:`.analytic_batch`).
+- ``mujoco``: the MJCF cart; per case a step-level :class:`~.cart.Cart` with the passive
+  callback (:mod:`.cart`), batched in ``mujoco.batch`` with ``qfrc_applied``
+  (:mod:`.cart_batch`).
+
+Times: ``case.output_dt`` is the output sampling interval on every engine; the analytic
+solver steps adaptively (``max_step``), MuJoCo steps ``physics_dt`` (an engine option).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ..case import Case, Trajectory
+from .batching import BatchResult
+
+__all__ = ["ENGINES", "Engine", "simulate", "simulate_batch"]
+
+
+@dataclass(frozen=True)
+class Engine:
+    """One engine: its per-case and batched entry points and their options.
+
+    output_dt: the output interval [s] the CLI uses by default on this engine
+    options, batch_options: the keyword options each entry point accepts
+    """
+
+    name: str
+    description: str
+    output_dt: float
+    options: tuple[str, ...]
+    batch_options: tuple[str, ...]
+    run: Callable[..., Trajectory]
+    run_batch: Callable[..., BatchResult]
+
+
+def _analytic(case: Case, **options: Any) -> Trajectory:
+    from .analytic import simulate_analytic
+
+    return simulate_analytic(case, **options)
+
+
+def _analytic_batch(cases: Sequence[Case], **options: Any) -> BatchResult:
+    from .analytic_batch import simulate_batch as run
+
+    return run(cases, **options)
+
+
+def _mujoco(case: Case, **options: Any) -> Trajectory:
+    from .cart import simulate_mujoco
+
+    return simulate_mujoco(case, **options)
+
+
+def _mujoco_batch(cases: Sequence[Case], **options: Any) -> BatchResult:
+    from .cart_batch import simulate_batch_mujoco
+
+    return simulate_batch_mujoco(cases, **options)
+
+
+ENGINES: dict[str, Engine] = {
+    e.name: e
+    for e in (
+        Engine(
+            "analytic",
+            "the reduced model (15)-(17), SciPy per case, Rosenbrock batches",
+            0.01,
+            ("method", "rtol", "atol", "max_step"),
+            ("max_step", "bound"),
+            _analytic,
+            _analytic_batch,
+        ),
+        Engine(
+            "mujoco",
+            "the MJCF cart in MuJoCo, passive callback per case, mujoco.batch batches",
+            0.001,
+            ("contact", "physics_dt", "physical", "integrator", "native", "control_dt"),
+            ("nthread", "physics_dt", "integrator", "bound", "control_dt"),
+            _mujoco,
+            _mujoco_batch,
+        ),
+    )
+}
+
+
+def _engine(name: str) -> Engine:
+    if name not in ENGINES:
+        raise ValueError(f"unknown engine {name!r}; allowed: {', '.join(ENGINES)}")
+    return ENGINES[name]
+
+
+def _check_options(engine: Engine, given: dict, allowed: tuple[str, ...], what: str) -> None:
+    unknown = sorted(set(given) - set(allowed))
+    if unknown:
+        raise ValueError(
+            f"unknown option(s) {', '.join(unknown)} for the {engine.name} engine's {what}; "
+            f"allowed: {', '.join(allowed)}"
+        )
+
+
+def simulate(case: Case, engine: str = "analytic", **options: Any) -> Trajectory:
+    """Run ``case`` on ``engine`` ('analytic' or 'mujoco') and return its trajectory.
+
+    options go to the engine: for 'analytic', solve_ivp's method, rtol, atol, max_step;
+    for 'mujoco', those of :class:`mjtraction.engines.cart.Cart` (contact, physics_dt, ...).
+    """
+    if not isinstance(case, Case):
+        raise TypeError(f"case must be a Case, got {type(case).__name__}")
+    e = _engine(engine)
+    _check_options(e, options, e.options, "simulate")
+    return e.run(case, **options)
+
+
+def simulate_batch(cases: Sequence[Case], engine: str = "analytic", **options: Any) -> BatchResult:
+    """Run many cases together on ``engine``: one lane per case (see each engine's module)."""
+    e = _engine(engine)
+    _check_options(e, options, e.batch_options, "simulate_batch")
+    return e.run_batch(cases, **options)

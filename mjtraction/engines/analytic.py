@@ -1,0 +1,170 @@
+"""The analytic engine, one case: the reduced model (15)-(17) in closed loop, with SciPy.
+
+The closed loop is :class:`mjtraction.closedloop.ClosedLoop` (one lane). In continuous time
+(``case.control_dt`` None) the whole loop, observer included, is one ODE integrated over the
+run. Sampled (``control_dt`` set), the law and the observer are evaluated at t_k = k·control_dt
+and u is held while the plant and its friction state are integrated from t_k to t_k+1 (an
+exact zero-order hold; one solve_ivp call per sample period, so a fine control_dt is slow:
+the batched engine :mod:`mjtraction.engines.analytic_batch` is the fast way to run many).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from ..case import Case, Trajectory
+from ..closedloop import RUNAWAY, ClosedLoop
+from ..errors import Diverged, SimulationError
+from ..params import PlantParams
+
+__all__ = ["integrate", "rolling_acceleration", "simulate_analytic"]
+
+OPTIONS = ("method", "rtol", "atol", "max_step")
+
+
+def rolling_acceleration(u: float, plant: PlantParams) -> float:
+    """Cart acceleration [m/s²] rolling without slipping, eq. (13): v̇ = u / c."""
+    return u / plant.c
+
+
+def integrate(
+    loop: ClosedLoop,
+    t_eval: NDArray,
+    y0: NDArray | None = None,
+    u: float | None = None,
+    *,
+    method: str = "LSODA",
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_step: float = np.inf,
+    t0: float | None = None,
+) -> NDArray:
+    """States (n_y, len(t_eval)) of a one-lane loop from y0 (default: at rest) at t0
+    (default t_eval[0]) to t_eval[-1]; u: the held drive [m/s²] (None: continuous time)."""
+    t_eval = np.asarray(t_eval, dtype=float)
+    y0 = loop.y0(1)[0] if y0 is None else np.asarray(y0, dtype=float)
+    t0 = float(t_eval[0]) if t0 is None else t0
+
+    def rhs(t: float, y: NDArray) -> NDArray:
+        return loop.rhs(t, y[None, :], u)[0]
+
+    def runaway(t: float, y: NDArray) -> float:
+        return RUNAWAY - np.max(np.abs(y))
+
+    runaway.terminal = True
+    sol = solve_ivp(
+        rhs,
+        (t0, t_eval[-1]),
+        y0,
+        method=method,
+        t_eval=t_eval,
+        rtol=rtol,
+        atol=atol,
+        max_step=max_step,
+        events=runaway,
+    )
+    if sol.status == 1:
+        t_run = float(sol.t_events[0][0])
+        raise Diverged(
+            f"state ran away past {RUNAWAY:g} at t = {t_run:.4g} s: the closed loop diverged",
+            t_run,
+        )
+    if sol.status != 0:
+        raise SimulationError(f"solve_ivp ({method}) failed: {sol.message}")
+    if not np.all(np.isfinite(sol.y)):
+        raise Diverged("the analytic simulation produced NaN or inf")
+    return sol.y
+
+
+def simulate_analytic(
+    case: Case,
+    *,
+    method: str = "LSODA",
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_step: float | None = None,
+) -> Trajectory:
+    """Run ``case`` on the reduced model with ``scipy.integrate.solve_ivp``.
+
+    method, rtol, atol: solve_ivp's. LSODA switches to a stiff (BDF) method where the
+    friction is stiff (LuGre, sharp soft Coulomb, the observer) and back.
+    max_step [s]: defaults to the output interval (and the sample period when sampled), so
+    the solver cannot step over a narrow stick band.
+    Raises Diverged when a state passes the runaway bound, SimulationError on solver failure.
+    """
+    loop = ClosedLoop.of_cases([case], lanes=True)
+    t = case.t
+    step = case.output_dt if case.control_dt is None else min(case.output_dt, case.control_dt)
+    opts: dict[str, Any] = dict(
+        method=method, rtol=rtol, atol=atol, max_step=step if max_step is None else max_step
+    )
+    y0 = loop.y0(1)[0]
+    if case.control_dt is None:
+        y = integrate(loop, t, y0, None, **opts)
+        u, vh = loop.drive(t, y.T)
+        u = np.asarray(u, dtype=float)
+    else:
+        y, u, vh = _sampled(loop, case, t, y0, opts)
+    hold = u / loop.c
+    z = y[3 : 3 + loop.n_z].T if loop.n_z else None
+    f = loop.friction.force(y[2], z, v=y[1], hold=hold)
+    return Trajectory(
+        t=t,
+        x=y[0],
+        v=y[1],
+        v_s=y[2],
+        u=u,
+        f=f,
+        v_s_hat=None if case.observer is None else vh,
+        case=case,
+        engine="analytic",
+    )
+
+
+def _sampled(
+    loop: ClosedLoop, case: Case, t: NDArray, y0: NDArray, opts: dict
+) -> tuple[NDArray, NDArray, NDArray]:
+    """The zero-order-hold run: states at t, and the held u and v̂_s at each output time.
+
+    The output at t_i carries the u of sample k = floor(t_i / control_dt): a sample at an
+    output time is taken on the state at that time, as the fixed-step engines do.
+    """
+    dtc, T, tol = case.control_dt, case.duration, 1e-9
+    n = len(t)
+    y = np.empty((loop.n_y, n))
+    u_out = np.empty(n)
+    vh_out = np.full(n, np.nan)
+    q, w = loop.q0(1), loop.w0(np.zeros(1), np.zeros(1))
+    yk, i = y0, 0
+
+    def record(j: int, state: NDArray, u: float, vh: Any) -> None:
+        y[:, j] = state
+        u_out[j] = u
+        vh_out[j] = float(np.reshape(vh, -1)[0])
+
+    last = math.floor(T / dtc + tol)
+    for k in range(last + 1):
+        tk = k * dtc
+        u, q, w, vh = loop.sample(np.full(1, tk), yk[None, 0], yk[None, 1], yk[None, 2], q, w)
+        uk = float(np.reshape(u, -1)[0])
+        while i < n and t[i] <= tk + tol * max(1.0, tk):
+            record(i, yk, uk, vh)
+            i += 1
+        t_next = min((k + 1) * dtc, T)
+        if t_next <= tk + tol * max(1.0, tk):
+            break
+        inner = [j for j in range(i, n) if t[j] < t_next - tol * max(1.0, t_next)]
+        ys = integrate(loop, np.array([*t[inner], t_next]), yk, uk, t0=tk, **opts)
+        for col, j in enumerate(inner):
+            record(j, ys[:, col], uk, vh)
+        i += len(inner)
+        yk = ys[:, -1]
+        if k == last and i < n:  # the end falls between two samples
+            record(i, yk, uk, vh)
+            i += 1
+    return y, u_out, vh_out

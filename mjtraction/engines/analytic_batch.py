@@ -1,0 +1,193 @@
+"""Batched analytic engine: many cases of eqs. (15)-(17) advance together, one lane per case.
+
+Cases are grouped by structure (:func:`mjtraction.closedloop.structure_key`: the model
+classes, duration, output_dt, control_dt); within a group every parameter may differ from
+lane to lane. A group is simulated by one :class:`~mjtraction.closedloop.ClosedLoop` of lane
+models, the same closed loop and equations the per-case SciPy engine
+(:mod:`mjtraction.engines.analytic`) integrates. With ``control_dt`` set, the law and the
+observer are sampled at t_k = k·control_dt (held between), as on every engine.
+
+Integrator: ROS2, the two-stage Rosenbrock W-method of Verwer, Spee, Blom & Hundsdorfer
+(1999, SIAM J. Sci. Comput. 20(4)), γ = 1 + 1/√2:
+
+    (I − γ h J) k1 = F(y_n)
+    (I − γ h J) k2 = F(y_n + h k1) − 2 k1
+    y_{n+1} = y_n + (3/2) h k1 + (1/2) h k2
+
+Why this one: the plant is stiff only in a few lane-local states (the slip velocity under a
+sticking or sharp friction law, a LuGre bristle state, the observer's w), and ROS2 is second
+order for *any* matrix J (a W-method), L-stable when J is the exact Jacobian. So J is a
+per-lane finite-difference Jacobian over those stiff columns only (v_s, friction state,
+observer state), the x and v columns are treated explicitly (their rates are the gains
+G1, G2 ~ 1/s), and each step costs three to five right-hand-side evaluations on all lanes
+and one batched small-matrix inverse, with no Newton iteration and no step-size control to
+serialize the lanes. At the friction laws' kinks (Coulomb's stick/slip switch, saturation
+of u) every one-step method drops to first order; the step is therefore fixed by
+``max_step`` and accuracy against LSODA is stated in the tests and docs/sweeps.md.
+
+A lane whose state leaves ``bound`` or stops being finite is a runaway: it is frozen, its
+samples after that time are NaN, and :attr:`BatchResult.runaway_time` records when; the
+per-case engine raises SimulationError in the same situation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..case import Case
+from ..closedloop import RUNAWAY, ClosedLoop
+from .batching import SIGNALS, BatchResult, check_batch, run_grouped
+
+__all__ = ["ros2_step", "simulate_batch"]
+
+GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+
+
+def ros2_step(loop: ClosedLoop, t: float, y: NDArray, h: float, u: NDArray | None) -> NDArray:
+    """One ROS2 step of size h [s] for every lane (see module doc); u: the held drive or None.
+
+    J has nonzero columns only for the stiff states s, so I − γhJ is block triangular:
+    the stiff block (I − γh J_ss), at most 3 × 3, is inverted in closed form lane by
+    lane, and the x, v rows follow by substitution, k_xv = F_xv + γh J_xv,s k_s.
+    """
+    f0 = loop.rhs(t, y, u)
+    cols = loop.stiff_columns()
+    jac = np.empty((y.shape[0], y.shape[1], len(cols)))  # ∂F/∂y_s, lanes first
+    for m, j in enumerate(cols):
+        delta = 1e-7 * np.maximum(1.0, np.abs(y[:, j]))
+        yp = y.copy()
+        yp[:, j] += delta
+        jac[:, :, m] = (loop.rhs(t, yp, u) - f0) / delta[:, None]
+    gh = GAMMA * h
+    w_ss = _inverse(np.eye(len(cols)) - gh * jac[:, cols, :])
+    j_xs = gh * jac[:, :2, :]
+
+    def solve(rhs: NDArray) -> NDArray:
+        k = np.empty_like(rhs)
+        k_s = np.einsum("lij,lj->li", w_ss, rhs[:, cols])
+        k[:, cols] = k_s
+        k[:, :2] = rhs[:, :2] + np.einsum("lij,lj->li", j_xs, k_s)
+        return k
+
+    k1 = solve(f0)
+    k2 = solve(loop.rhs(t + h, y + h * k1, u) - 2.0 * k1)
+    return y + 1.5 * h * k1 + 0.5 * h * k2
+
+
+def _inverse(a: NDArray) -> NDArray:
+    """Inverses of a stack of k × k matrices (L, k, k): closed form for k <= 3.
+
+    LAPACK's batched inverse costs about a microsecond per tiny matrix in call overhead;
+    the adjugate formula is a few vector operations over all lanes.
+    """
+    k = a.shape[-1]
+    if k == 1:
+        return 1.0 / a
+    if k == 2:
+        det = a[:, 0, 0] * a[:, 1, 1] - a[:, 0, 1] * a[:, 1, 0]
+        adj = np.stack(
+            [np.stack([a[:, 1, 1], -a[:, 0, 1]], -1), np.stack([-a[:, 1, 0], a[:, 0, 0]], -1)], -2
+        )
+        return adj / det[:, None, None]
+    if k == 3:
+        c = np.cross(a[:, 1], a[:, 2]), np.cross(a[:, 2], a[:, 0]), np.cross(a[:, 0], a[:, 1])
+        adj = np.stack(c, axis=-1)  # columns are the cofactor rows
+        det = np.einsum("li,li->l", a[:, 0], c[0])
+        return adj / det[:, None, None]
+    return np.linalg.inv(a)
+
+
+def _step_size(case: Case, max_step: float) -> tuple[float, int, int | None]:
+    """(h, steps per output, steps per sample or None): h divides both intervals."""
+    base = case.output_dt if case.control_dt is None else min(case.output_dt, case.control_dt)
+    h = base / max(1, math.ceil(base / max_step - 1e-9))
+    per_out = round(case.output_dt / h)
+    per_ctrl = None if case.control_dt is None else round(case.control_dt / h)
+    for name, dt, k in (
+        ("output_dt", case.output_dt, per_out),
+        ("control_dt", case.control_dt, per_ctrl),
+    ):
+        if k is not None and abs(k * h - dt) > 1e-9 * dt:
+            raise ValueError(
+                f"the batched analytic engine needs output_dt ({case.output_dt:g} s) and "
+                f"control_dt ({case.control_dt:g} s) to be whole multiples of one step; "
+                f"{name} is not a multiple of {h:g} s"
+            )
+    return h, per_out, per_ctrl
+
+
+def _simulate_group(cases: Sequence[Case], max_step: float, bound: float) -> dict[str, NDArray]:
+    loop = ClosedLoop.of_cases(cases)
+    t = cases[0].t
+    h, per_out, per_ctrl = _step_size(cases[0], max_step)
+    n_lanes, n_t = len(cases), len(t)
+    out = {k: np.full((n_lanes, n_t), np.nan) for k in SIGNALS}
+    runaway = np.full(n_lanes, np.nan)
+    alive = np.ones(n_lanes, dtype=bool)
+    y = loop.y0(n_lanes)
+    q, w = loop.q0(n_lanes), loop.w0(np.zeros(n_lanes), np.zeros(n_lanes))
+    u = vh = None
+
+    def record(i: int) -> None:
+        if u is None:
+            uu, vv = loop.drive(t[i], y)
+        else:
+            uu, vv = u, vh
+        z = y[:, 3 : 3 + loop.n_z] if loop.n_z else None
+        f = loop.friction.force(y[:, 2], z, v=y[:, 1], hold=uu / loop.c)
+        for k, val in (
+            ("x", y[:, 0]),
+            ("v", y[:, 1]),
+            ("v_s", y[:, 2]),
+            ("u", uu),
+            ("f", f),
+            ("v_s_hat", vv),
+        ):
+            if val is not None:
+                out[k][alive, i] = np.broadcast_to(val, (n_lanes,))[alive]
+
+    n_steps = (n_t - 1) * per_out
+    for s in range(n_steps + 1):
+        ts = s * h
+        if per_ctrl is not None and s % per_ctrl == 0:
+            u, q, w, vh = loop.sample(ts, y[:, 0], y[:, 1], y[:, 2], q, w)
+            u = np.broadcast_to(u, (n_lanes,))
+            if loop.observer is None:
+                vh = None
+        if s % per_out == 0:
+            record(s // per_out)
+        if s == n_steps:
+            break
+        y_new = ros2_step(loop, ts, y, h, u)
+        bad = alive & ~(
+            np.all(np.isfinite(y_new), axis=1) & (np.max(np.abs(y_new), axis=1) <= bound)
+        )
+        if bad.any():
+            runaway[bad] = t[min(n_t - 1, s // per_out + 1)]
+            alive &= ~bad
+        y = np.where(alive[:, None], y_new, y)
+    out["runaway_time"] = runaway
+    out["t"] = t
+    return out
+
+
+def simulate_batch(
+    cases: Sequence[Case], *, max_step: float = 0.01, bound: float = RUNAWAY
+) -> BatchResult:
+    """Simulate many cases of the analytic model together (ROS2, fixed step).
+
+    cases: all must share duration [s], output_dt [s] and control_dt [s].
+    max_step: largest integration step [s]; each output interval (or sample period, if
+        shorter) is split into equal steps no longer than this.
+    bound: a state past this magnitude is a runaway (the lane is frozen, NaN after).
+    """
+    cases = check_batch(cases, "simulate_batch")
+    if not (math.isfinite(max_step) and max_step > 0):
+        raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
+    return run_grouped(
+        cases, lambda group: _simulate_group(group, max_step, bound), engine="analytic-batch"
+    )

@@ -1,0 +1,121 @@
+"""MuJoCo's passive-force callback, shared safely by every cart in the process.
+
+``mujoco.set_mjcb_passive`` is process-global: one function for every model and data. So
+mjtraction installs one *dispatcher* that looks the MjData it is called with up in a
+registry of live carts and calls that cart's own traction function; data it does not know
+(another library's) go to the callback that was installed before, if any. Two carts stepped
+in two threads therefore each get their own friction, and a cart's friction never lands on
+another model.
+
+The dispatcher is installed only while some cart is stepping (inside :func:`shared`), and
+the previous callback is put back when the last one stops: two things must not run while a
+Python callback is installed, compiling a model (the compiler calls mj_forward on a model
+that has no Python wrapper yet, and the bindings raise) and ``mujoco.batch`` (its C threads
+cannot call Python). mjtraction runs both inside :func:`exclusive`, which waits until no cart
+is inside a step, so the two never overlap: concurrent use is correct (or waits), never
+silently wrong. (Code of one's own that compiles a model in one thread while a cart steps in
+another gets MuJoCo's error, not a wrong result.) An ``mj_step`` of a cart's data outside
+:meth:`Cart.step` gets no traction: step carts through their own methods.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import weakref
+from collections.abc import Iterator
+from typing import Any
+
+import mujoco
+
+__all__ = ["exclusive", "register", "shared", "unregister"]
+
+_cond = threading.Condition(threading.Lock())
+_readers = 0  # threads inside shared()
+_writer = False  # a thread inside exclusive()
+_registry: dict[int, weakref.ref] = {}  # id(MjData) -> weak reference to its cart
+_foreign: Any = None  # a callback someone else installed before ours
+
+
+def _dispatch(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    ref = _registry.get(id(d))
+    cart = None if ref is None else ref()
+    if cart is not None:
+        cart.passive()
+    elif _foreign is not None:
+        _foreign(m, d)
+
+
+def _install() -> None:
+    """Make the dispatcher MuJoCo's callback, keeping the one before (caller holds _cond)."""
+    global _foreign
+    current = mujoco.get_mjcb_passive()
+    if current is not _dispatch:
+        _foreign = current
+        mujoco.set_mjcb_passive(_dispatch)
+
+
+def _uninstall() -> None:
+    """Put back the callback from before (caller holds _cond, no reader left)."""
+    global _foreign
+    if mujoco.get_mjcb_passive() is _dispatch:
+        mujoco.set_mjcb_passive(_foreign)
+    _foreign = None
+
+
+def register(cart: Any) -> None:
+    """Route the callback for ``cart.data`` to ``cart.passive()`` while the cart lives."""
+    key = id(cart.data)
+    with _cond:
+        _registry[key] = weakref.ref(cart)
+    weakref.finalize(cart, unregister, key)
+
+
+def unregister(key: int) -> None:
+    """Forget the cart whose MjData had id ``key``."""
+    with _cond:
+        _registry.pop(key, None)
+
+
+def installed() -> bool:
+    """True when MuJoCo's passive callback is mjtraction's dispatcher."""
+    return mujoco.get_mjcb_passive() is _dispatch
+
+
+@contextlib.contextmanager
+def shared() -> Iterator[None]:
+    """Steps of registered carts: the dispatcher is installed for the block."""
+    global _readers
+    with _cond:
+        while _writer:
+            _cond.wait()
+        if _readers == 0:
+            _install()
+        _readers += 1
+    try:
+        yield
+    finally:
+        with _cond:
+            _readers -= 1
+            if _readers == 0:
+                _uninstall()
+                _cond.notify_all()
+
+
+@contextlib.contextmanager
+def exclusive() -> Iterator[None]:
+    """No Python callback for the block (compiling, mujoco.batch); waits for running steps."""
+    global _writer
+    with _cond:
+        while _writer or _readers:
+            _cond.wait()
+        _writer = True
+        previous = mujoco.get_mjcb_passive()
+        mujoco.set_mjcb_passive(None)
+    try:
+        yield
+    finally:
+        with _cond:
+            mujoco.set_mjcb_passive(previous)
+            _writer = False
+            _cond.notify_all()

@@ -1,0 +1,396 @@
+"""The MuJoCo engine, one cart: a step-level :class:`Cart` and the closed loop run on it.
+
+``Cart(case)`` compiles the MJCF cart for the case (:mod:`mjtraction.engines.cartmodel`),
+settles it into its soft contacts and stores that pose as the model's ``home`` keyframe.
+Then:
+
+- ``reset()`` and ``step(torque)`` drive it from your own loop: one physics step with the
+  drive torque τ [N m] (clamped to the motor's ``ctrlrange``), returning the named
+  observations of the MJCF's sensors (``cart_pos`` [m], ``cart_vel`` [m/s], ``axle_vel``
+  [rad/s], ``drive_torque`` [N m]) at the new state;
+- ``closed_loop_step()`` is one physics step of the case's own closed loop (law, observer,
+  at the case's ``control_dt``), and ``run()`` is the whole case, logged as a
+  :class:`~mjtraction.case.Trajectory` every ``output_dt``.
+
+Traction (contact ``"injected"``): the case's friction model acts through MuJoCo's passive
+callback (:mod:`mjtraction.engines.callback` dispatches it to this cart's data only), +m·a on
+the slide joint and −r·m·a on the axle, from the state at the start of the step. A dynamic
+model's state z advances once per physics step, after mj_step, with the slip velocity the
+callback saw (exact for frozen slip). The callback is a pure function of (qvel, z, hold):
+extra mj_forward calls (rendering, RK4 stages) recompute the same force and change nothing.
+
+Discrete-time details (each matters for agreement with the analytic engine):
+
+- MuJoCo's Euler step is semi-implicit: v_{k+1} = v_k + dt·v̇(q_k, v_k), so the slip obeys
+  v_s,k+1 = v_s,k + dt·(u_k − c·a_k) exactly, with a_k computed from the state at step k.
+- ``needs_hold`` models get hold = u/c with the model's c (u = τ·r/J of the applied torque)
+  and the discrete stick correction of :mod:`mjtraction.closedloop`.
+
+Everything that evolves (MuJoCo's state, z, the law's state, the observer's w, the held u)
+is in :meth:`Cart.get_state`; :meth:`Cart.set_state` continues bit-identically.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from ..case import Case, Trajectory, whole_multiple
+from ..closedloop import RUNAWAY, ClosedLoop
+from ..errors import Diverged, SimulationError
+from ..params import PhysicalParams, check_positive
+from . import callback
+from .cartmodel import CONTACTS, SENSORS, NativeContact, build_model, physical_params
+
+__all__ = ["Cart", "simulate_mujoco"]
+
+SETTLE_TIME = 0.3  # [s] the cart sinks into its soft contacts before t = 0
+WARNINGS_EVERY = 64  # physics steps between checks of MuJoCo's warning counters
+OPTIONS = ("contact", "physics_dt", "physical", "integrator", "native", "control_dt")
+
+_BAD_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
+    mujoco.mjtWarning.mjWARN_CNSTRFULL,
+)
+
+
+@dataclass
+class _LoopState:
+    """What evolves besides MuJoCo's own state (copied whole by get_state)."""
+
+    k: int = 0  # physics steps since reset
+    z: Any = 0.0  # friction state
+    hold: float = 0.0  # u/c of the applied drive [m/s²]
+    a: float = 0.0  # traction of the last step [m/s²]
+    u: float = 0.0  # drive the closed loop holds [m/s²]
+    q: Any = None  # the law's state
+    w: float = math.nan  # the observer's state [m/s]
+    v_s_hat: float = math.nan  # the observer's last estimate [m/s]
+    phase: int = 0  # physics steps since the last control sample
+    calls: int = 0  # passive-callback calls (a check that the callback ran)
+
+
+class Cart:
+    """The MuJoCo cart of one case, stepped one physics step at a time (see module doc).
+
+    contact: 'injected' (case.friction through the passive callback) or 'native'
+        (MuJoCo's contact friction, μ = g_mu_max / g; case.friction unused)
+    physics_dt: MuJoCo's time step [s]; case.output_dt and case.control_dt must be whole
+        multiples of it
+    physical: the physical cart; default m = 1 kg, r = 0.1 m, g = 9.81, J from c
+    integrator: 'Euler' (default), 'implicitfast' or 'RK4' (passive-callback forces are
+        explicit in every integrator, google-deepmind/mujoco #2433; under RK4 the friction
+        state is frozen over the four stages and the logged f is the last stage's)
+    native: contact settings for 'native' (default :class:`NativeContact`)
+    """
+
+    def __init__(
+        self,
+        case: Case,
+        *,
+        contact: str = "injected",
+        physics_dt: float = 1e-3,
+        physical: PhysicalParams | None = None,
+        integrator: str = "Euler",
+        native: NativeContact | None = None,
+    ) -> None:
+        if not isinstance(case, Case):
+            raise TypeError(f"case must be a Case, got {type(case).__name__}")
+        if contact not in CONTACTS:
+            raise ValueError(f"contact must be one of {', '.join(CONTACTS)}, got {contact!r}")
+        dt = check_positive("physics_dt", physics_dt)
+        self.output_every = whole_multiple("output_dt", case.output_dt, "physics_dt", dt)
+        self.control_every = (
+            1
+            if case.control_dt is None
+            else whole_multiple("control_dt", case.control_dt, "physics_dt", dt)
+        )
+        self.case, self.contact = case, contact
+        self.physical = physical_params(case, physical)
+        self.model = build_model(
+            self.physical,
+            contact,
+            dt=dt,
+            integrator=integrator,
+            native=native,
+            u_max=case.controller.u_max,
+        )
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        # Python ints: indexing with NumPy integers is slower.
+        self._ix = int(m.jnt_qposadr[m.joint("slide").id])
+        self._iv = int(m.jnt_dofadr[m.joint("slide").id])
+        self._iw = int(m.jnt_dofadr[m.joint("axle").id])
+        self._iq_axle = int(m.jnt_qposadr[m.joint("axle").id])
+        self._act = int(m.actuator("drive").id)
+        self._ctrl_lo, self._ctrl_hi = (
+            (float(m.actuator_ctrlrange[self._act, 0]), float(m.actuator_ctrlrange[self._act, 1]))
+            if m.actuator_ctrllimited[self._act]
+            else (-math.inf, math.inf)
+        )
+        # The masses MuJoCo integrates with, read back from its mass matrix.
+        mujoco.mj_forward(m, self.data)  # not registered yet: no traction
+        full = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, self.data, full)
+        self.mass = float(full[self._iv, self._iv])  # m [kg]
+        self.inertia = float(full[self._iw, self._iw])  # J [kg m²]
+        if abs(full[self._iv, self._iw]) > 1e-12 * self.mass:
+            raise SimulationError("slide and axle are inertially coupled: check models/cart.xml")
+        self.r = self.physical.r
+        self.c = 1.0 + self.mass * self.r**2 / self.inertia
+        self.torque_per_u = self.inertia / self.r  # τ = J u / r
+        self.normal = self.mass * self.physical.g  # m g [N], the paper's normal force
+        self.loop = ClosedLoop.of_cases([case], c=self.c, physics_dt=dt, lanes=False)
+        self._s = _LoopState()
+        self._busy = threading.Lock()
+        self._injected = contact == "injected"
+        self.passive = self._make_passive()
+        self._settle()
+        callback.register(self)
+        self.reset()
+
+    # -- state ------------------------------------------------------------------------
+    def _settle(self) -> None:
+        """Let the cart sink into its soft contacts (no torque, no traction): the keyframe."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        for _ in range(max(1, round(SETTLE_TIME / m.opt.timestep))):
+            mujoco.mj_step(m, d)  # not registered yet: the dispatcher skips this data
+        home = d.qpos.copy()
+        home[self._ix] = 0.0
+        home[self._iq_axle] = 0.0
+        key = m.key("home").id
+        m.key_qpos[key] = home
+        m.key_qvel[key] = 0.0
+        m.key_ctrl[key] = 0.0
+        self._key = key
+
+    @property
+    def home(self) -> np.ndarray:
+        """The settled rest pose (the ``home`` keyframe's qpos)."""
+        return self.model.key_qpos[self._key].copy()
+
+    def reset(self) -> dict[str, float]:
+        """Back to t = 0: the home keyframe, friction state z0, the law's and observer's
+        initial states (the observer believes there is no slip). Returns the observations."""
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, self._key)
+        mujoco.mj_forward(m, d)
+        loop = self.loop
+        self._s = _LoopState(z=loop.z0(), q=loop.q0(), w=loop.w0(), calls=self._s.calls)
+        return self.observe()
+
+    def get_state(self) -> tuple[np.ndarray, _LoopState]:
+        """A snapshot (MuJoCo's integration state and the loop state) for set_state."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        buf = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, buf, spec)
+        return buf, _copy(self._s)
+
+    def set_state(self, state: tuple[np.ndarray, _LoopState]) -> None:
+        """Restore a :meth:`get_state` snapshot; stepping continues bit-identically."""
+        buf, s = state
+        mujoco.mj_setState(self.model, self.data, buf, mujoco.mjtState.mjSTATE_INTEGRATION)
+        calls = self._s.calls
+        self._s = _copy(s)
+        self._s.calls = calls
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def time(self) -> float:
+        """Simulated time since reset [s]."""
+        return self._s.k * self.model.opt.timestep
+
+    def observe(self) -> dict[str, float]:
+        """The MJCF sensors' values at the present state (cart_pos [m], cart_vel [m/s],
+        axle_vel [rad/s], drive_torque [N m]: the torque applied over the last step)."""
+        d = self.data
+        return dict(
+            zip(
+                SENSORS,
+                (
+                    float(d.qpos[self._ix]),
+                    float(d.qvel[self._iv]),
+                    float(d.qvel[self._iw]),
+                    float(d.actuator_force[self._act]),
+                ),
+                strict=True,
+            )
+        )
+
+    # -- the passive callback -----------------------------------------------------------
+    def _make_passive(self):
+        """The injected traction: +m a on the slide, −r m a on the axle (see module doc).
+
+        A closure over this cart's buffers and constants (attribute lookups cost as much as
+        the physics here); it reads the state, hold and z, writes only forces and the
+        traction, so calling it more than once per step changes nothing.
+        """
+        qvel, qfrc = memoryview(self.data.qvel), memoryview(self.data.qfrc_passive)
+        iv, iw, r, mass = self._iv, self._iw, self.r, self.mass
+        traction = self.loop.traction
+        cart = self
+
+        def passive() -> None:
+            s = cart._s
+            s.calls += 1
+            if not cart._injected:
+                return
+            v = qvel[iv]
+            a = traction(r * qvel[iw] - v, s.z, v, s.hold)
+            s.a = a
+            f = mass * a
+            qfrc[iv] += f
+            qfrc[iw] -= r * f
+
+        return passive
+
+    # -- stepping -----------------------------------------------------------------------
+    def step(self, torque: float) -> dict[str, float]:
+        """One physics step with drive torque τ [N m]; the observations after it."""
+        torque = float(torque)
+        if not math.isfinite(torque):
+            raise ValueError(f"torque must be finite, got {torque!r}")
+        with self._using():
+            self._step(torque)
+        return self.observe()
+
+    def closed_loop_step(self) -> None:
+        """One physics step of the case's closed loop: a control sample when one is due."""
+        with self._using():
+            self._closed_loop_step()
+
+    @contextlib.contextmanager
+    def _using(self):
+        if not self._busy.acquire(blocking=False):
+            raise RuntimeError("this Cart is being stepped from another thread; use one Cart each")
+        try:
+            with callback.shared():
+                yield
+        finally:
+            self._busy.release()
+
+    def _step(self, torque: float) -> None:
+        d, s = self.data, self._s
+        lo, hi = self._ctrl_lo, self._ctrl_hi
+        tau = lo if torque < lo else (hi if torque > hi else torque)
+        d.ctrl[self._act] = tau
+        s.hold = tau / self.torque_per_u / self.c
+        qvel = d.qvel
+        v_s = self.r * qvel[self._iw] - qvel[self._iv]
+        calls = s.calls
+        mujoco.mj_step(self.model, d)
+        if s.calls == calls and self._injected:
+            raise SimulationError(
+                "MuJoCo's passive callback did not run for this cart: something replaced "
+                "mjtraction's callback (mujoco.set_mjcb_passive) while it was stepping"
+            )
+        if self.loop.n_z:
+            s.z = self.loop.advance(float(v_s), s.z)
+        s.k += 1
+
+    def _closed_loop_step(self) -> None:
+        d, s = self.data, self._s
+        x, v = d.qpos[self._ix], d.qvel[self._iv]
+        v_s = self.r * d.qvel[self._iw] - v
+        if not (abs(x) < RUNAWAY and abs(v) < RUNAWAY and abs(v_s) < RUNAWAY):
+            self._diverged(s.k, f"state ran away or is not finite (x={x:g}, v={v:g}, v_s={v_s:g})")
+        if s.phase == 0:
+            t = s.k * self.model.opt.timestep
+            s.u, s.q, s.w, s.v_s_hat = self.loop.sample(t, float(x), float(v), float(v_s), s.q, s.w)
+        s.phase = s.phase + 1 if s.phase + 1 < self.control_every else 0
+        self._step(self.torque_per_u * s.u)
+
+    # -- the whole case -------------------------------------------------------------------
+    def run(self) -> Trajectory:
+        """Simulate case.duration from the present state, sampled every output_dt.
+
+        The trajectory's t restarts at 0 (times relative to this run's start); a run after
+        :meth:`reset` is the case from rest. The control phase restarts with each run.
+        """
+        case, d, s = self.case, self.data, self._s
+        n = case.n_samples
+        every = self.output_every
+        cols = np.empty((6, n))
+        warn = [d.warning[int(w)] for w in _BAD_WARNINGS]
+        qpos, qvel, qfrc_c = d.qpos, d.qvel, d.qfrc_constraint
+        ix, iv, iw, r = self._ix, self._iv, self._iw, self.r
+        inv_m = 1.0 / self.mass
+        s.phase = 0
+        step = self._closed_loop_step
+        with self._using():
+            for i in range((n - 1) * every + 1):
+                x, v = qpos[ix], qvel[iv]
+                vs = r * qvel[iw] - v
+                step()
+                s = self._s
+                if i % every == 0:
+                    j = i // every
+                    cols[0, j], cols[1, j], cols[2, j] = x, v, vs
+                    cols[3, j] = s.u
+                    cols[4, j] = s.a if self._injected else qfrc_c[iv] * inv_m
+                    cols[5, j] = s.v_s_hat
+                if i % WARNINGS_EVERY == 0:
+                    self._check_warnings(warn)
+            self._check_warnings(warn)
+        if not np.all(np.isfinite(cols[:5])):
+            self._diverged(s.k, "the trajectory has NaN or inf")
+        return Trajectory(
+            t=case.t,
+            x=cols[0],
+            v=cols[1],
+            v_s=cols[2],
+            u=cols[3],
+            f=cols[4],
+            v_s_hat=None if case.observer is None else cols[5],
+            case=case,
+            engine=f"mujoco-{self.contact}",
+        )
+
+    def _check_warnings(self, warn: list) -> None:
+        bad = [
+            f"{mujoco.mjtWarning(int(w)).name} (x{st.number})"
+            for w, st in zip(_BAD_WARNINGS, warn, strict=True)
+            if st.number > 0
+        ]
+        if bad:
+            k = self._s.k
+            since = max(0.0, (k - WARNINGS_EVERY) * self.model.opt.timestep)
+            self._diverged(k, f"MuJoCo warned (first after t = {since:.6g} s): " + ", ".join(bad))
+
+    def _diverged(self, k: int, why: str) -> None:
+        t = k * self.model.opt.timestep
+        raise Diverged(
+            f"MuJoCo simulation diverged (detected at t = {t:.6g} s): {why}. A smaller time step "
+            f"(physics_dt = {self.model.opt.timestep:g} s now) or a softer friction model may "
+            "help; see docs/mujoco.md for the stability limit",
+            t,
+        )
+
+
+def _copy(s: _LoopState) -> _LoopState:
+    out = _LoopState(**vars(s))
+    for k, val in vars(out).items():
+        if isinstance(val, np.ndarray):
+            setattr(out, k, val.copy())
+    return out
+
+
+def simulate_mujoco(case: Case, *, control_dt: float | None = None, **options: Any) -> Trajectory:
+    """Run ``case`` on the MuJoCo cart (options: those of :class:`Cart`).
+
+    control_dt: deprecated; set it on the case.
+    Raises Diverged on divergence (runaway or non-finite state, MuJoCo warnings).
+    """
+    if control_dt is not None:
+        case = case.replace(control_dt=control_dt)
+    return Cart(case, **options).run()

@@ -1,0 +1,191 @@
+"""Batched MuJoCo engine: many carts in one ``mujoco.batch.Batch``, the closed loop in NumPy.
+
+The single-cart engine (:mod:`mjtraction.engines.cart`) injects the traction in a Python
+passive callback. A Batch steps its simulations on C threads with the GIL released and cannot
+call Python, so here the same traction (:meth:`mjtraction.closedloop.ClosedLoop.traction`, on
+lane models) is computed for every lane *before* each step, from the state the callback would
+see (qvel at the start of the step), and written to ``qfrc_applied``: +m·a on the slide joint,
+−r·m·a on the axle. MuJoCo adds qfrc_applied and qfrc_passive into the same smooth force, so
+the step is the callback path's step (tests/test_batch_mujoco.py compares the two).
+
+The law and the observer are the same :meth:`~mjtraction.closedloop.ClosedLoop.sample` the
+single cart calls, at the control rate with zero-order hold; hold = u/c with the model's c
+and u from the applied (ctrlrange-clamped) torque; a dynamic friction state advances once
+per physics step after the step with the slip velocity the force saw.
+
+Per-case plants: lanes with other (c, g·μmax, u_max) get their own compiled model, and the
+model fields in which it differs from the batch's are written per lane through
+``Batch.expand``. Each lane starts from its own settled pose (the ``home`` keyframe).
+The batch runs inside :func:`mjtraction.engines.callback.exclusive` (no Python callback may be
+installed while its C threads step), so single carts in other threads wait for it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+
+import numpy as np
+from mujoco import batch as mjbatch
+from numpy.typing import NDArray
+
+from ..case import Case, whole_multiple
+from ..closedloop import RUNAWAY, ClosedLoop
+from ..params import check_positive
+from . import callback
+from .batching import SIGNALS, BatchResult, check_batch, run_grouped
+from .cart import _BAD_WARNINGS, Cart
+
+__all__ = ["simulate_batch_mujoco"]
+
+
+def _templates(
+    cases: Sequence[Case], physics_dt: float, integrator: str
+) -> tuple[list[Cart], NDArray]:
+    """One settled Cart per distinct plant and torque limit; the index of each lane's."""
+    carts: dict[tuple, Cart] = {}
+    which = []
+    for k in cases:
+        key = (k.plant.c, k.plant.g_mu_max, k.controller.u_max)
+        if key not in carts:
+            carts[key] = Cart(k, contact="injected", physics_dt=physics_dt, integrator=integrator)
+        which.append(list(carts).index(key))
+    return list(carts.values()), np.array(which)
+
+
+def _simulate_group(
+    cases: Sequence[Case], *, nthread: int, physics_dt: float, integrator: str, bound: float
+) -> dict[str, NDArray]:
+    carts, which = _templates(cases, physics_dt, integrator)
+    ref = carts[0]
+    model = ref.model
+    n = len(cases)
+    case0 = cases[0]
+    out_every = ref.output_every
+    ctrl_every = ref.control_every
+    with callback.exclusive():
+        b = mjbatch.Batch(model, n, nthread)
+        if len(carts) > 1:  # per-lane plants: copy the model fields in which a lane differs
+            for name in mjbatch.MODEL_FIELDS:
+                if name.startswith("opt."):
+                    continue
+                base = getattr(model, name, None)
+                if not isinstance(base, np.ndarray):
+                    continue
+                others = [getattr(c.model, name) for c in carts]
+                if all(np.array_equal(o, base) for o in others):
+                    continue
+                field = b.expand(name)
+                for i, o in enumerate(others):
+                    field[which == i] = o
+        b.reset()
+        qpos, qvel = b.bind("qpos"), b.bind("qvel")
+        ctrl, qfrc = b.bind("ctrl"), b.bind("qfrc_applied")
+        for i, c in enumerate(carts):
+            qpos[which == i] = c.home
+        qvel[:] = 0.0
+        b.forward()
+
+        ix, iv, iw, iact = ref._ix, ref._iv, ref._iw, ref._act
+        mass = np.array([c.mass for c in carts])[which]
+        tq = np.array([c.torque_per_u for c in carts])[which]
+        c_lane = np.array([c.c for c in carts])[which]
+        lo = np.array([c._ctrl_lo for c in carts])[which]
+        hi = np.array([c._ctrl_hi for c in carts])[which]
+        r = ref.r
+        loop = ClosedLoop.of_cases(cases, c=c_lane, physics_dt=physics_dt)
+        z = loop.z0(n) if loop.n_z else None
+        q = loop.q0(n)
+        w = loop.w0(np.zeros(n), np.zeros(n))
+        t = case0.t
+        n_t = len(t)
+        out = {k: np.full((n, n_t), np.nan) for k in SIGNALS}
+        runaway = np.full(n, np.nan)
+        alive = np.ones(n, dtype=bool)
+        u = np.zeros(n)
+        hold = np.zeros(n)
+        vh = np.full(n, np.nan)
+        warn_ids = [int(wid) for wid in _BAD_WARNINGS]
+        for i in range((n_t - 1) * out_every + 1):
+            ts = i * physics_dt
+            x, v = qpos[:, ix].copy(), qvel[:, iv].copy()
+            vs = r * qvel[:, iw] - v
+            bad = alive & ~((np.abs(x) < bound) & (np.abs(v) < bound) & (np.abs(vs) < bound))
+            bad |= alive & (b.warning[:, warn_ids, 1] > 0).any(axis=1)  # mjWarningStat.number
+            if bad.any():
+                runaway[bad] = t[min(n_t - 1, -(-i // out_every))]
+                alive &= ~bad
+                if not alive.any():
+                    break
+            if i % ctrl_every == 0:
+                u, q, w, vh = loop.sample(ts, x, v, vs, q, w)
+                u = np.broadcast_to(u, (n,))
+                tau = np.clip(tq * u, lo, hi)
+                hold = tau / tq / c_lane
+                ctrl[:, iact] = np.where(alive, tau, 0.0)
+            a = np.broadcast_to(loop.traction(vs, z, v, hold), (n,))
+            f = np.where(alive, mass * a, 0.0)
+            qfrc[:, iv] = f
+            qfrc[:, iw] = -r * f
+            ids = np.flatnonzero(alive)
+            try:
+                b.step(ids if len(ids) < n else None)
+            except mjbatch.SimulationError as e:  # those lanes kept their state: a divergence
+                runaway[e.ids] = t[min(n_t - 1, -(-i // out_every))]
+                alive[e.ids] = False
+            if z is not None:
+                z = np.where(alive[:, None], loop.advance(vs, z), z)
+            if i % out_every == 0:
+                j = i // out_every
+                for k, val in (
+                    ("x", x),
+                    ("v", v),
+                    ("v_s", vs),
+                    ("u", u),
+                    ("f", a),
+                    ("v_s_hat", vh),
+                ):
+                    out[k][alive, j] = np.broadcast_to(val, (n,))[alive]
+    out["runaway_time"] = runaway
+    out["t"] = t
+    return out
+
+
+def simulate_batch_mujoco(
+    cases: Sequence[Case],
+    *,
+    nthread: int = 0,
+    physics_dt: float = 1e-3,
+    control_dt: float | None = None,
+    integrator: str = "Euler",
+    bound: float = RUNAWAY,
+) -> BatchResult:
+    """Simulate many cases on the MuJoCo cart together (friction injected).
+
+    cases: all share duration, output_dt and control_dt [s] (whole multiples of physics_dt).
+    nthread: Batch threads (0: the CPUs this process may use); physics_dt: MuJoCo's step [s];
+    control_dt: deprecated, set it on the cases; integrator: as :class:`~.cart.Cart`.
+    bound: |x|, |v| or |v_s| past this, a bad MuJoCo warning or a MuJoCo error makes the
+        lane a runaway: frozen, NaN from ``runaway_time`` on (the single-cart engine raises).
+    """
+    if control_dt is not None:
+        cases = [k.replace(control_dt=control_dt) for k in cases]
+    cases = check_batch(cases, "simulate_batch_mujoco")
+    dt = check_positive("physics_dt", physics_dt)
+    whole_multiple("output_dt", cases[0].output_dt, "physics_dt", dt)
+    if cases[0].control_dt is not None:
+        whole_multiple("control_dt", cases[0].control_dt, "physics_dt", dt)
+    if int(nthread) != nthread or nthread < 0:
+        raise ValueError(f"nthread must be an integer >= 0, got {nthread!r}")
+    if nthread == 0:
+        nthread = len(os.sched_getaffinity(0))
+    if not (math.isfinite(bound) and bound > 0):
+        raise ValueError(f"bound must be finite and > 0, got {bound!r}")
+    return run_grouped(
+        cases,
+        lambda group: _simulate_group(
+            group, nthread=int(nthread), physics_dt=dt, integrator=integrator, bound=bound
+        ),
+        engine="mujoco-batch",
+    )

@@ -1,0 +1,265 @@
+"""The MJCF cart as the engines compile it: parameters through mujoco.MjSpec.
+
+:func:`build_model` loads models/scene.xml (which includes models/cart.xml) and sets the
+physical parameters (m, J, r, g, μ), the contact mode, the time step and integrator, and the
+torque limit as the motor's ``ctrlrange``/``forcerange``. :func:`physical_params` maps a
+normalized :class:`~mjtraction.case.Case` to a physical cart. Two contact modes:
+
+- ``"injected"``: the drive-wheel contacts are frictionless (condim 1: normal force only)
+  and the traction of ``case.friction`` is added by the engine (passive callback or
+  ``qfrc_applied``), +m·a on the slide joint and −r·m·a on the axle, with the normal force
+  m·g (the paper's assumption, section 3.1).
+- ``"native"``: MuJoCo's own frictional contact with μ = g·μmax / g. :class:`NativeContact`
+  holds the settings that make it as Coulomb-like as MuJoCo allows (docs/mujoco.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .. import assets
+from ..case import Case
+from ..params import PhysicalParams, check_positive
+from . import callback
+
+__all__ = [
+    "CONTACTS",
+    "C_ONE",
+    "INTEGRATORS",
+    "SENSORS",
+    "NativeContact",
+    "build_model",
+    "check_model",
+    "physical_params",
+]
+
+CONTACTS = ("injected", "native")
+INTEGRATORS = {
+    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+}
+SENSORS = ("cart_pos", "cart_vel", "axle_vel", "drive_torque")
+C_ONE = 1.0 + 1e-3
+"""The c a case with c = 1 (J → ∞) is simulated with: J = 1000·m r². Eq. (17)'s slip rate
+differs by 0.1%, and rolling acceleration u/c by 0.1% (docs/mujoco.md)."""
+
+DEFAULT_M = 1.0  # [kg]
+DEFAULT_R = 0.1  # [m]
+DEFAULT_G = 9.81  # [m/s²]
+AXLE_MASS_FRACTION = 0.1  # the drive axle and wheels' share of m
+
+
+# --------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class NativeContact:
+    """Contact settings of the native-friction mode (docs/mujoco.md says why each).
+
+    condim: 3 (sliding friction in the contact plane; the sphere has one contact point)
+    impratio: frictional-to-normal impedance ratio [-], > 0 (larger: stiffer friction)
+    noslip_iterations: post-solver iterations that remove tangential creep [-], >= 0
+    solref: (time constant [s], damping ratio [-]) of the contact; the time constant is
+        raised to 2·dt when smaller (MuJoCo's own stability floor)
+    solimp: (d0, dwidth, width [m], midpoint, power) impedance of the contact
+    """
+
+    condim: int = 3
+    impratio: float = 100.0
+    noslip_iterations: int = 0
+    solref: tuple[float, float] = (0.01, 1.0)
+    solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2.0)
+
+    def __post_init__(self) -> None:
+        if self.condim not in (3, 4, 6):
+            raise ValueError(f"condim must be 3, 4 or 6 for frictional contact, got {self.condim}")
+        check_positive("impratio", self.impratio)
+        if int(self.noslip_iterations) != self.noslip_iterations or self.noslip_iterations < 0:
+            raise ValueError(
+                f"noslip_iterations must be an integer >= 0, got {self.noslip_iterations}"
+            )
+        if len(self.solref) != 2 or len(self.solimp) != 5:
+            raise ValueError("solref needs 2 numbers and solimp 5")
+        check_positive("solref time constant", self.solref[0])
+        check_positive("solref damping ratio", self.solref[1])
+        if not all(math.isfinite(float(x)) for x in (*self.solref, *self.solimp)):
+            raise ValueError(f"solref and solimp must be finite, got {self.solref}, {self.solimp}")
+        d0, dw, width, mid, power = (float(x) for x in self.solimp)
+        if not (0 < d0 < 1 and 0 < dw < 1):
+            raise ValueError(f"solimp d0 and dwidth must be in (0, 1), got {self.solimp[:2]}")
+        if not width > 0:
+            raise ValueError(f"solimp width must be > 0 [m], got {width!r}")
+        if not 0 < mid < 1:
+            raise ValueError(f"solimp midpoint must be in (0, 1), got {mid!r}")
+        if not power >= 1:
+            raise ValueError(f"solimp power must be >= 1, got {power!r}")
+
+
+def physical_params(case: Case, physical: PhysicalParams | None = None) -> PhysicalParams:
+    """The physical cart for ``case``: m = 1 kg, r = 0.1 m, g = 9.81 m/s² by default.
+
+    J = m r²/(c − 1), with c = 1 (the paper's case study) simulated as :data:`C_ONE`;
+    μ = g·μmax / g. A given ``physical`` must have the case's c (any c in (1, 1.01] for a
+    case with c = 1) and g·μmax (relative 1e-9): the friction models' levels come from the
+    case.
+    """
+    c, gmu = case.plant.c, case.plant.g_mu_max
+    if physical is None:
+        c_sim = C_ONE if c == 1.0 else c
+        m, r, g = DEFAULT_M, DEFAULT_R, DEFAULT_G
+        return PhysicalParams(m=m, J=m * r * r / (c_sim - 1.0), r=r, g=g, mu_max=gmu / g)
+    if not isinstance(physical, PhysicalParams):
+        raise ValueError(f"physical must be a PhysicalParams, got {physical!r}")
+    if c == 1.0:
+        if not physical.c <= 1.01:
+            raise ValueError(
+                f"the case has c = 1; a physical cart for it needs c = 1 + m r²/J <= 1.01, "
+                f"got {physical.c:.6g}"
+            )
+    elif abs(physical.c - c) > 1e-9 * c:
+        raise ValueError(f"physical c = {physical.c:.12g} does not match the case's c = {c:g}")
+    if abs(physical.g_mu_max - gmu) > 1e-9 * gmu:
+        raise ValueError(
+            f"physical g·mu_max = {physical.g_mu_max:.12g} does not match the case's "
+            f"g_mu_max = {gmu:g}"
+        )
+    return physical
+
+
+def _check_physical(p: PhysicalParams) -> None:
+    """Refuse carts MuJoCo would accept but simulate badly (PhysicalParams refuses the rest)."""
+    if not isinstance(p, PhysicalParams):
+        raise ValueError(f"physical must be a PhysicalParams, got {p!r}")
+    for name, value, lo, hi in (
+        ("m", p.m, 1e-3, 1e6),
+        ("r", p.r, 1e-3, 10.0),
+        ("g", p.g, 1e-2, 1e3),
+    ):
+        if not lo <= value <= hi:
+            raise ValueError(
+                f"{name} = {value:g} is outside the range the model supports [{lo:g}, {hi:g}]"
+            )
+    if not p.mu_max <= 10.0:
+        raise ValueError(f"mu_max = {p.mu_max:g} is not a friction coefficient (allowed <= 10)")
+    if not p.c <= 1e4:
+        raise ValueError(f"c = 1 + m r²/J = {p.c:g} is too large (J too small); allowed c <= 1e4")
+
+
+# --------------------------------------------------------------------------- model
+def build_model(
+    physical: PhysicalParams,
+    contact: str = "injected",
+    *,
+    dt: float = 1e-3,
+    integrator: str = "Euler",
+    native: NativeContact | None = None,
+    u_max: float | None = None,
+) -> mujoco.MjModel:
+    """Compile models/scene.xml with the cart's parameters set through mujoco.MjSpec.
+
+    physical: the cart (m [kg], J [kg m²], r [m], g [m/s²], μ [-])
+    contact: 'injected' (frictionless wheel contacts, condim 1) or 'native' (condim 3, μ)
+    dt: physics time step [s]; integrator: 'Euler', 'implicitfast' or 'RK4'
+    u_max: drive limit [m/s²]: the motor's ctrlrange and forcerange ±J u_max / r [N m]
+        (None: unlimited)
+    """
+    _check_physical(physical)
+    if contact not in CONTACTS:
+        raise ValueError(f"contact must be one of {', '.join(CONTACTS)}, got {contact!r}")
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
+    dt = check_positive("dt", dt)
+    native = native or NativeContact()
+    m, r, J = physical.m, physical.r, physical.J
+
+    spec = mujoco.MjSpec.from_file(str(assets.scene_path()))
+    opt = spec.option
+    opt.timestep = dt
+    opt.integrator = INTEGRATORS[integrator]
+    opt.gravity = [0.0, 0.0, -physical.g]
+
+    # Masses: the axle (with wheels) is a share of m; its inertia about the axle, a solid
+    # sphere pair's 0.4 m_w r² or J/2 if that is smaller, plus armature (the motor rotor,
+    # which the paper counts in J) make J exactly.
+    m_w = AXLE_MASS_FRACTION * m
+    i_w = min(0.4 * m_w * r * r, 0.5 * J)
+    cart, axle = spec.body("cart"), spec.body("drive_axle")
+    cart.mass = m - m_w
+    axle.mass = m_w
+    axle.inertia = [i_w, i_w, i_w]
+    spec.joint("axle").armature = J - i_w
+
+    # Geometry: wheel radius r sets the axle height; the idler is visual only.
+    cart.pos = [0.0, 0.0, r]
+    for side in ("left", "right"):
+        wheel = spec.geom(f"wheel_{side}")
+        wheel.size = [r, 0.0, 0.0]
+        tyre = spec.geom(f"tyre_{side}")
+        tyre.size = [r, tyre.size[1], 0.0]
+        spoke = spec.geom(f"spoke_{side}")
+        spoke.size = [0.85 * r, spoke.size[1], spoke.size[2]]
+        wheel.solref = [max(native.solref[0], 2.0 * dt), native.solref[1]]
+        wheel.solimp = list(native.solimp)
+        if contact == "native":
+            wheel.condim = native.condim
+            wheel.friction = [physical.mu_max, 0.0, 0.0]
+        else:
+            wheel.condim = 1
+            wheel.friction = [0.0, 0.0, 0.0]
+    idler = spec.geom("idler")
+    idler.size = [0.5 * r, 0.0, 0.0]
+    idler.pos = [idler.pos[0], 0.0, -0.5 * r]
+    if contact == "native":
+        opt.impratio = native.impratio
+        opt.noslip_iterations = int(native.noslip_iterations)
+    else:
+        opt.noslip_iterations = 0
+    if u_max is not None:  # the torque limit is the motor's, in the MJCF
+        drive = spec.actuator("drive")
+        tau = physical.torque_from_u(u_max)
+        drive.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        drive.ctrlrange = [-tau, tau]
+        drive.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        drive.forcerange = [-tau, tau]
+    with callback.exclusive():  # the compiler runs mj_forward: no Python callback there
+        model = spec.compile()
+    check_model(model)
+    return model
+
+
+def check_model(model: mujoco.MjModel) -> None:
+    """Refuse a compiled cart that differs from what the engines assume (a tampered MJCF).
+
+    The engines take u = r τ / J with the motor's torque on the axle alone (gear 1), the
+    axle and slide free of damping, friction loss and stiffness, and the cart on the slide
+    joint ``slide`` with the drive on ``axle``.
+    """
+    for name in ("slide", "lift", "axle"):
+        try:
+            j = model.joint(name)
+        except KeyError:
+            raise ValueError(f"models/cart.xml: joint '{name}' is missing") from None
+        for what in ("damping", "frictionloss", "stiffness"):
+            val = float(np.ravel(getattr(j, what))[0])
+            if val != 0.0:
+                raise ValueError(
+                    f"models/cart.xml: joint '{name}' has {what} = {val:g}; the engines "
+                    "assume 0 (the paper's plant has no joint losses)"
+                )
+    try:
+        drive = model.actuator("drive")
+    except KeyError:
+        raise ValueError("models/cart.xml: actuator 'drive' is missing") from None
+    gear = np.asarray(drive.gear, dtype=float)
+    if gear[0] != 1.0 or np.any(gear[1:] != 0.0):
+        raise ValueError(f"models/cart.xml: actuator 'drive' has gear {gear.tolist()}; 1 assumed")
+    if int(model.actuator_trnid[drive.id, 0]) != model.joint("axle").id:
+        raise ValueError("models/cart.xml: actuator 'drive' must act on joint 'axle'")
+    for name in SENSORS:
+        try:
+            model.sensor(name)
+        except KeyError:
+            raise ValueError(f"models/cart.xml: sensor '{name}' is missing") from None

@@ -1,0 +1,20 @@
+"""The package's exceptions, in a module of their own so that every layer can raise them."""
+
+from __future__ import annotations
+
+__all__ = ["Diverged", "SimulationError"]
+
+
+class SimulationError(RuntimeError):
+    """A simulation that failed (numerically, or a solver that gave up)."""
+
+
+class Diverged(SimulationError):
+    """The closed loop ran away: a state left the bound or stopped being finite.
+
+    t: the simulated time [s] at which it was detected (NaN if unknown).
+    """
+
+    def __init__(self, message: str, t: float = float("nan")) -> None:
+        super().__init__(message)
+        self.t = t

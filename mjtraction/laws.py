@@ -1,0 +1,175 @@
+"""Drive laws: the paper's state feedback, eqs. (18) and (22), an open-loop torque, and the
+base class for laws of one's own, stateful and sampled ones included.
+
+u is the normalized drive, u = r τ / J [m/s²]; saturation |u| <= u_max is a torque limit
+|τ| <= J u_max / r (on the MuJoCo cart it is also the motor's ``ctrlrange``).
+
+**Writing a law.** Subclass :class:`Controller` (a frozen dataclass of parameters), set
+``name``, and implement either
+
+- ``law(x_r, x, v, v_s) -> u`` for a memoryless law (it may run in continuous time), or
+- ``update(t, x_r, x, v, v_s, q, dt) -> (u, q_next)`` for a law with a state ``q`` of
+  ``n_states`` numbers per lane (an integrator, a phase, an estimate), with
+  ``initial_state``. A law with a state is *sampled*: the case's ``control_dt`` is its period
+  ``dt`` [s], and u is held between samples (zero-order hold).
+
+Inputs broadcast: x, v, v_s are floats for one cart stepped from Python or (N,) arrays over
+the lanes of a batch, so write the law with arithmetic and ``np.where``/``np.clip`` that work
+on both. ``v_s`` is the slip velocity the law may use (the observer's estimate when the case
+has one; 0 when ``uses_slip`` is False). Saturation is applied by the closed loop
+(:mod:`mjtraction.closedloop`), not by the law. tests/test_extension.py runs such a law on
+all four engines.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .params import check_finite, check_positive
+
+__all__ = ["CONTROLLERS", "Controller", "PDController", "SlipController", "TorqueController"]
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Base class (see the module doc).
+
+    Subclasses that can saturate declare a field ``u_max: float | None = None`` last:
+    saturation |u| <= u_max [m/s²] (None: none), applied by the closed loop.
+    """
+
+    u_max = None  # a class default (not a field): subclasses declare the field
+
+    name: ClassVar[str] = ""
+    uses_slip: ClassVar[bool] = False
+    n_states: ClassVar[int] = 0
+
+    def __post_init__(self) -> None:
+        if self.u_max is not None:
+            object.__setattr__(self, "u_max", check_positive("u_max", self.u_max))
+
+    def _finite(self, *names: str) -> None:
+        for g in names:
+            object.__setattr__(self, g, check_finite(f"{self.name}.{g}", getattr(self, g)))
+
+    @property
+    def sampled(self) -> bool:
+        """True for a law that needs a sample period (it has a state)."""
+        return self.n_states > 0
+
+    def initial_state(self, shape: tuple[int, ...] = ()) -> NDArray:
+        """The law's state at t = 0, shape (*shape, n_states)."""
+        return np.zeros((*shape, self.n_states))
+
+    def law(self, x_r: Any, x: Any, v: Any, v_s: Any) -> Any:
+        """A memoryless law's drive u [m/s²] (before saturation)."""
+        raise NotImplementedError(f"{type(self).__name__} must implement law() or update()")
+
+    def update(
+        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
+    ) -> tuple[Any, Any]:
+        """One evaluation at time t [s]: (u [m/s²] before saturation, the next state).
+
+        dt: the sample period [s], or None in continuous time (memoryless laws only).
+        """
+        return self.law(x_r, x, v, v_s), q
+
+    def __call__(
+        self, x_r: ArrayLike, x: ArrayLike, v: ArrayLike, v_s: ArrayLike | None = None
+    ) -> NDArray:
+        """A memoryless law's saturated drive u [m/s²] at x [m], v [m/s], v_s [m/s]."""
+        if self.uses_slip and v_s is None:
+            raise ValueError(f"the {self.name} controller needs the slip velocity v_s")
+        u = np.asarray(self.law(x_r, x, v, 0.0 if v_s is None else v_s), dtype=float)
+        if self.u_max is not None:
+            u = np.clip(u, -self.u_max, self.u_max)
+        return u
+
+
+@dataclass(frozen=True)
+class PDController(Controller):
+    """u = G1 (x_r − x) − G2 v, eq. (18): designed for rolling without slipping.
+
+    G1: position gain [1/s²]; G2: velocity gain [1/s]
+    """
+
+    G1: float = 1.0
+    G2: float = 1.414
+    u_max: float | None = None
+
+    name: ClassVar[str] = "pd"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._finite("G1", "G2")
+
+    def law(self, x_r, x, v, v_s):
+        return self.G1 * (x_r - x) - self.G2 * v
+
+
+@dataclass(frozen=True)
+class SlipController(Controller):
+    """u = G1 (x_r − x) − G2 v − G3 v_s, eq. (22): slip-velocity feedback.
+
+    Defaults are the paper's Figure 7 gains, G1 = 1, G2 = 4, G3 = 25.
+    G1: [1/s²]; G2, G3: [1/s]
+    """
+
+    G1: float = 1.0
+    G2: float = 4.0
+    G3: float = 25.0
+    u_max: float | None = None
+
+    name: ClassVar[str] = "slip"
+    uses_slip: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._finite("G1", "G2", "G3")
+
+    def law(self, x_r, x, v, v_s):
+        return self.G1 * (x_r - x) - self.G2 * v - self.G3 * v_s
+
+
+@dataclass(frozen=True)
+class TorqueController(Controller):
+    """Open-loop drive for rig tests: u(t) [m/s²], constant or a time table.
+
+    u: the constant drive [m/s²] (used when ``times`` is empty)
+    times, values: a table u(t) [s], [m/s²], linearly interpolated, held constant outside
+    """
+
+    u: float = 1.0
+    times: tuple[float, ...] = field(default=())
+    values: tuple[float, ...] = field(default=())
+    u_max: float | None = None
+
+    name: ClassVar[str] = "torque"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._finite("u")
+        t = tuple(check_finite("torque.times", x) for x in self.times)
+        u = tuple(check_finite("torque.values", x) for x in self.values)
+        if len(t) != len(u):
+            raise ValueError(f"torque.times and values differ in length: {len(t)} vs {len(u)}")
+        if any(b <= a for a, b in itertools.pairwise(t)):
+            raise ValueError("torque.times must be strictly increasing")
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "values", u)
+
+    def update(self, t, x_r, x, v, v_s, q, dt):
+        if not self.times:
+            return self.u + 0.0 * x, q
+        u = np.interp(t, self.times, self.values)
+        return (float(u) if np.ndim(u) == 0 else u) + 0.0 * x, q
+
+
+CONTROLLERS: dict[str, type[Controller]] = {
+    c.name: c for c in (PDController, SlipController, TorqueController)
+}
