@@ -21,7 +21,7 @@ from .atomic import atomic_path
 from .errors import SimulationError
 from .friction import Coulomb, FrictionModel
 from .laws import Controller, PDController
-from .observer import SlipObserver
+from .observer import Observer, SlipObserver
 from .params import PlantParams, check_finite, check_positive
 from .specstrings import make_controller, make_friction, make_observer
 
@@ -50,7 +50,7 @@ class Case:
     plant: PlantParams = field(default_factory=PlantParams)
     friction: FrictionModel | None = None
     controller: Controller = field(default_factory=PDController)
-    observer: SlipObserver | None = None
+    observer: Observer | None = None
     x_r: float = 1.0
     duration: float = 30.0
     output_dt: float = 0.01
@@ -66,8 +66,8 @@ class Case:
         ):
             if not isinstance(getattr(self, name), typ):
                 raise ValueError(f"{name} must be a {typ.__name__}, got {getattr(self, name)!r}")
-        if self.observer is not None and not isinstance(self.observer, SlipObserver):
-            raise ValueError(f"observer must be a SlipObserver or None, got {self.observer!r}")
+        if self.observer is not None and not isinstance(self.observer, Observer):
+            raise ValueError(f"observer must be an Observer or None, got {self.observer!r}")
         object.__setattr__(self, "x_r", check_finite("x_r (step command)", self.x_r))
         object.__setattr__(self, "duration", check_positive("duration", self.duration))
         object.__setattr__(self, "output_dt", check_positive("output_dt", self.output_dt))

@@ -17,7 +17,6 @@ from .errors import SimulationError
 from .friction import FRICTION_MODELS
 
 
-
 class UsageError(Exception):
     """Bad input found after parsing; reported with exit status 2."""
 

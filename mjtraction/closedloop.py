@@ -38,16 +38,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .friction import FrictionModel
+from .friction import FrictionModel, stick_correction
 from .laws import Controller
-from .observer import SlipObserver
+from .observer import Observer
 
 __all__ = [
     "RUNAWAY",
     "ClosedLoop",
     "saturate",
     "stack",
-    "stick_correction",
     "structure_key",
 ]
 
@@ -62,22 +61,6 @@ def saturate(u: Any, u_max: Any) -> Any:
     if isinstance(u, float):
         return -u_max if u < -u_max else (u_max if u > u_max else u)
     return np.clip(u, -u_max, u_max)
-
-
-def stick_correction(model: FrictionModel, c: Any, dt: float | None) -> Any:
-    """Δk [1/s] that turns a stick term k·v_s into k_eff·v_s, k_eff = min(k, 1/(c·dt)).
-
-    The engine adds Δk·v_s to ``hold`` (see the module doc). 0 for continuous time
-    (dt None) and for models without a stick term; broadcasts over lanes of c and k.
-    """
-    k = getattr(model, "stick_rate", None) if model.needs_hold else None
-    if dt is None or k is None:
-        return 0.0
-    if np.ndim(k) == 0 and np.ndim(c) == 0:
-        k = float(k)
-        return min(k, 1.0 / (c * dt)) - k if k > 0 else 0.0
-    k, c = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(c, dtype=float))
-    return np.where(k > 0, np.minimum(k, 1.0 / (c * dt)) - k, 0.0)
 
 
 # --------------------------------------------------------------------------- lanes
@@ -101,7 +84,7 @@ def structure_key(case: Any) -> tuple:
         _structural(case.friction),
         type(case.controller),
         _structural(case.controller),
-        None if obs is None else (type(obs.friction), _structural(obs)),
+        None if obs is None else (type(obs), _structural(obs)),
         case.duration,
         case.output_dt,
         case.control_dt,
@@ -149,11 +132,19 @@ class ClosedLoop:
     physics_dt: a fixed-step engine's time step [s] (stick correction, and the sample
         period when control_dt is None); None for the analytic engines
     lanes: True when the models are lane models and the signals (N,) arrays
+
+    The pieces every engine calls, bound at construction (they run every step):
+
+    - ``traction(v_s, z, v, hold)``: traction per unit mass a [m/s²] on the plant, the
+      friction model's force with the discrete stick correction (``dk``) folded in;
+    - ``advance(v_s, z, physics_dt)``: the friction state one physics step later (None for
+      static friction and for the analytic engines);
+    - :meth:`sample`: one sample of the law and the observer.
     """
 
     friction: FrictionModel
     controller: Controller
-    observer: SlipObserver | None
+    observer: Observer | None
     c: Any
     x_r: Any
     control_dt: float | None = None
@@ -166,7 +157,7 @@ class ClosedLoop:
                 f"controller {self.controller.name or type(self.controller).__name__} has a "
                 "state and is sampled: set the case's control_dt [s]"
             )
-        fr, obs = self.friction, self.observer
+        fr, _obs = self.friction, self.observer
         if self.lanes:
 
             def force(vs, z, v, hold):
@@ -175,24 +166,23 @@ class ClosedLoop:
             def advance(vs, z, dt):
                 return fr.advance(vs, z, dt)
 
-            def obs_force(vs, z, v, hold):
-                return obs.friction.force(vs, v=v, hold=hold)
-
-            f, adv, of = force, (advance if fr.n_states else None), obs_force
+            f, adv = force, (advance if fr.n_states else None)
         else:
             f, adv = fr.scalar_force(), fr.scalar_advance()
-            of = None if obs is None else obs.friction.scalar_force()
+        dk = stick_correction(fr, self.c, self.physics_dt)
+        if np.ndim(dk) == 0 and dk == 0.0:
+            traction = f
+        else:
+
+            def traction(v_s, z, v, hold):
+                return f(v_s, z, v, hold + dk * v_s)
+
+        advance = None if self.physics_dt is None else adv
         set_ = object.__setattr__
-        set_(self, "_force", f)
-        set_(self, "_advance", adv)
-        set_(self, "_obs_force", of)
-        set_(self, "dk", stick_correction(fr, self.c, self.physics_dt))
-        dt = self.sample_dt
-        set_(
-            self,
-            "obs_dk",
-            0.0 if obs is None else stick_correction(obs.friction, obs.c + obs.K2, dt),
-        )
+        set_(self, "dk", dk)
+        set_(self, "traction", traction)
+        set_(self, "advance", advance)
+        set_(self, "_sample", self._make_sample())
 
     @classmethod
     def of_cases(
@@ -269,30 +259,61 @@ class ClosedLoop:
         return float(w) if np.ndim(w) == 0 else w
 
     # -- the pieces every engine calls --------------------------------------------------
-    def traction(self, v_s: Any, z: Any, v: Any, hold: Any) -> Any:
-        """Traction per unit mass a [m/s²] on the plant (stick correction included)."""
-        return self._force(v_s, z, v, hold + self.dk * v_s)
-
-    def advance(self, v_s: Any, z: Any) -> Any:
-        """The friction state one physics step later (fixed-step engines)."""
-        return self._advance(v_s, z, self.physics_dt)
-
     def sample(self, t: Any, x: Any, v: Any, v_s: Any, q: Any, w: Any) -> tuple:
         """One sample of the law (and observer) at time t [s]: (u, q, w, v̂_s).
 
-        u [m/s²] is saturated; the observer's w [m/s] advances by one Euler step of eq. (25)
-        over the sample period; v̂_s is NaN without an observer. The law sees v̂_s when there
-        is an observer, the true v_s when it uses slip, and 0 otherwise.
+        u [m/s²] is saturated; the observer's w [m/s] advances one sample period (its
+        ``update``); v̂_s is NaN without an observer. The law sees v̂_s when there is an
+        observer, the true v_s when it uses slip, and 0 otherwise.
         """
-        ctrl, obs = self.controller, self.observer
+        return self._sample(t, x, v, v_s, q, w)
+
+    def _make_sample(self):
+        """sample() with everything that does not change bound (it runs every step).
+
+        A memoryless law (``update`` not overridden) is called as ``law`` directly: the
+        same result as the base ``update``, one Python call less per sample.
+        """
+        ctrl, obs, dt, x_r, u_max = (
+            self.controller,
+            self.observer,
+            self.sample_dt,
+            self.x_r,
+            self.controller.u_max,
+        )
+        memoryless = type(ctrl).update is Controller.update
+        law, update = ctrl.law, ctrl.update
         if obs is None:
-            u, q = ctrl.update(t, self.x_r, x, v, v_s if ctrl.uses_slip else 0.0, q, self.sample_dt)
-            return saturate(u, ctrl.u_max), q, w, math.nan
-        vh = obs.estimate(x, v, w)
-        u, q = ctrl.update(t, self.x_r, x, v, vh, q, self.sample_dt)
-        u = saturate(u, ctrl.u_max)
-        a_hat = self._obs_force(vh, 0.0, v, u / obs.c + self.obs_dk * vh)
-        return u, q, w + self.sample_dt * obs.rate(v, u, a_hat), vh
+            uses_slip, nan = ctrl.uses_slip, math.nan
+
+            def sample(t, x, v, v_s, q, w):
+                if memoryless:
+                    u = law(x_r, x, v, v_s if uses_slip else 0.0)
+                else:
+                    u, q = update(t, x_r, x, v, v_s if uses_slip else 0.0, q, dt)
+                return (u if u_max is None else saturate(u, u_max)), q, w, nan
+
+            return sample
+        estimate = obs.estimate
+        if self.lanes or dt is None:
+
+            def advance_w(x, v, w, u, vh):
+                return obs.update(x, v, w, u, dt)
+
+        else:
+            advance_w = obs.scalar_update(dt)
+
+        def sample(t, x, v, v_s, q, w):
+            vh = estimate(x, v, w)
+            if memoryless:
+                u = law(x_r, x, v, vh)
+            else:
+                u, q = update(t, x_r, x, v, vh, q, dt)
+            if u_max is not None:
+                u = saturate(u, u_max)
+            return u, q, advance_w(x, v, w, u, vh), vh
+
+        return sample
 
     # -- the analytic engines' ODE --------------------------------------------------------
     @property

@@ -57,6 +57,7 @@ __all__ = [
     "LuGre",
     "ResetIntegrator",
     "SoftCoulomb",
+    "stick_correction",
 ]
 
 Array = NDArray[np.float64]
@@ -640,6 +641,24 @@ class ResetIntegrator(FrictionModel):
     @property
     def peak(self) -> float:
         return self.stiction * self.level
+
+
+def stick_correction(model: FrictionModel, c: Any, dt: float | None) -> Any:
+    """Δk [1/s] that turns a stick term k·v_s into k_eff·v_s, k_eff = min(k, 1/(c·dt)).
+
+    The discrete slip update v_s ← v_s (1 − c dt k) of a fixed-step engine is stable and
+    monotone only for c dt k <= 1; k_eff = 1/(c dt) zeroes the slip in one step (deadbeat
+    sticking). The engine adds Δk·v_s to ``hold``. 0 for continuous time
+    (dt None) and for models without a stick term; broadcasts over lanes of c and k.
+    """
+    k = getattr(model, "stick_rate", None) if model.needs_hold else None
+    if dt is None or k is None:
+        return 0.0
+    if np.ndim(k) == 0 and np.ndim(c) == 0:
+        k = float(k)
+        return min(k, 1.0 / (c * dt)) - k if k > 0 else 0.0
+    k, c = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(c, dtype=float))
+    return np.where(k > 0, np.minimum(k, 1.0 / (c * dt)) - k, 0.0)
 
 
 FRICTION_MODELS: dict[str, type[FrictionModel]] = {

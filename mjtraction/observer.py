@@ -10,24 +10,58 @@ v̇ = a(v_s), d v̂_s/dt = −c â + u + K2 (a − â), so the error e = v_s −
 ė = −(c + K2)(a(v_s) − â(v̂_s)). With â = a and a increasing, e decays when c + K2 > 0;
 K1 does not enter the error dynamics. Where a saturates (|v_s| large) the error is not
 observable, and an overestimated â makes v̂_s lag the true slip.
+
+**Writing an observer.** Subclass :class:`Observer` (a frozen dataclass) and implement
+``estimate`` (v̂_s from x, v and the observer state w), ``w0``, ``dw`` (continuous time) and,
+if the default Euler step of ``dw`` is not what you want, ``update`` (one sample). Inputs
+are floats (one cart stepped from Python) or (N,) arrays (lanes); tests/test_extension.py
+runs such an observer on all four engines.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .friction import FrictionModel, SoftCoulomb
+from .friction import FrictionModel, SoftCoulomb, stick_correction
 from .params import check_finite
 
-__all__ = ["SlipObserver"]
+__all__ = ["Observer", "SlipObserver"]
 
 
 @dataclass(frozen=True)
-class SlipObserver:
+class Observer:
+    """Base class of slip observers: one state w per lane (see the module doc)."""
+
+    def estimate(self, x: Any, v: Any, w: Any) -> Any:
+        """v̂_s [m/s] from position x [m], velocity v [m/s] and the state w."""
+        raise NotImplementedError(f"{type(self).__name__} must implement estimate()")
+
+    def w0(self, x: ArrayLike, v: ArrayLike) -> NDArray:
+        """The state that makes the initial estimate zero slip."""
+        raise NotImplementedError(f"{type(self).__name__} must implement w0()")
+
+    def dw(self, x: Any, v: Any, w: Any, u: Any) -> Any:
+        """dw/dt in continuous time, drive u [m/s²]."""
+        raise NotImplementedError(f"{type(self).__name__} must implement dw()")
+
+    def update(self, x: Any, v: Any, w: Any, u: Any, dt: float) -> Any:
+        """The state one sample period dt [s] later, u held (default: one Euler step)."""
+        return w + dt * self.dw(x, v, w, u)
+
+    def scalar_update(self, dt: float) -> Callable[[float, float, float, float, float], float]:
+        """update(x, v, w, u, v_s_hat) on floats at the period dt [s], for one cart stepped
+        from Python; v_s_hat is this sample's estimate (the caller has it). Default:
+        :meth:`update`; override to precompute what does not change."""
+        return lambda x, v, w, u, v_s_hat: self.update(x, v, w, u, dt)
+
+
+@dataclass(frozen=True)
+class SlipObserver(Observer):
     """Observer (24)-(25).
 
     friction: the observer's static friction model (its level is the assumed g·μmax)
@@ -54,7 +88,7 @@ class SlipObserver:
                 f"observer needs c + K2 > 0 for a decaying error, got c={self.c}, K2={self.K2}"
             )
 
-    def estimate(self, x: ArrayLike, v: ArrayLike, w: ArrayLike) -> Any:
+    def estimate(self, x: Any, v: Any, w: Any) -> Any:
         """v̂_s [m/s] from position x [m], velocity v [m/s] and the observer state w [m/s].
 
         Plain arithmetic: floats in, a float out; arrays in, an array out.
@@ -68,8 +102,8 @@ class SlipObserver:
     def rate(self, v: Any, u: Any, a_hat: Any) -> Any:
         """dw/dt [m/s²], eq. (25), given the observer friction's traction â [m/s²].
 
-        The one definition of eq. (25): :meth:`dw` (continuous time) and the closed loop's
-        sampled update (:mod:`mjtraction.closedloop`) both call it.
+        The one definition of eq. (25): :meth:`dw` (continuous time) and :meth:`update`
+        (sampled) both call it.
         """
         return -(self.c + self.K2) * a_hat - self.K1 * v + u
 
@@ -80,3 +114,27 @@ class SlipObserver:
         vs_hat = self.estimate(np.asarray(x, dtype=float), v, np.asarray(w, dtype=float))
         a_hat = self.friction.force(vs_hat, v=v, hold=u / self.c)
         return self.rate(v, u, a_hat)
+
+    def update(self, x: Any, v: Any, w: Any, u: Any, dt: float) -> Any:
+        """One Euler step of eq. (25) over the sample period dt [s].
+
+        A stick term of the observer's friction is limited to the stable discrete decay of
+        the estimate, k_eff = min(k, 1/((c + K2) dt)) (:func:`.friction.stick_correction`).
+        (:meth:`scalar_update` is the same step for floats, with the scalar kernel.)
+        """
+        vh = self.estimate(x, v, w)
+        dk = self._dk(dt)
+        a_hat = self.friction.force(vh, v=v, hold=u / self.c + dk * vh)
+        return w + dt * self.rate(v, u, a_hat)
+
+    def _dk(self, dt: float) -> Any:
+        return stick_correction(self.friction, self.c + self.K2, dt)
+
+    def scalar_update(self, dt: float) -> Callable[[float, float, float, float, float], float]:
+        """:meth:`update` on floats with the friction's scalar kernel, constants bound."""
+        force, dk, c, rate = self.friction.scalar_force(), self._dk(dt), self.c, self.rate
+
+        def update(x: float, v: float, w: float, u: float, vh: float) -> float:
+            return w + dt * rate(v, u, force(vh, 0.0, v, u / c + dk * vh))
+
+        return update

@@ -467,8 +467,11 @@ def run_reproduction(
     big = (10.0, 200.0) if settings.quick else (10.0, 200.0, 1000.0)
     for x_r in big:
         # Rest to rest, then the approach at the speed G1 e/G2 allows (x_r/4 s at G2 = 4).
-        dur = 60.0 + 2.0 * minimum_time(x_r, 1.0) + x_r / 4.0
-        extra[f"slip_{x_r:g}"] = simulate(_slip_case("coulomb", None, x_r, dur).replace(dt=0.05))
+        # Rounded up to the 0.05 s output grid (a duration is a whole number of outputs).
+        dur = math.ceil((60.0 + 2.0 * minimum_time(x_r, 1.0) + x_r / 4.0) / 0.05) * 0.05
+        extra[f"slip_{x_r:g}"] = simulate(
+            _slip_case("coulomb", None, x_r, dur).replace(output_dt=0.05)
+        )
     step("law (22) big steps")
     # Law (18) well above the critical step: every one should fail.
     xc = df["coulomb"].critical.get("analytic", 3.28)

@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 from .analysis import outcome_arrays
 from .atomic import atomic_path
 from .case import Case
-from .errors import Diverged, SimulationError
+from .errors import Diverged
 from .friction import FrictionModel
 
 if TYPE_CHECKING:

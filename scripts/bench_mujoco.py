@@ -2,32 +2,34 @@
 
     PYTHONPATH=. python scripts/bench_mujoco.py [--duration 10] [--repeat 7]
 
-Prints per-step times, the closed-loop/bare ratio and the real-time factors, plus a
-breakdown (bare, + an empty Python passive callback, + the friction callback, full loop)
-that shows where the time goes. Best of --repeat runs, to keep other load out.
+Prints per-step times (min and median of --repeat interleaved rounds), the closed-loop/bare
+ratio and the real-time factors, plus a breakdown (bare, + an empty Python passive callback,
++ the friction callback, full loop) that shows where the time goes.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 import mujoco
 
 from mjtraction import Case
-from mjtraction.mjsim import CartSim, passive_callback
+from mjtraction.engines import callback
+from mjtraction.engines.cart import Cart
 
 
-def best_interleaved(fns: list, repeat: int) -> list[float]:
-    """Best time of each function over ``repeat`` rounds, the functions taking turns in
-    every round, so that load from other processes hits all of them alike."""
-    best = [float("inf")] * len(fns)
+def interleaved(fns: list, repeat: int) -> list[tuple[float, float]]:
+    """(min, median) time of each function over ``repeat`` rounds, the functions taking
+    turns in every round, so that load from other processes hits all of them alike."""
+    times: list[list[float]] = [[] for _ in fns]
     for _ in range(repeat):
         for j, fn in enumerate(fns):
             t0 = time.perf_counter()
             fn()
-            best[j] = min(best[j], time.perf_counter() - t0)
-    return best
+            times[j].append(time.perf_counter() - t0)
+    return [(min(t), statistics.median(t)) for t in times]
 
 
 def main() -> None:
@@ -44,11 +46,11 @@ def main() -> None:
         x_r=50.0,
         observer="soft-coulomb:sharpness=50,scale=0.8",
         duration=args.duration,
-        dt=args.dt,
+        output_dt=args.dt,
     )
-    sim = CartSim(case, contact="injected")
+    sim = Cart(case, contact="injected", physics_dt=args.dt)
     m, d = sim.model, sim.data
-    n = len(case.t)
+    n = case.n_samples
 
     def bare() -> None:
         sim.reset()
@@ -69,7 +71,7 @@ def main() -> None:
 
     def friction_callback() -> None:
         sim.reset()
-        with passive_callback(sim):
+        with callback.shared():
             step = mujoco.mj_step
             for _ in range(n):
                 step(m, d)
@@ -84,18 +86,19 @@ def main() -> None:
         "+ injected LuGre friction callback",
         "closed loop (friction + control + observer + logging)",
     ]
-    times = best_interleaved([bare, empty_callback, friction_callback, closed_loop], args.repeat)
+    times = interleaved([bare, empty_callback, friction_callback, closed_loop], args.repeat)
     rows = list(zip(names, times, strict=True))
-    t_bare, t_loop = rows[0][1], rows[-1][1]
+    (b_min, b_med), (l_min, l_med) = rows[0][1], rows[-1][1]
     print(
-        f"model: models/scene.xml, injected LuGre, slip law + observer; {n} steps of {args.dt:g} s"
+        f"model: models/scene.xml, injected LuGre, slip law + observer; {n} steps of {args.dt:g} s;"
+        f" min / median of {args.repeat} interleaved rounds"
     )
-    for name, t in rows:
+    for name, (t_min, t_med) in rows:
         print(
-            f"  {name:55s} {t / n * 1e6:7.2f} us/step  x{t / t_bare:4.2f}  "
-            f"real-time factor {case.duration / t:7.1f}"
+            f"  {name:55s} {t_min / n * 1e6:6.2f} / {t_med / n * 1e6:6.2f} us/step  "
+            f"x{t_min / b_min:4.2f}  real-time factor {case.duration / t_min:7.1f}"
         )
-    print(f"closed loop / bare = {t_loop / t_bare:.2f}")
+    print(f"closed loop / bare = {l_min / b_min:.2f} (min), {l_med / b_med:.2f} (median)")
 
 
 if __name__ == "__main__":

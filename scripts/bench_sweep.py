@@ -20,12 +20,12 @@ import platform
 import time
 
 import numpy as np
+from mjtraction.plant import SimulationError
 
 from mjtraction import Case, simulate
 from mjtraction.analysis import outcome_arrays
 from mjtraction.atomic import write_text
 from mjtraction.batch import simulate_batch
-from mjtraction.plant import SimulationError
 from mjtraction.sweep import Grid, compare_boundaries, pd_step_map, sweep
 
 

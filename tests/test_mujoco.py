@@ -398,20 +398,12 @@ def test_threads_running_and_building_carts_match_serial_runs():
 def test_one_cart_in_two_threads_is_refused():
     import threading
 
-    cart = Cart(Case.from_specs(output_dt=DT, duration=5.0))
-    started = threading.Event()
+    cart = Cart(Case.from_specs(output_dt=DT, duration=120.0))  # about a second of work
     errors = []
-
-    def slow_run():
-        started.set()
-        cart.run()
-
-    t = threading.Thread(target=slow_run)
+    t = threading.Thread(target=cart.run)
     t.start()
-    started.wait()
-    import time
-
-    time.sleep(0.05)
+    while cart.data.time == 0.0 and t.is_alive():  # wait until the run is stepping
+        pass
     try:
         cart.step(0.0)
     except RuntimeError as e:

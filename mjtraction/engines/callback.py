@@ -23,7 +23,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import weakref
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import mujoco
@@ -33,15 +33,14 @@ __all__ = ["exclusive", "register", "shared", "unregister"]
 _cond = threading.Condition(threading.Lock())
 _readers = 0  # threads inside shared()
 _writer = False  # a thread inside exclusive()
-_registry: dict[int, weakref.ref] = {}  # id(MjData) -> weak reference to its cart
+_registry: dict[int, Callable[[], None]] = {}  # id(MjData) -> that cart's traction function
 _foreign: Any = None  # a callback someone else installed before ours
 
 
 def _dispatch(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    ref = _registry.get(id(d))
-    cart = None if ref is None else ref()
-    if cart is not None:
-        cart.passive()
+    passive = _registry.get(id(d))
+    if passive is not None:
+        passive()
     elif _foreign is not None:
         _foreign(m, d)
 
@@ -64,10 +63,14 @@ def _uninstall() -> None:
 
 
 def register(cart: Any) -> None:
-    """Route the callback for ``cart.data`` to ``cart.passive()`` while the cart lives."""
+    """Route the callback for ``cart.data`` to ``cart.passive()`` while the cart lives.
+
+    ``cart.passive`` must not refer to the cart itself (only to its data's buffers and
+    state), so that the registry does not keep the cart alive.
+    """
     key = id(cart.data)
     with _cond:
-        _registry[key] = weakref.ref(cart)
+        _registry[key] = cart.passive
     weakref.finalize(cart, unregister, key)
 
 

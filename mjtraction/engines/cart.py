@@ -33,6 +33,7 @@ is in :meth:`Cart.get_state`; :meth:`Cart.set_state` continues bit-identically.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import threading
 from dataclasses import dataclass
@@ -63,7 +64,7 @@ _BAD_WARNINGS = (
 )
 
 
-@dataclass
+@dataclass(slots=True)
 class _LoopState:
     """What evolves besides MuJoCo's own state (copied whole by get_state)."""
 
@@ -154,6 +155,7 @@ class Cart:
         self._busy = threading.Lock()
         self._injected = contact == "injected"
         self.passive = self._make_passive()
+        self._make_steppers()
         self._settle()
         callback.register(self)
         self.reset()
@@ -186,7 +188,7 @@ class Cart:
         mujoco.mj_resetDataKeyframe(m, d, self._key)
         mujoco.mj_forward(m, d)
         loop = self.loop
-        self._s = _LoopState(z=loop.z0(), q=loop.q0(), w=loop.w0(), calls=self._s.calls)
+        _assign(self._s, _LoopState(z=loop.z0(), q=loop.q0(), w=loop.w0(), calls=self._s.calls))
         return self.observe()
 
     def get_state(self) -> tuple[np.ndarray, _LoopState]:
@@ -201,7 +203,7 @@ class Cart:
         buf, s = state
         mujoco.mj_setState(self.model, self.data, buf, mujoco.mjtState.mjSTATE_INTEGRATION)
         calls = self._s.calls
-        self._s = _copy(s)
+        _assign(self._s, _copy(s))
         self._s.calls = calls
         mujoco.mj_forward(self.model, self.data)
 
@@ -237,13 +239,11 @@ class Cart:
         """
         qvel, qfrc = memoryview(self.data.qvel), memoryview(self.data.qfrc_passive)
         iv, iw, r, mass = self._iv, self._iw, self.r, self.mass
-        traction = self.loop.traction
-        cart = self
+        traction, s, injected = self.loop.traction, self._s, self._injected
 
         def passive() -> None:
-            s = cart._s
             s.calls += 1
-            if not cart._injected:
+            if not injected:
                 return
             v = qvel[iv]
             a = traction(r * qvel[iw] - v, s.z, v, s.hold)
@@ -261,13 +261,13 @@ class Cart:
         if not math.isfinite(torque):
             raise ValueError(f"torque must be finite, got {torque!r}")
         with self._using():
-            self._step(torque)
+            self._steps(1, torque)
         return self.observe()
 
-    def closed_loop_step(self) -> None:
-        """One physics step of the case's closed loop: a control sample when one is due."""
+    def closed_loop_step(self, n: int = 1) -> None:
+        """n physics steps of the case's closed loop (a control sample when one is due)."""
         with self._using():
-            self._closed_loop_step()
+            self._steps(int(n))
 
     @contextlib.contextmanager
     def _using(self):
@@ -279,36 +279,73 @@ class Cart:
         finally:
             self._busy.release()
 
-    def _step(self, torque: float) -> None:
-        d, s = self.data, self._s
-        lo, hi = self._ctrl_lo, self._ctrl_hi
-        tau = lo if torque < lo else (hi if torque > hi else torque)
-        d.ctrl[self._act] = tau
-        s.hold = tau / self.torque_per_u / self.c
-        qvel = d.qvel
-        v_s = self.r * qvel[self._iw] - qvel[self._iv]
-        calls = s.calls
-        mujoco.mj_step(self.model, d)
-        if s.calls == calls and self._injected:
-            raise SimulationError(
-                "MuJoCo's passive callback did not run for this cart: something replaced "
-                "mjtraction's callback (mujoco.set_mjcb_passive) while it was stepping"
-            )
-        if self.loop.n_z:
-            s.z = self.loop.advance(float(v_s), s.z)
-        s.k += 1
+    def _make_steppers(self) -> None:
+        """``_steps(n, torque=None, log=None)``: n physics steps, the one definition of a
+        step of this cart (step(), closed_loop_step() and run() all call it).
 
-    def _closed_loop_step(self) -> None:
-        d, s = self.data, self._s
-        x, v = d.qpos[self._ix], d.qvel[self._iv]
-        v_s = self.r * d.qvel[self._iw] - v
-        if not (abs(x) < RUNAWAY and abs(v) < RUNAWAY and abs(v_s) < RUNAWAY):
-            self._diverged(s.k, f"state ran away or is not finite (x={x:g}, v={v:g}, v_s={v_s:g})")
-        if s.phase == 0:
-            t = s.k * self.model.opt.timestep
-            s.u, s.q, s.w, s.v_s_hat = self.loop.sample(t, float(x), float(v), float(v_s), s.q, s.w)
-        s.phase = s.phase + 1 if s.phase + 1 < self.control_every else 0
-        self._step(self.torque_per_u * s.u)
+        torque None: the closed loop (a sample of the law and observer every control_dt,
+        the torque held between); a number: that drive torque [N m] (the caller's loop).
+        log: lists that get x, v, v_s, u, f, v̂_s appended every output_dt.
+        The loop state is kept in locals while stepping and written back after.
+        """
+        m, d, s, loop = self.model, self.data, self._s, self.loop
+        qpos, qvel, ctrl = memoryview(d.qpos), memoryview(d.qvel), memoryview(d.ctrl)
+        qfrc_c = memoryview(d.qfrc_constraint)
+        ix, iv, iw, iact, r = self._ix, self._iv, self._iw, self._act, self.r
+        lo, hi = self._ctrl_lo, self._ctrl_hi
+        inv_tc = 1.0 / (self.torque_per_u * self.c)  # hold = u/c = τ/(τ_per_u · c)
+        tq, dt, every = self.torque_per_u, m.opt.timestep, self.control_every
+        out_every, inv_m = self.output_every, 1.0 / self.mass
+        advance, sample, injected = loop.advance, loop.sample, self._injected
+        mj_step = mujoco.mj_step
+        warn = [d.warning[int(w)] for w in _BAD_WARNINGS]
+
+        def steps(n: int, torque: float | None = None, log: tuple | None = None) -> None:
+            k, z, u, q, w, vh, phase = s.k, s.z, s.u, s.q, s.w, s.v_s_hat, s.phase
+            try:
+                for _i in range(n):
+                    x, v = qpos[ix], qvel[iv]
+                    v_s = r * qvel[iw] - v
+                    if torque is None:
+                        if not (abs(x) < RUNAWAY and abs(v) < RUNAWAY and abs(v_s) < RUNAWAY):
+                            self._diverged(
+                                k,
+                                f"state ran away or is not finite (x={x:g}, v={v:g}, v_s={v_s:g})",
+                            )
+                        if phase == 0:
+                            u, q, w, vh = sample(k * dt, x, v, v_s, q, w)
+                            req = tq * u
+                        phase = phase + 1 if phase + 1 < every else 0
+                    else:
+                        req = torque
+                    if torque is not None or phase == 1 or every == 1:
+                        tau = lo if req < lo else (hi if req > hi else req)
+                        ctrl[iact] = tau
+                        s.hold = tau * inv_tc
+                    calls = s.calls
+                    mj_step(m, d)
+                    if s.calls == calls and injected:
+                        raise SimulationError(
+                            "MuJoCo's passive callback did not run for this cart: something "
+                            "replaced mjtraction's callback (mujoco.set_mjcb_passive) while "
+                            "it was stepping"
+                        )
+                    if advance is not None:
+                        z = s.z = advance(v_s, z, dt)
+                    if log is not None and k % out_every == 0:
+                        log[0].append(x)
+                        log[1].append(v)
+                        log[2].append(v_s)
+                        log[3].append(u)
+                        log[4].append(s.a if injected else qfrc_c[iv] * inv_m)
+                        log[5].append(vh)
+                    k += 1
+                    if k % WARNINGS_EVERY == 0:
+                        self._check_warnings(warn, k)
+            finally:
+                s.k, s.z, s.u, s.q, s.w, s.v_s_hat, s.phase = k, z, u, q, w, vh, phase
+
+        self._steps = steps
 
     # -- the whole case -------------------------------------------------------------------
     def run(self) -> Trajectory:
@@ -319,29 +356,18 @@ class Cart:
         """
         case, d, s = self.case, self.data, self._s
         n = case.n_samples
-        every = self.output_every
-        cols = np.empty((6, n))
         warn = [d.warning[int(w)] for w in _BAD_WARNINGS]
-        qpos, qvel, qfrc_c = d.qpos, d.qvel, d.qfrc_constraint
-        ix, iv, iw, r = self._ix, self._iv, self._iw, self.r
-        inv_m = 1.0 / self.mass
         s.phase = 0
-        step = self._closed_loop_step
-        with self._using():
-            for i in range((n - 1) * every + 1):
-                x, v = qpos[ix], qvel[iv]
-                vs = r * qvel[iw] - v
-                step()
-                s = self._s
-                if i % every == 0:
-                    j = i // every
-                    cols[0, j], cols[1, j], cols[2, j] = x, v, vs
-                    cols[3, j] = s.u
-                    cols[4, j] = s.a if self._injected else qfrc_c[iv] * inv_m
-                    cols[5, j] = s.v_s_hat
-                if i % WARNINGS_EVERY == 0:
-                    self._check_warnings(warn)
-            self._check_warnings(warn)
+        k0 = s.k
+        s.k = 0  # output samples are every output_every steps from this run's start
+        log: tuple[list[float], ...] = ([], [], [], [], [], [])
+        try:
+            with self._using():
+                self._steps((n - 1) * self.output_every + 1, None, log)
+                self._check_warnings(warn, s.k)
+        finally:
+            s.k += k0
+        cols = np.array(log)
         if not np.all(np.isfinite(cols[:5])):
             self._diverged(s.k, "the trajectory has NaN or inf")
         return Trajectory(
@@ -356,14 +382,13 @@ class Cart:
             engine=f"mujoco-{self.contact}",
         )
 
-    def _check_warnings(self, warn: list) -> None:
+    def _check_warnings(self, warn: list, k: int) -> None:
         bad = [
             f"{mujoco.mjtWarning(int(w)).name} (x{st.number})"
             for w, st in zip(_BAD_WARNINGS, warn, strict=True)
             if st.number > 0
         ]
         if bad:
-            k = self._s.k
             since = max(0.0, (k - WARNINGS_EVERY) * self.model.opt.timestep)
             self._diverged(k, f"MuJoCo warned (first after t = {since:.6g} s): " + ", ".join(bad))
 
@@ -377,11 +402,18 @@ class Cart:
         )
 
 
+def _assign(target: _LoopState, source: _LoopState) -> None:
+    """Overwrite target's fields in place (the step closures hold the object itself)."""
+    for f in dataclasses.fields(source):
+        setattr(target, f.name, getattr(source, f.name))
+
+
 def _copy(s: _LoopState) -> _LoopState:
-    out = _LoopState(**vars(s))
-    for k, val in vars(out).items():
+    out = dataclasses.replace(s)
+    for f in dataclasses.fields(out):
+        val = getattr(out, f.name)
         if isinstance(val, np.ndarray):
-            setattr(out, k, val.copy())
+            setattr(out, f.name, val.copy())
     return out
 
 

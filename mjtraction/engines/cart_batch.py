@@ -135,7 +135,7 @@ def _simulate_group(
                 runaway[e.ids] = t[min(n_t - 1, -(-i // out_every))]
                 alive[e.ids] = False
             if z is not None:
-                z = np.where(alive[:, None], loop.advance(vs, z), z)
+                z = np.where(alive[:, None], loop.advance(vs, z, physics_dt), z)
             if i % out_every == 0:
                 j = i // out_every
                 for k, val in (
