@@ -173,7 +173,22 @@ def _cmd_critical_step(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import Grid, SweepError, plot_stability_map, save_results, sweep
+    try:
+        return _sweep(args)
+    except KeyboardInterrupt as e:  # SweepInterrupted says what the store kept
+        print(f"mjtraction sweep: {e or 'interrupted'}", file=sys.stderr)
+        return 130
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweep import (
+        Grid,
+        SweepError,
+        check_output_path,
+        plot_stability_map,
+        save_outputs,
+        sweep,
+    )
 
     out = Path(args.out)
     if out.suffix.lower() not in (".nc", ".parquet", ".csv"):
@@ -186,11 +201,24 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             raise UsageError(f"--{name.replace('_', '-')} must be >= 1, got {value}")
     if args.retries < 0:
         raise UsageError(f"--retries must be >= 0, got {args.retries}")
+    if not args.connect_timeout > 0:
+        raise UsageError(f"--connect-timeout must be > 0 [s], got {args.connect_timeout}")
     if args.engine == "mujoco" and args.contact == "native":
         raise UsageError("--contact native is not batched: sweeps inject --friction")
     args.contact = None if args.engine == "analytic" else args.contact
     case, _ = _case_and_options(args)
     grid = Grid.parse(args.grid)
+    if args.plot is not None:
+        varying = [n for n, v in grid.axes if len(v) > 1]
+        if len(varying) != 2:
+            raise UsageError(
+                f"--plot needs exactly two grid axes with several values, got {varying}"
+            )
+        x = "x_r" if "x_r" in varying else varying[-1]
+        y = next(n for n in varying if n != x)
+    check_output_path(out, "--out")
+    if args.plot is not None:
+        check_output_path(args.plot, "--plot")
     try:
         ds = sweep(
             case,
@@ -202,25 +230,27 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             store=args.store,
             retries=args.retries,
             progress=not args.no_progress,
+            connect_timeout=args.connect_timeout,
         )
     except SweepError as e:
         print(f"mjtraction sweep: {e}", file=sys.stderr)
         return 1
-    save_results(ds, out)
-    if args.plot is not None:
-        varying = [n for n, v in grid.axes if len(v) > 1]
-        if len(varying) != 2:
-            raise UsageError(
-                f"--plot needs exactly two grid axes with several values, got {varying}"
-            )
-        x = "x_r" if "x_r" in varying else varying[-1]
-        y = next(n for n in varying if n != x)
+    fig = None
+    if args.plot is not None:  # the figure is made before anything is written
         fig = plot_stability_map(ds, x=x, y=y, title=f"{args.engine}: outcome over {y} × {x}")
-        save_figure(fig, args.plot)
+    try:
+        save_outputs(ds, out, fig, args.plot)
+    except OSError as e:
+        written = "nothing written" if not out.exists() else f"{out} left as it was"
+        print(f"mjtraction sweep: cannot write the outputs ({e}); {written}", file=sys.stderr)
+        return 1
     counts = {
         k: int((ds["outcome"].values == k).sum()) for k in ("converged", "diverged", "undecided")
     }
-    print(", ".join(f"{v} {k}" for k, v in counts.items()) + f" of {grid.size} cases; wrote {out}")
+    wrote = f"{out} and {args.plot}" if args.plot is not None else f"{out}"
+    print(
+        ", ".join(f"{v} {k}" for k, v in counts.items()) + f" of {grid.size} cases; wrote {wrote}"
+    )
     return 0
 
 
@@ -322,7 +352,10 @@ def build_parser() -> argparse.ArgumentParser:
         "other options; write one row per case: outcome (converged/diverged/undecided, "
         "as critical-step judges it) and settling_time [s], overshoot [-], peak_slip "
         "[m/s], peak_u [m/s²], final_error [m]. Chunks run on a local process pool, or on "
-        "a Dask cluster with --scheduler; with --store an interrupted sweep resumes.",
+        "a Dask cluster with --scheduler; with --store an interrupted sweep resumes. "
+        "Everything (options, grid values, output paths, store) is checked before any "
+        "work; at most 1,000,000 cases. Exit status: 0 ok, 1 chunks failed or could not be "
+        "stored, 2 bad input, 130 interrupted (finished chunks stay in --store).",
     )
     _add_case_options(p, duration=60.0)
     p.add_argument(
@@ -346,12 +379,25 @@ def build_parser() -> argparse.ArgumentParser:
         help="Dask scheduler address (tcp://host:8786) instead of local processes",
     )
     p.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="how long to try to reach --scheduler [s] (default: %(default)s)",
+    )
+    p.add_argument(
         "--store",
         default=None,
         metavar="DIR",
-        help="save finished chunks here; rerun the same command to resume",
+        help="save finished chunks here (each checked against its own cases when "
+        "reused); rerun the same command to resume",
     )
-    p.add_argument("--retries", type=int, default=2, help="resubmissions of a failing chunk")
+    p.add_argument(
+        "--retries",
+        type=int,
+        default=2,
+        help="resubmissions of a failing chunk (default: %(default)s; bad input is not retried)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
 

@@ -343,13 +343,15 @@ def test_compare_boundaries(serial):
     np.testing.assert_allclose(cmp["difference"].values, [0.0, -3.5])
 
 
+CRASH_FLAG = None  # set by the test; fork-started workers inherit it
+
+
 def _crash_once(chunk, engine, options, window, tol):
     """run_chunk, except that chunk 1's first attempt kills its worker process."""
     import os
     from pathlib import Path
 
-    flag = Path(options["flag"])
-    options = {k: v for k, v in options.items() if k != "flag"}
+    flag = Path(CRASH_FLAG)
     if chunk.index == 1 and not flag.exists():
         flag.touch()
         os._exit(1)  # the worker dies: the pool breaks under every pending chunk
@@ -357,10 +359,10 @@ def _crash_once(chunk, engine, options, window, tol):
 
 
 def test_worker_crash_breaks_pool_and_chunks_are_retried(serial, tmp_path, monkeypatch):
-    import mjtraction.sweep as sw
+    import mjtraction.sweep.run as sweep_run
 
-    monkeypatch.setattr(sw, "run_chunk", _crash_once)
-    monkeypatch.setattr(sw, "_check_options", lambda engine, options: None)
-    ds = sweep(BASE, GRID, workers=2, chunk_size=2, progress=False, flag=str(tmp_path / "f"))
+    monkeypatch.setattr(sweep_run, "run_chunk", _crash_once)
+    monkeypatch.setitem(globals(), "CRASH_FLAG", str(tmp_path / "f"))
+    ds = sweep(BASE, GRID, workers=2, chunk_size=2, progress=False)
     assert (tmp_path / "f").exists() and ds.attrs["chunk_retries"] >= 1
     np.testing.assert_array_equal(ds["outcome"].values, serial["outcome"].values)

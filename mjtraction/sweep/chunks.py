@@ -1,0 +1,209 @@
+"""One task of a sweep: a chunk of cases, simulated on an engine, reduced to metrics.
+
+A :class:`Chunk` carries only the base case and its cases' parameter values; the worker
+builds the cases (so a sweep never holds all its cases at once). :func:`run_chunk` is what
+a worker runs; :func:`check_cases` runs a few short cases up front so that a value the
+engine refuses is a ValueError before any work, not a chunk failure after it.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Executor, Future
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..analysis import outcome_arrays
+from ..metrics import step_metrics
+from ..plant import SimulationError
+from ..sim import Case
+from .grid import Grid, apply_params
+
+__all__ = [
+    "SWEEP_ENGINES",
+    "Chunk",
+    "SerialExecutor",
+    "check_cases",
+    "check_options",
+    "metrics_arrays",
+    "run_chunk",
+]
+
+SWEEP_ENGINES = ("analytic", "analytic-per-case", "mujoco", "mujoco-per-case")
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """One task: cases ``start .. start + len(values) - 1`` of the flattened grid.
+
+    base: the base case; names: the grid's parameter names; values: one row of parameter
+    values per case; attempt: how many times this chunk ran before (part of the task's
+    arguments, so a Dask resubmission gets a new key and really runs again).
+    """
+
+    index: int
+    start: int
+    base: Case
+    names: tuple[str, ...]
+    values: tuple[tuple[float, ...], ...]
+    attempt: int = 0
+
+    @classmethod
+    def of(cls, grid: Grid, base: Case, index: int, chunk_size: int, attempt: int = 0) -> Chunk:
+        start = index * chunk_size
+        vals = grid.values(start, min(start + chunk_size, grid.size))
+        rows = tuple(tuple(float(v) for v in row) for row in vals)
+        return cls(index, start, base, grid.names, rows, attempt)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    @property
+    def cases(self) -> tuple[Case, ...]:
+        return tuple(
+            apply_params(self.base, dict(zip(self.names, row, strict=True))) for row in self.values
+        )
+
+
+def metrics_arrays(
+    t: NDArray,
+    x: NDArray,
+    v_s: NDArray,
+    u: NDArray,
+    x_r: NDArray,
+    *,
+    window: float = 0.2,
+    tol: float = 0.01,
+) -> dict[str, NDArray]:
+    """Outcome and step-response metrics of lanes x[i, :] sampled at t (all from x = 0).
+
+    outcome: :func:`mjtraction.analysis.outcome_arrays` (the project's one criterion);
+    settling_time [s], overshoot [-], peak_slip [m/s], peak_u [m/s²], final_error [m]:
+    :func:`mjtraction.metrics.step_metrics` (2 % band). Lanes with NaN (a runaway) get NaN
+    metrics and outcome "diverged".
+    """
+    x = np.atleast_2d(x)
+    x_r = np.asarray(x_r, dtype=float).reshape(-1)
+    m = step_metrics(t, x, np.atleast_2d(v_s), np.atleast_2d(u), x_r)
+    return {"outcome": outcome_arrays(t, x, x_r, window=window, tol=tol), **m}
+
+
+def _per_case(cases: Sequence[Case], engine: str, options: dict) -> dict[str, NDArray]:
+    from ..sim import simulate
+
+    t = cases[0].t
+    cols = {k: np.full((len(cases), len(t)), np.nan) for k in ("x", "v_s", "u")}
+    for i, case in enumerate(cases):
+        try:
+            traj = simulate(case, engine, **options)
+        except SimulationError as e:
+            # the per-case engines' runaway (analytic: "ran away"; MuJoCo: "diverged", a
+            # runaway or a bad MuJoCo warning) is an outcome, the batched engines' NaN lane
+            if "ran away" in str(e) or "diverged" in str(e):
+                continue
+            raise
+        for k in cols:
+            cols[k][i] = getattr(traj, k)
+    return {"t": t, **cols}
+
+
+def run_engine(cases: Sequence[Case], engine: str, options: dict) -> dict[str, NDArray]:
+    """t and the (N, n) x, v_s, u of ``cases`` on ``engine`` (NaN lanes: runaways)."""
+    if engine == "analytic":
+        from ..batch import simulate_batch
+
+        r = simulate_batch(cases, **options)
+        return {"t": r.t, "x": r.x, "v_s": r.v_s, "u": r.u}
+    if engine == "mujoco":
+        from ..batch_mujoco import simulate_batch_mujoco
+
+        r = simulate_batch_mujoco(cases, **options)
+        return {"t": r.t, "x": r.x, "v_s": r.v_s, "u": r.u}
+    if engine in ("analytic-per-case", "mujoco-per-case"):
+        return _per_case(cases, engine.removesuffix("-per-case"), options)
+    raise ValueError(f"unknown sweep engine {engine!r}; allowed: {', '.join(SWEEP_ENGINES)}")
+
+
+def check_options(engine: str, options: Mapping[str, Any]) -> None:
+    """Refuse engine options the engine does not take, before any chunk is sent."""
+    names = sorted(options)
+    if engine == "analytic":
+        from ..batch import simulate_batch as fn
+    elif engine == "mujoco":
+        from ..batch_mujoco import simulate_batch_mujoco as fn
+    elif engine == "analytic-per-case":
+        from ..plant import ClosedLoop
+
+        fn = ClosedLoop.integrate
+        options = {"self": None, "t_eval": None, **options}
+    else:
+        from ..mjsim import simulate_mujoco as fn
+    try:
+        inspect.signature(fn).bind(*([] if "self" in options else [()]), **options)
+    except TypeError as e:
+        raise ValueError(f"engine {engine!r} options {names}: {e}") from None
+
+
+def check_cases(base: Case, grid: Grid, engine: str, options: Mapping[str, Any]) -> None:
+    """Build the grid's probe cases (:meth:`Grid.probe_params`) and run each a few steps.
+
+    Raises ValueError naming the parameter values if a case cannot be built or the engine
+    refuses it (e.g. MuJoCo's c <= 1e4); a runaway in these few steps is an outcome.
+    """
+    probes = [(p, apply_params(base, p)) for p in grid.probe_params()]
+    control_dt = options.get("control_dt") or 0.0
+    short = min(base.duration, 2 * max(base.dt, float(control_dt)))
+    short_cases = [k.replace(duration=short) for _, k in probes]
+    try:
+        run_engine(short_cases, engine, dict(options))
+        return
+    except SimulationError:
+        pass  # judge each alone below: a runaway is an outcome, a refusal is not
+    except ValueError:
+        pass
+    for (params, _), k in zip(probes, short_cases, strict=True):
+        try:
+            run_engine([k], engine, dict(options))
+        except SimulationError:
+            continue
+        except ValueError as e:
+            raise ValueError(f"the base case with {_fmt(params)}: {e}") from None
+
+
+def _fmt(params: Mapping[str, float]) -> str:
+    return "{" + ", ".join(f"{k}={v:g}" for k, v in params.items()) + "}"
+
+
+def run_chunk(
+    chunk: Chunk, engine: str, options: Mapping[str, Any], window: float, tol: float
+) -> dict[str, NDArray]:
+    """Simulate one chunk and return its outcome and metric arrays (what a worker runs)."""
+    cases = chunk.cases
+    r = run_engine(cases, engine, dict(options))
+    x_r = np.array([k.x_r for k in cases])
+    return metrics_arrays(r["t"], r["x"], r["v_s"], r["u"], x_r, window=window, tol=tol)
+
+
+class SerialExecutor(Executor):
+    """Runs each task at submit time in this process: for small sweeps and debugging.
+
+    An exception of the task goes into its future; KeyboardInterrupt and SystemExit are
+    not task failures and propagate.
+    """
+
+    def submit(self, fn: Callable, /, *args: Any, **kwargs: Any) -> Future:
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except Exception as e:
+            fut.set_exception(e)
+        return fut
+
+
+def n_chunks(size: int, chunk_size: int) -> int:
+    return math.ceil(size / chunk_size)

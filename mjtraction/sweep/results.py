@@ -1,0 +1,216 @@
+"""A sweep's results as a labelled Dataset, and its files (NetCDF, Parquet, CSV).
+
+Output files are checked before any work (:func:`check_output_path`) and written whole or
+not at all; :func:`save_outputs` writes a table and its figure as a unit.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..atomic import atomic_path
+from ..metrics import SETTLING_BAND
+from ..sim import Case
+from .grid import Grid
+
+if TYPE_CHECKING:
+    import xarray as xr
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "METRICS",
+    "OUTCOMES",
+    "RESULT_SUFFIXES",
+    "check_output_path",
+    "load_results",
+    "make_dataset",
+    "save_outputs",
+    "save_results",
+]
+
+OUTCOMES = ("converged", "diverged", "undecided")
+METRICS = {
+    "settling_time": "s",
+    "overshoot": "1",
+    "peak_slip": "m/s",
+    "peak_u": "m/s^2",
+    "final_error": "m",
+}
+RESULT_SUFFIXES = (".nc", ".parquet", ".csv")
+
+
+def make_dataset(
+    base: Case,
+    grid: Grid,
+    engine: str,
+    parts: list[Mapping[str, NDArray]],
+    *,
+    window: float,
+    tol: float,
+    options: Mapping[str, Any],
+    resumed: int,
+    retried: int,
+) -> xr.Dataset:
+    """The Dataset over ``grid`` from the chunks' arrays ``parts`` (in flat case order)."""
+    import xarray as xr
+
+    flat = {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in ("outcome", *METRICS)}
+    dims = grid.names
+    coords = {n: np.array(v) for n, v in grid.axes}
+    data = {
+        "outcome": (
+            dims,
+            flat["outcome"].astype(str).reshape(grid.shape),
+            {"long_name": "closed-loop outcome", "values": " ".join(OUTCOMES)},
+        )
+    }
+    for k, unit in METRICS.items():
+        data[k] = (dims, flat[k].astype(float).reshape(grid.shape), {"units": unit})
+    return xr.Dataset(
+        data,
+        coords=coords,
+        attrs={
+            "engine": engine,
+            "base_case": repr(base),
+            "duration": base.duration,
+            "dt": base.dt,
+            "window": window,
+            "tol": tol,
+            "settling_band": SETTLING_BAND,
+            "engine_options": json.dumps({k: repr(v) for k, v in options.items()}),
+            "chunks_resumed": resumed,
+            "chunk_retries": retried,
+        },
+    )
+
+
+# --------------------------------------------------------------------------- paths
+def check_output_path(path: str | os.PathLike, what: str = "output") -> Path:
+    """Raise ValueError unless ``path`` can be written by :mod:`mjtraction.atomic`.
+
+    The folder must exist and take a new file (tried with a temp file of the name the
+    atomic write will use: this finds a read-only folder or file system, a name too long
+    once the temp suffix is added, ...); ``path`` must not be a folder.
+    """
+    path = Path(path)
+    parent = path.parent
+    if path.is_dir():
+        raise ValueError(f"{what} {str(path)!r} is a folder; give a file name")
+    if not parent.exists():
+        raise ValueError(f"{what} {str(path)!r}: folder {str(parent)!r} does not exist")
+    if not parent.is_dir():
+        raise ValueError(f"{what} {str(path)!r}: {str(parent)!r} is not a folder")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=path.suffix)
+    except OSError as e:
+        raise ValueError(f"{what} {str(path)!r} cannot be written: {e.strerror or e}") from None
+    os.close(fd)
+    os.unlink(tmp)
+    return path
+
+
+def _check_suffix(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in RESULT_SUFFIXES:
+        raise ValueError(f"sweep output must end in .nc, .parquet or .csv, got {path.name!r}")
+    return suffix
+
+
+def _check_dataset(ds: xr.Dataset) -> None:
+    if "outcome" not in ds or not np.isin(ds["outcome"].values, OUTCOMES).all():
+        raise ValueError("refusing to write a sweep with missing or unknown outcomes")
+
+
+def _write(ds: xr.Dataset, tmp: Path, suffix: str) -> None:
+    if suffix == ".nc":
+        ds.to_netcdf(tmp)
+        return
+    df = ds.to_dataframe().reset_index()
+    if suffix == ".parquet":
+        df.to_parquet(tmp, index=False)
+    else:
+        df.to_csv(tmp, index=False)
+
+
+# --------------------------------------------------------------------------- files
+def save_results(ds: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Write a sweep Dataset as NetCDF (.nc), Parquet (.parquet) or CSV (.csv), atomically.
+
+    Parquet and CSV hold the flat table (one row per case, grid columns first); NetCDF keeps
+    the grid and the attributes. A Dataset with a missing outcome is refused.
+    """
+    path = Path(path)
+    suffix = _check_suffix(path)
+    _check_dataset(ds)
+    with atomic_path(path) as tmp:
+        _write(ds, tmp, suffix)
+    return path
+
+
+def save_outputs(
+    ds: xr.Dataset,
+    path: str | os.PathLike,
+    fig: Figure | None = None,
+    plot: str | os.PathLike | None = None,
+    *,
+    dpi: int = 110,
+) -> list[Path]:
+    """Write the table ``path`` and the figure ``fig`` to ``plot`` as a unit: both or neither.
+
+    Both go to temp files first; only when both are written whole do they replace their
+    targets (the figure first); if the table's rename then fails, the new figure is
+    removed again. The figure is closed.
+    """
+    path = Path(path)
+    suffix = _check_suffix(path)
+    _check_dataset(ds)
+    if (fig is None) != (plot is None):
+        raise ValueError("give both fig and plot, or neither")
+    if fig is None:
+        return [save_results(ds, path)]
+    import matplotlib.pyplot as plt
+
+    plot = Path(plot)
+    figure_placed = False
+    try:
+        with atomic_path(path) as tmp_table:
+            _write(ds, tmp_table, suffix)
+            with atomic_path(plot) as tmp_fig:
+                fig.savefig(tmp_fig, dpi=dpi)
+            figure_placed = True
+    except BaseException:
+        if figure_placed:  # the table's rename failed after the figure's
+            plot.unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return [path, plot]
+
+
+def load_results(path: str | os.PathLike) -> xr.Dataset:
+    """Read back what :func:`save_results` wrote, as a Dataset over the grid."""
+    import pandas as pd
+    import xarray as xr
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".nc":
+        with xr.open_dataset(path) as ds:
+            out = ds.load()
+        out["outcome"] = out["outcome"].astype(str)
+        return out
+    if suffix not in (".parquet", ".csv"):
+        raise ValueError(f"sweep file must end in .nc, .parquet or .csv, got {path.name!r}")
+    df = pd.read_parquet(path) if suffix == ".parquet" else pd.read_csv(path)
+    dims = [c for c in df.columns if c != "outcome" and c not in METRICS]
+    ds = xr.Dataset.from_dataframe(df.set_index(dims))
+    ds["outcome"] = ds["outcome"].astype(str)
+    return ds
