@@ -64,3 +64,188 @@ def test_bad_input_exits_2_naming_the_parameter(tmp_path, capsys, extra, needle)
 def test_bad_output_suffix_exits_2(tmp_path, capsys):
     assert main(["sweep", "--grid", "x_r=1,2", "--out", str(tmp_path / "m.xlsx")]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- checked before work
+@pytest.fixture
+def no_sweep(monkeypatch):
+    """Replace the sweep by a recorder: the checks below must refuse before it runs."""
+    import mjtraction.sweep
+
+    calls = []
+    monkeypatch.setattr(mjtraction.sweep, "sweep", lambda *a, **k: calls.append(a))
+    return calls
+
+
+def _long_name(tmp_path, suffix):
+    # legal alone (<= NAME_MAX), too long once the atomic write's temp name adds ~10 chars
+    import os
+
+    limit = os.pathconf(tmp_path, "PC_NAME_MAX")
+    return tmp_path / ("m" * (limit - len(suffix)) + suffix)
+
+
+@pytest.mark.parametrize(
+    "paths, needle",
+    [
+        (lambda p: ["--out", str(p / "m.nc"), "--plot", str(p / "m.png")], "--plot needs"),
+        (
+            lambda p: [
+                "--grid",
+                "controller.G2=1,2",
+                "--out",
+                str(p / "m.nc"),
+                "--plot",
+                str(p / "f" / "m.png"),
+            ],
+            "not a folder",
+        ),
+        (
+            lambda p: [
+                "--grid",
+                "controller.G2=1,2",
+                "--out",
+                str(p / "m.nc"),
+                "--plot",
+                str(_long_name(p, ".png")),
+            ],
+            "--plot",
+        ),
+        (lambda p: ["--out", str(p / "no" / "m.nc")], "does not exist"),
+        (lambda p: ["--out", str(p / "d.nc")], "is a folder"),
+        (lambda p: ["--out", str(_long_name(p, ".nc"))], "cannot be written"),
+    ],
+)
+def test_outputs_checked_before_work(tmp_path, capsys, no_sweep, paths, needle):
+    (tmp_path / "d.nc").mkdir()
+    (tmp_path / "f").write_text("a file")
+    rc = main(["sweep", "--grid", "x_r=1,2,3", "--no-progress", *paths(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and needle in err and "Traceback" not in err
+    assert no_sweep == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.nc", "f"]  # nothing written
+
+
+@pytest.mark.parametrize(
+    "grid",
+    [["x_r=1:2:1000000000"], ["x_r=1:2:2000", "controller.G2=1:2:1000"]],
+)
+def test_too_large_grid_is_refused(tmp_path, capsys, no_sweep, grid):
+    args = [a for g in grid for a in ("--grid", g)]
+    rc = main(["sweep", *args, "--out", str(tmp_path / "m.nc"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "1,000,000 allowed" in err and no_sweep == []
+
+
+def test_unreachable_scheduler_exits_2_naming_it(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    rc = main(
+        [
+            "sweep",
+            "--grid",
+            "x_r=1,2",
+            "--scheduler",
+            "tcp://127.0.0.1:1",
+            "--connect-timeout",
+            "2",
+            "--out",
+            str(tmp_path / "m.nc"),
+            "--no-progress",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert rc == 2 and "tcp://127.0.0.1:1" in err and "within 2 s" in err
+    assert not (tmp_path / "m.nc").exists()
+
+
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--c", "1e300", "--grid", "x_r=1,2"], "c = 1 + m r²/J = 1e+300 is too large"),
+        (["--grid", "plant.c=1.5,2e4"], "plant.c=20000"),
+    ],
+)
+def test_values_the_engine_refuses_exit_2_before_work(tmp_path, capsys, extra, needle):
+    store = tmp_path / "store"
+    rc = main(
+        [
+            "sweep",
+            "--engine",
+            "mujoco",
+            *extra,
+            "--duration",
+            "1",
+            "--store",
+            str(store),
+            "--out",
+            str(tmp_path / "m.nc"),
+            "--no-progress",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert rc == 2 and needle in err and "failed" not in err, err
+    assert not store.exists()  # refused before the store (and any chunk) was made
+
+
+def test_outputs_written_as_a_unit(tmp_path, capsys, monkeypatch):
+    # The figure's write fails (a full disk): the table must not be left behind either,
+    # and an earlier table of the same name stays as it was.
+    from matplotlib.figure import Figure
+
+    out, png = tmp_path / "m.csv", tmp_path / "m.png"
+    out.write_text("old")
+
+    def full_disk(self, *a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Figure, "savefig", full_disk)
+    rc = main(
+        [
+            "sweep",
+            "--grid",
+            "controller.G2=1,3",
+            "--grid",
+            "x_r=1,8",
+            "--duration",
+            "20",
+            "--workers",
+            "1",
+            "--out",
+            str(out),
+            "--plot",
+            str(png),
+            "--no-progress",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert rc == 1 and "No space left" in err and "Traceback" not in err
+    assert out.read_text() == "old" and not png.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv"]  # no temp files left
+
+
+def test_store_write_failure_exits_1_naming_what_was_saved(tmp_path, capsys):
+    store = tmp_path / "store"
+    (store / "chunk-00001.npz").mkdir(parents=True)
+    (store / "chunk-00001.npz" / "keep").write_text("x")  # chunk 1 cannot be saved
+    rc = main(
+        [
+            "sweep",
+            "--grid",
+            "x_r=1,2,3",
+            "--duration",
+            "10",
+            "--workers",
+            "1",
+            "--chunk-size",
+            "1",
+            "--store",
+            str(store),
+            "--out",
+            str(tmp_path / "m.nc"),
+            "--no-progress",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert rc == 1 and "Traceback" not in err
+    assert "could not be saved" in err and "holds chunks 0, 2 of 3" in err
+    assert not (tmp_path / "m.nc").exists()
