@@ -366,3 +366,80 @@ def test_worker_crash_breaks_pool_and_chunks_are_retried(serial, tmp_path, monke
     ds = sweep(BASE, GRID, workers=2, chunk_size=2, progress=False)
     assert (tmp_path / "f").exists() and ds.attrs["chunk_retries"] >= 1
     np.testing.assert_array_equal(ds["outcome"].values, serial["outcome"].values)
+
+
+def test_plot_stability_map_draws_a_hand_built_outcome_table():
+    # The reproduction's observer map: a plain (scale × step) table with the true level
+    # dashed, as mjtraction.plots.plot_outcome_map draws it.
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    steps, scales = [2.0, 10.0, 50.0], [0.5, 1.0, 2.0]
+    table = [["converged"] * 3, ["converged"] * 3, ["converged", "converged", "diverged"]]
+    ds = xr.Dataset(
+        {"outcome": (("observer.scale", "x_r"), table)},
+        coords={"observer.scale": scales, "x_r": steps},
+    )
+    fig = plot_stability_map(
+        ds,
+        x="x_r",
+        y="observer.scale",
+        log=("x_r",),
+        reference={"observer.scale": 1.0},
+        reference_label="true level",
+        labels={"x_r": "step command x_r [m]"},
+    )
+    ax = fig.axes[0]
+    dashed = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
+    assert len(dashed) == 1 and list(dashed[0].get_ydata()) == [1.0, 1.0]
+    boundary = next(ln for ln in ax.lines if ln.get_linestyle() == "-")
+    # the boundary along x_r: 30 m (between 10 and 50) at scale 2, none (inf: not drawn) below
+    np.testing.assert_array_equal(boundary.get_xdata(), [np.nan, np.nan, 30.0])
+    assert ax.get_xscale() == "log" and ax.get_xlabel() == "step command x_r [m]"
+    assert "true level" in [t.get_text() for t in ax.get_legend().get_texts()]
+    plt.close(fig)
+    fig = plot_stability_map(ds["outcome"], x="x_r", y="observer.scale")  # a DataArray
+    plt.close(fig)
+    bad = ds.copy(deep=True)
+    bad["outcome"][0, 0] = "exploded"
+    with pytest.raises(ValueError, match="exploded"):
+        plot_stability_map(bad)
+    with pytest.raises(ValueError, match=r"reference 'controller\.G2'"):
+        plot_stability_map(ds, reference={"controller.G2": 1.0})
+
+
+def test_grid_values_probe_and_size_cap():
+    g = Grid.of({"a.x": [3.0, 1.0, 2.0], "x_r": np.arange(40.0)})
+    # values() rows are the flat cases in C order, as params() names them
+    rows = g.values(37, 45)
+    assert rows.shape == (8, 2)
+    for i, row in zip(range(37, 45), rows, strict=True):
+        assert dict(zip(g.names, row, strict=True)) == g.params(i)
+    probes = g.probe_params()
+    # every value of the short axis, the extremes of the long one, 1 + 2 + 15 sets in all
+    assert {p["a.x"] for p in probes} == {1.0, 2.0, 3.0}
+    assert {0.0, 39.0} <= {p["x_r"] for p in probes} and len(probes) == 18
+    with pytest.raises(ValueError, match="1,001,000 cases is more than the 1,000,000"):
+        Grid.of({"x_r": np.arange(1001.0), "controller.G2": np.arange(1000.0)})
+    with pytest.raises(ValueError, match=r"x_r.*more than"):
+        Grid.parse(["x_r=1:2:1000000000"])
+
+
+def _bad_input_in_chunk_1(chunk, engine, options, window, tol):
+    if chunk.index == 1:
+        raise ValueError("a value the engine refuses")
+    return REAL_RUN_CHUNK(chunk, engine, options, window, tol)
+
+
+def test_bad_input_in_a_chunk_is_not_retried(monkeypatch):
+    import mjtraction.sweep.run as sweep_run
+
+    monkeypatch.setattr(sweep_run, "run_chunk", _bad_input_in_chunk_1)
+    ex = FlakyExecutor(bad=-1, n_fail=0)
+    with pytest.raises(SweepError) as info:
+        sweep(BASE, GRID, executor=ex, chunk_size=2, retries=2, progress=False)
+    (failed,) = info.value.failed
+    assert failed["chunk"] == 1 and failed["attempts"] == 1 and ex.calls == [0, 1, 2]
