@@ -267,10 +267,12 @@ class _Run:
             self.failed.append(info)
 
     def harvest(self) -> None:
-        """Keep the results of tasks that finished but were not collected yet."""
+        """Keep the results of tasks that finished but were not collected yet; cancel the rest."""
         for fut, ch in list(self.pending.items()):
             if fut.done() and not fut.cancelled() and fut.exception() is None:
                 self.done(ch, fut.result())
+            else:
+                fut.cancel()  # one that has not started does not start (any executor)
         self.pending.clear()
 
 
