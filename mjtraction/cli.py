@@ -381,7 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--connect-timeout",
         type=float,
-        default=10.0,
+        default=5.0,
         metavar="S",
         help="how long to try to reach --scheduler [s] (default: %(default)s)",
     )

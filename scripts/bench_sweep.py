@@ -7,6 +7,8 @@
 3. The map of law (18) over (step command × G2): 64 × 64 on the analytic engine; on MuJoCo
    16 × 16 by default (``--full``: 64 × 64, about 20 minutes on 2 cores), with the two
    engines' critical-step boundaries compared on the same grid.
+4. What the checks before any work cost: the short probe runs of the grid's values
+   (``mjtraction.sweep.chunks.check_cases``) on the 64 × 64 map grid, each engine.
 
     PYTHONPATH=. python scripts/bench_sweep.py [--full] [--json results.json]
 """
@@ -26,7 +28,8 @@ from mjtraction.analysis import outcome_arrays
 from mjtraction.atomic import write_text
 from mjtraction.batch import simulate_batch
 from mjtraction.plant import SimulationError
-from mjtraction.sweep import Grid, compare_boundaries, pd_step_map, sweep
+from mjtraction.sweep import SWEEP_ENGINES, Grid, compare_boundaries, pd_step_map, sweep
+from mjtraction.sweep.chunks import check_cases
 
 
 def _clock(fn):
@@ -150,6 +153,16 @@ def bench_maps(n_analytic: int, n_mujoco: int, duration: float) -> dict:
     }
 
 
+def bench_checks(n: int = 64) -> dict:
+    grid = Grid.of({"controller.G2": np.linspace(0.5, 4.0, n), "x_r": np.linspace(0.5, 8.0, n)})
+    out: dict = {"grid": f"{n}x{n}", "probe_cases": len(grid.probe_params())}
+    for engine in SWEEP_ENGINES:
+        dt = 0.01 if engine.startswith("analytic") else 0.001
+        base = Case.from_specs(friction="coulomb", controller="pd", duration=60.0, dt=dt)
+        _, out[f"{engine}_s"] = _clock(lambda b=base, e=engine: check_cases(b, grid, e, {}))
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--full", action="store_true", help="the MuJoCo map at 64 x 64 too")
@@ -159,7 +172,9 @@ def main() -> None:
     p.add_argument("--mj-steps", type=int, default=5000, help="MuJoCo step bench: steps")
     p.add_argument("--mujoco-map", type=int, default=16, help="MuJoCo map side (default 16)")
     p.add_argument("--map-duration", type=float, default=60.0, help="map run length [s]")
-    p.add_argument("--skip", nargs="*", default=(), choices=("analytic", "mujoco", "maps"))
+    p.add_argument(
+        "--skip", nargs="*", default=(), choices=("analytic", "mujoco", "maps", "checks")
+    )
     p.add_argument("--json", default=None, help="also write the results here")
     args = p.parse_args()
     results: dict = {
@@ -176,6 +191,9 @@ def main() -> None:
         side = 64 if args.full else args.mujoco_map
         results["maps"] = bench_maps(64, side, args.map_duration)
         print(json.dumps(results["maps"], indent=1), flush=True)
+    if "checks" not in args.skip:
+        results["checks"] = bench_checks()
+        print(json.dumps(results["checks"], indent=1), flush=True)
     if args.json:
         write_text(args.json, json.dumps(results, indent=1))
 

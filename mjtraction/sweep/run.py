@@ -379,7 +379,7 @@ def sweep(
     window: float = 0.2,
     tol: float = 0.01,
     progress: bool = True,
-    connect_timeout: float = 10.0,
+    connect_timeout: float = 5.0,
     **options: Any,
 ) -> xr.Dataset:
     """Run every case of ``grid`` around ``base``; return outcome and metrics as a Dataset.
