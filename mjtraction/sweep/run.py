@@ -317,6 +317,9 @@ def _execute(run: _Run, todo: list[int], ex: Executor, own_workers: int | None) 
             wait([fut])
             del run.pending[fut]
             err = fut.exception()
+        except BaseException:  # Ctrl-C: do not wait for the chunk to finish
+            _kill_pool(pool)
+            raise
         finally:
             pool.shutdown(wait=True)
             del pools["solo"]
