@@ -133,7 +133,7 @@ def test_batched_analytic_equals_per_case(runs):
 
 
 def test_mujoco_per_case_and_batched_agree_with_the_reference(runs):
-    cases, ref, _, mj, mj_batch = runs
+    _, ref, _, mj, mj_batch = runs
     dt = 1e-3  # MuJoCo's physics step
     for i, r in enumerate(ref):
         # First-order Euler at 1 ms against the exact hold: about one physics step of lag,
