@@ -228,8 +228,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     import dataclasses
     import time
 
-    from .reproduce import Settings, reproduce
+    from .paper import Settings, check_out_dir, reproduce
 
+    check_out_dir(args.out)  # ValueError (exit 2) before any work
     if args.fps < 1:
         raise UsageError(f"--fps must be >= 1, got {args.fps}")
     base = Settings.quick_settings() if args.quick else Settings()
@@ -362,7 +363,12 @@ def build_parser() -> argparse.ArgumentParser:
         "the Fig. 6/7 videos and report.md/report.html (each claim of the paper beside "
         "what this run measured) into DIR.",
     )
-    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    p.add_argument(
+        "--out",
+        default="out",
+        metavar="DIR",
+        help="output folder (default: out), replaced whole when the run completes",
+    )
     p.add_argument(
         "--quick",
         action="store_true",

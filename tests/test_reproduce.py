@@ -14,7 +14,7 @@ import pytest
 
 from mjtraction import Case, simulate
 from mjtraction.analysis import outcome
-from mjtraction.reproduce import (
+from mjtraction.paper import (
     Settings,
     measure_periodic_orbit,
     paper_cases,
@@ -104,7 +104,7 @@ def test_orbit_measurement_matches_the_near_critical_run(rep):
 
 def test_observer_map_entries_match_independent_runs(rep):
     m = rep.obs_map
-    from mjtraction.reproduce import minimum_time
+    from mjtraction.paper import minimum_time
 
     for i, j in ((0, 1), (len(m.scales) - 1, len(m.steps) - 1)):
         case = Case.from_specs(

@@ -1,0 +1,70 @@
+"""The paper's case study (Figures 5-9 and its describing-function claims), run and judged.
+
+What a reader of Friedland's paper wants first: its cases run on both engines, every claim
+beside the number this run measured, and an honest verdict. Nothing in the report is typed
+in by hand: each "reproduced" entry is computed from the simulations of the same run.
+
+- :mod:`.cases` — the paper's runs as :class:`PaperCase` objects (:func:`paper_cases`);
+- :mod:`.study` — running them and the studies (:class:`Settings`, :class:`Reproduction`,
+  the describing-function study, the observer map, the measurements);
+- :mod:`.claims` — the paper's claims beside the measurements (:func:`judge_claims`);
+- :mod:`.figures` — figures and videos; :mod:`.report` — report.md (a Jinja2 template)
+  and report.html (markdown-it-py); :mod:`.outdir` — the output folder, whole or nothing;
+- :mod:`.pipeline` — :func:`run_reproduction` (compute) and :func:`reproduce` (all files).
+"""
+
+from .cases import (
+    ENGINE_DT,
+    OBSERVER_OVER,
+    OBSERVER_UNDER,
+    STEP_ABOVE,
+    U_MAX,
+    PaperCase,
+    paper_cases,
+    slip_case,
+)
+from .claims import Claim, judge_claims
+from .figures import VIDEO_CASES, make_figures, make_videos
+from .outdir import check_out_dir
+from .pipeline import reproduce, run_reproduction
+from .report import render_html, render_markdown, write_report
+from .study import (
+    DFStudy,
+    ObserverMap,
+    Reproduction,
+    Settings,
+    measure_periodic_orbit,
+    minimum_time,
+    run_studies,
+    settling_time,
+)
+
+__all__ = [
+    "ENGINE_DT",
+    "OBSERVER_OVER",
+    "OBSERVER_UNDER",
+    "STEP_ABOVE",
+    "U_MAX",
+    "VIDEO_CASES",
+    "Claim",
+    "DFStudy",
+    "ObserverMap",
+    "PaperCase",
+    "Reproduction",
+    "Settings",
+    "check_out_dir",
+    "judge_claims",
+    "make_figures",
+    "make_videos",
+    "measure_periodic_orbit",
+    "minimum_time",
+    "paper_cases",
+    "render_html",
+    "render_markdown",
+    "reproduce",
+    "run_reproduction",
+    "run_studies",
+    "settling_time",
+    "slip_case",
+    "write_report",
+]

@@ -1,0 +1,126 @@
+"""Figures and videos of one reproduction: data in (a :class:`Reproduction`), files out."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis import describing_function, outcome
+from ..atomic import save_figure
+from ..sim import Case, Trajectory
+from .study import Reproduction
+
+__all__ = ["VIDEO_CASES", "make_figures", "make_videos"]
+
+VIDEO_CASES = (("fig6b", "diverging"), ("fig7", "converging"))  # (case key, what it shows)
+
+
+def _save_png(fig, path: Path) -> Path:
+    return save_figure(fig, path, dpi=100)
+
+
+def make_figures(rep: Reproduction, out: Path) -> dict[str, Path]:
+    """Figures 5-9 (both engines overlaid), the describing-function study and the map."""
+    import matplotlib.pyplot as plt
+
+    from ..plots import (
+        ENGINE_STYLE,
+        plot_describing_function,
+        plot_near_critical,
+        plot_outcome_map,
+        plot_trajectory,
+    )
+
+    files: dict[str, Path] = {}
+    for pc in rep.cases:
+        axes = None
+        fig = None
+        for engine, traj in rep.runs.get(pc.key, {}).items():
+            fig = plot_trajectory(
+                traj,
+                axes,
+                label=f"{engine} ({outcome(traj)})",
+                style=ENGINE_STYLE.get(engine, "-."),
+                title=f"{pc.figure}: {pc.title}",
+            )
+            axes = fig.axes[:5]
+        if fig is not None:
+            files[pc.key] = _save_png(fig, out / f"{pc.key}.png")
+
+    amps = np.logspace(-2, 2, 200)
+    for fr, study in rep.df.items():
+        model = Case.from_specs(friction=fr).friction
+        fig, axes = plt.subplots(1, 2, figsize=(13, 5), layout="constrained")
+        plot_describing_function(
+            amps,
+            {fr: describing_function(model, amps).real},
+            study.n_star,
+            {fr: study.a_star},
+            {e: a for e, a in study.amplitude.items() if math.isfinite(a)},
+            ax=axes[0],
+        )
+        sub = axes[1].get_subplotspec().subgridspec(2, 1)
+        axes[1].remove()
+        pair = [fig.add_subplot(sub[0]), fig.add_subplot(sub[1])]
+        if study.near:
+            plot_near_critical(study.near, study.shadow, study.omega, study.a_star, axes=pair)
+        fig.suptitle(f"Describing function vs simulation, law (18), {fr}", fontsize=10)
+        files[f"df_{fr}"] = _save_png(fig, out / f"describing_function_{fr}.png")
+
+    m = rep.obs_map
+    files["observer_map"] = _save_png(
+        plot_outcome_map(m.steps, m.scales, m.outcomes), out / "observer_map.png"
+    )
+    if rep.pd_maps:
+        from ..sweep import plot_stability_map
+
+        fig, axes = plt.subplots(
+            1,
+            len(rep.pd_maps),
+            figsize=(6.5 * len(rep.pd_maps), 4.5),
+            layout="constrained",
+            squeeze=False,
+        )
+        for ax, (engine, ds) in zip(axes[0], rep.pd_maps.items(), strict=True):
+            plot_stability_map(
+                ds,
+                x="x_r",
+                y="controller.G2",
+                ax=ax,
+                title=f"law (18), {engine}: outcome over G2 × step",
+            )
+        files["pd_map"] = _save_png(fig, out / "pd_map.png")
+    return files
+
+
+def make_videos(rep: Reproduction, out: Path, progress: bool = True) -> dict[str, Path]:
+    """MP4s of Fig. 6 (diverging) and Fig. 7 (converging), MuJoCo runs where available.
+
+    Raises RenderError when no GL backend works (the caller notes it in the report).
+    """
+    from ..render import VideoSettings, write_video
+
+    size = rep.settings.video_size
+    settings = VideoSettings(width=size[0], height=size[1], fps=rep.settings.fps)
+    files = {}
+    for key, _what in VIDEO_CASES:
+        runs = rep.runs.get(key, {})
+        traj = runs.get("mujoco") or runs.get("analytic")
+        if traj is None:
+            continue
+        if rep.settings.quick:
+            traj = _head(traj, 2.0)
+        files[f"video_{key}"] = write_video(traj, out / f"{key}.mp4", settings)
+    return files
+
+
+def _head(traj: Trajectory, seconds: float) -> Trajectory:
+    """The first ``seconds`` of a trajectory (for tiny test videos)."""
+    n = int(np.searchsorted(traj.t, traj.t[0] + seconds, side="right"))
+    cols = {k: (None if v is None else v[:n]) for k, v in traj.columns().items()}
+    cols.setdefault("v_s_hat", None)
+    return Trajectory(
+        **cols, case=traj.case.replace(duration=float(traj.t[n - 1])), engine=traj.engine
+    )

@@ -1,0 +1,351 @@
+"""Running the paper's cases and studies on the engines, and what they measure.
+
+:func:`run_studies` runs the paper's cases on every engine, the describing-function study
+(critical step of law (18), the unstable periodic orbit's amplitude and frequency), a few
+extra runs the claims need, the (step × observer level) map and the law (18) sweep maps,
+and returns them as a :class:`Reproduction` (claims still empty: :mod:`.claims` judges).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..analysis import (
+    critical_amplitude,
+    critical_gain,
+    critical_step,
+    limit_cycle_frequency,
+    outcome,
+)
+from ..sim import Case, Trajectory, simulate
+from .cases import ENGINE_DT, PaperCase, paper_cases, slip_case
+
+if TYPE_CHECKING:  # type only: claims.py imports this module
+    from .claims import Claim
+
+__all__ = [
+    "DFStudy",
+    "ObserverMap",
+    "Reproduction",
+    "Settings",
+    "measure_periodic_orbit",
+    "minimum_time",
+    "run_df_study",
+    "run_observer_map",
+    "run_pd_maps",
+    "run_studies",
+    "settling_time",
+]
+
+
+def settling_time(traj: Trajectory, band: float = 0.02) -> float:
+    """First time [s] after which |x − x_r| stays within ``band``·|x_r| (inf if never)."""
+    err = np.abs(traj.x - traj.case.x_r)
+    outside = np.nonzero(err > band * abs(traj.case.x_r))[0]
+    if len(outside) == 0:
+        return float(traj.t[0])
+    if outside[-1] == len(err) - 1:
+        return math.inf
+    return float(traj.t[outside[-1] + 1])
+
+
+def minimum_time(x_r: float, a_max: float) -> float:
+    """Rest-to-rest time [s] over x_r [m] with |acceleration| <= a_max [m/s²] (bang-bang)."""
+    return 2.0 * math.sqrt(abs(x_r) / a_max)
+
+
+def measure_periodic_orbit(traj: Trajectory, skip: int = 1, count: int = 4) -> tuple[float, float]:
+    """(period [s], slip amplitude [m/s]) of the oscillation a near-critical run shadows.
+
+    A step just inside the critical step of law (18) follows the unstable periodic orbit
+    for several cycles before it decays. The orbit shows as a plateau of equal |v_s| peaks,
+    one per half period: we skip the first ``skip`` (the start-up transient) and take the
+    next ``count``: amplitude = their median, period = twice their mean spacing.
+    """
+    from scipy.signal import find_peaks
+
+    dt = float(traj.t[1] - traj.t[0])
+    peaks, _ = find_peaks(np.abs(traj.v_s), distance=max(1, round(0.5 / dt)), prominence=0.1)
+    use = peaks[skip : skip + count]
+    if len(use) < count:
+        return math.nan, math.nan
+    period = 2.0 * float(np.mean(np.diff(traj.t[use])))
+    return period, float(np.median(np.abs(traj.v_s[use])))
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How much to run.
+
+    engines: which engines ('analytic', 'mujoco'); quick: short runs and a small map
+    (tests); videos: render the Fig. 6/7 videos; gl: MUJOCO_GL backend for the videos;
+    map_steps, map_scales: the observer map's grid (step [m] × observer level [-]);
+    pd_map_steps, pd_map_G2: the sweep of law (18) over step [m] × G2 [1/s], both engines;
+    video_size: (width, height) [px]; fps: video frame rate [1/s].
+    """
+
+    engines: tuple[str, ...] = ("analytic", "mujoco")
+    quick: bool = False
+    videos: bool = True
+    gl: str | None = None
+    map_steps: tuple[float, ...] = (2, 5, 10, 20, 35, 50, 75, 100)
+    map_scales: tuple[float, ...] = (0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.25, 1.5, 1.75, 2, 2.5, 3)
+    video_size: tuple[int, int] = (640, 360)
+    fps: int = 30
+    df_frictions: tuple[str, ...] = ("coulomb", "soft-coulomb")
+    pd_map_steps: tuple[float, ...] = tuple(np.linspace(0.5, 8.0, 16).round(4))
+    pd_map_G2: tuple[float, ...] = tuple(np.linspace(0.5, 4.0, 16).round(4))
+
+    def __post_init__(self) -> None:
+        bad = [e for e in self.engines if e not in ENGINE_DT]
+        if bad or not self.engines:
+            raise ValueError(f"engines must be a non-empty subset of {tuple(ENGINE_DT)}")
+        if "analytic" not in self.engines:
+            raise ValueError("engines must include 'analytic' (the reference the report uses)")
+        if not self.map_steps or not self.map_scales:
+            raise ValueError("map_steps and map_scales must not be empty")
+        if any(s <= 0 for s in (*self.map_steps, *self.map_scales)):
+            raise ValueError("map_steps and map_scales must be > 0")
+        if "coulomb" not in self.df_frictions or not set(self.df_frictions) <= {
+            "coulomb",
+            "soft-coulomb",
+        }:
+            raise ValueError("df_frictions must include 'coulomb' and may add 'soft-coulomb'")
+
+    @classmethod
+    def quick_settings(cls, **changes) -> Settings:
+        """Small and fast: a 3 × 3 map, coarser bisection, Coulomb only, analytic, no videos."""
+        base = dict(
+            engines=("analytic",),
+            quick=True,
+            videos=False,
+            map_steps=(5.0, 50.0, 100.0),
+            map_scales=(0.5, 1.0, 3.0),
+            video_size=(160, 96),
+            fps=10,
+            df_frictions=("coulomb",),
+            pd_map_steps=(1.0, 3.0, 6.0),
+            pd_map_G2=(1.0, 2.0),
+        )
+        base.update(changes)
+        return cls(**base)
+
+
+@dataclass(frozen=True)
+class DFStudy:
+    """Describing function (20)-(21) against simulation, law (18), one friction model.
+
+    predicted: N* [1/s], A* [m/s], Ω [rad/s]; measured per engine: critical step [m],
+    orbit period [s] and slip amplitude [m/s]; near: (below, above) trajectories around
+    the critical step per engine (below converges, above does not).
+    """
+
+    friction: str
+    n_star: float
+    a_star: float
+    omega: float
+    critical: dict[str, float]
+    period: dict[str, float]
+    amplitude: dict[str, float]
+    near: dict[str, tuple[Trajectory, Trajectory]]
+    shadow: dict[str, Trajectory]
+
+
+@dataclass(frozen=True)
+class ObserverMap:
+    """Outcomes over step command [m] × observer friction level [× true] (analytic)."""
+
+    steps: NDArray
+    scales: NDArray
+    outcomes: NDArray  # shape (len(scales), len(steps)), 'converged'|'diverged'|'undecided'
+
+
+@dataclass
+class Reproduction:
+    """Everything one run produced (trajectories, studies, claims, files, timings)."""
+
+    settings: Settings
+    cases: tuple[PaperCase, ...]
+    runs: dict[str, dict[str, Trajectory]]
+    errors: dict[str, str]
+    df: dict[str, DFStudy]
+    obs_map: ObserverMap
+    extra: dict[str, Trajectory]
+    pd_maps: dict = field(default_factory=dict)  # engine -> sweep Dataset of law (18)
+    claims: list[Claim] = field(default_factory=list)
+    files: dict[str, Path] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _engine_case(case: Case, engine: str) -> Case:
+    return case.replace(dt=ENGINE_DT[engine])
+
+
+def _options(engine: str) -> dict:
+    return {"contact": "injected"} if engine == "mujoco" else {}
+
+
+def _run(case: Case, engine: str) -> Trajectory:
+    return simulate(_engine_case(case, engine), engine, **_options(engine))
+
+
+def run_df_study(
+    friction: str, engines: Sequence[str], quick: bool, errors: dict[str, str], tick: Callable
+) -> DFStudy:
+    """The describing-function study of law (18) on ``friction`` ('coulomb', 'soft-coulomb').
+
+    An engine that fails is recorded in ``errors`` (key ``df-<friction>-<engine>``), not
+    raised; ``tick(label)`` is called once per engine.
+    """
+    base = Case.from_specs(friction=friction, x_r=1.0, duration=30.0 if quick else 40.0)
+    model = base.friction
+    n_star = critical_gain(base.plant, base.controller)
+    a_star = critical_amplitude(model, base.plant, base.controller)
+    omega = limit_cycle_frequency(base.plant, base.controller)
+    crit, period, amp, near, shadow = {}, {}, {}, {}, {}
+    for engine in engines:
+        rtol = {"analytic": 1e-6, "mujoco": 1e-6}[engine] * (100 if quick else 1)
+        try:
+            case = _engine_case(base, engine)
+            xc = critical_step(
+                case, engine, rtol=rtol, start=1.0, progress=False, **_options(engine)
+            )
+            crit[engine] = xc
+            shadow[engine] = _run(base.replace(x_r=xc), engine)
+            period[engine], amp[engine] = measure_periodic_orbit(shadow[engine])
+            near[engine] = (
+                _run(base.replace(x_r=0.97 * xc, duration=60.0), engine),
+                _run(base.replace(x_r=1.03 * xc, duration=60.0), engine),
+            )
+        except Exception as e:  # an engine that cannot run is reported, not fatal
+            errors[f"df-{friction}-{engine}"] = f"{type(e).__name__}: {e}"
+        tick(f"critical step {friction} {engine}")
+    return DFStudy(friction, n_star, a_star, omega, crit, period, amp, near, shadow)
+
+
+def run_observer_map(settings: Settings, tick: Callable) -> ObserverMap:
+    """Law (22) with the observer over ``settings.map_steps`` × ``settings.map_scales``."""
+    steps = np.asarray(settings.map_steps, dtype=float)
+    scales = np.asarray(settings.map_scales, dtype=float)
+    out = np.empty((len(scales), len(steps)), dtype=object)
+    for i, s in enumerate(scales):
+        for j, x_r in enumerate(steps):
+            # Long enough to settle: four minimum times 2√x_r plus room for a slow
+            # (underestimating) observer; 0.25× at step 100 needs about 70 s.
+            duration = 40.0 + 4.0 * minimum_time(x_r, 1.0)
+            case = slip_case(
+                "soft-coulomb", f"soft-coulomb:scale={s:g},K1=0,K2=1", x_r, duration
+            ).replace(dt=0.02)
+            try:
+                out[i, j] = outcome(simulate(case))
+            except Exception:  # a runaway is divergence (SimulationError, state past bound)
+                out[i, j] = "diverged"
+            tick(f"map {s:g}x, step {x_r:g}")
+    return ObserverMap(steps, scales, out.astype(str))
+
+
+def run_pd_maps(settings: Settings, errors: dict[str, str], progress: bool) -> dict:
+    """Law (18) over step × G2 with the sweep machinery (batched engines), every engine."""
+    from ..sweep import pd_step_map
+
+    maps = {}
+    n = len(settings.pd_map_steps) * len(settings.pd_map_G2)
+    for engine in settings.engines:
+        try:
+            maps[engine] = pd_step_map(
+                engine,
+                steps=settings.pd_map_steps,
+                G2=settings.pd_map_G2,
+                chunk_size=max(1, math.ceil(n / 2)),  # one chunk per core
+                progress=progress,
+            )
+        except Exception as e:
+            errors[f"pd_map-{engine}"] = f"{type(e).__name__}: {e}"
+    return maps
+
+
+def run_studies(
+    settings: Settings | None = None, progress: bool = True, tick: Callable | None = None
+) -> Reproduction:
+    """Run the paper's cases, the describing-function study, the maps (claims left empty).
+
+    progress: show a tqdm bar; tick: called once per finished task (no arguments).
+    """
+    from tqdm.auto import tqdm
+
+    settings = settings or Settings()
+    cases = paper_cases()
+    engines = settings.engines
+    n_map = len(settings.map_steps) * len(settings.map_scales)
+    total = len(cases) * len(engines) + len(settings.df_frictions) * len(engines) + n_map + 4
+    bar = tqdm(total=total, desc="reproduce", unit="task", disable=not progress)
+
+    def step(label: str = "") -> None:
+        if label:
+            bar.set_postfix_str(label, refresh=False)
+        bar.update()
+        if tick:
+            tick()
+
+    timings: dict[str, float] = {}
+    errors: dict[str, str] = {}
+    runs: dict[str, dict[str, Trajectory]] = {}
+    t0 = time.perf_counter()
+    for pc in cases:
+        runs[pc.key] = {}
+        for engine in engines:
+            try:
+                runs[pc.key][engine] = _run(pc.case, engine)
+            except Exception as e:
+                errors[f"{pc.key}-{engine}"] = f"{type(e).__name__}: {e}"
+            step(f"{pc.key} {engine}")
+    timings["paper cases"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    df = {f: run_df_study(f, engines, settings.quick, errors, step) for f in settings.df_frictions}
+    timings["describing-function study"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    extra: dict[str, Trajectory] = {}
+    # Matched observer against the measured slip velocity (section 3.3, first paragraph).
+    extra["measured_slip"] = simulate(slip_case("soft-coulomb", None, 50.0, 60.0))
+    extra["matched_observer"] = simulate(
+        slip_case("soft-coulomb", "soft-coulomb:scale=1,K1=0,K2=1", 50.0, 60.0)
+    )
+    step("observer matched")
+    # Law (22) for steps far beyond the critical step of (18): criterion (23).
+    big = (10.0, 200.0) if settings.quick else (10.0, 200.0, 1000.0)
+    for x_r in big:
+        # Rest to rest, then the approach at the speed G1 e/G2 allows (x_r/4 s at G2 = 4).
+        dur = 60.0 + 2.0 * minimum_time(x_r, 1.0) + x_r / 4.0
+        extra[f"slip_{x_r:g}"] = simulate(slip_case("coulomb", None, x_r, dur).replace(dt=0.05))
+    step("law (22) big steps")
+    # Law (18) well above the critical step: every one should fail.
+    xc = df["coulomb"].critical.get("analytic", 3.28)
+    for k in (1.5, 3.0, 10.0):
+        extra[f"pd_{k:g}xc"] = simulate(Case.from_specs(x_r=k * xc, duration=40.0))
+    step("law (18) big steps")
+    timings["extra runs"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    obs_map = run_observer_map(settings, step)
+    timings["observer map"] = time.perf_counter() - t0
+    step("claims")
+    bar.close()
+
+    t0 = time.perf_counter()
+    pd_maps = run_pd_maps(settings, errors, progress)
+    timings["law (18) maps (sweep)"] = time.perf_counter() - t0
+
+    return Reproduction(
+        settings, cases, runs, errors, df, obs_map, extra, pd_maps=pd_maps, timings=timings
+    )
