@@ -6,8 +6,15 @@ each test checks one entry against an independent computation.
 
 from __future__ import annotations
 
+import contextlib
+import json
 import math
+import os
 import re
+import select
+import subprocess
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -181,3 +188,227 @@ def test_law18_map_table_brackets_match_per_case_runs(rep):
             assert outcome(simulate(base.replace(x_r=lo), engine)) == "converged"
             assert outcome(simulate(base.replace(x_r=hi), engine)) != "converged"
     assert "agree to the grid's resolution in 2 of 2 rows" in section
+
+
+# --------------------------------------------------------------------------- report layout
+def _ids_and_links(page: str) -> tuple[set[str], list[str]]:
+    return set(re.findall(r'\bid="([^"]+)"', page)), re.findall(r'href="#([^"]+)"', page)
+
+
+def test_report_index_links_every_section_and_resolves(rep):
+    md = rep.files["report_md"].read_text(encoding="utf-8")
+    page = rep.files["report_html"].read_text(encoding="utf-8")
+    headings = re.findall(r"^## (.+)$", md, flags=re.M)
+    ids, links = _ids_and_links(page)
+    # GitHub's anchor rule, written out here: lower case, drop all but word characters,
+    # spaces and hyphens, then spaces to hyphens ("step × G2" -> "step--g2").
+    expect = [re.sub(r"[^\w\- ]", "", h.lower()).replace(" ", "-") for h in headings]
+    assert links == expect  # the index lists every section, in order
+    assert set(links) <= ids  # and each link has its target in the HTML
+
+
+def test_report_figures_have_alt_text_and_captions(rep):
+    page = rep.files["report_html"].read_text(encoding="utf-8")
+    figures = re.findall(r"<figure>(.*?)</figure>", page, flags=re.S)
+    pngs = [p for p in rep.files.values() if p.suffix == ".png"]
+    assert len(figures) == len(pngs)
+    for fig in figures:
+        alt = re.search(r'<img src="data:image/png;base64,[^"]+" alt="([^"]*)"', fig)
+        cap = re.search(r"<figcaption>(.*?)</figcaption>", fig, flags=re.S)
+        assert alt and len(alt.group(1)) > 40  # a description, not a file name
+        assert cap and re.sub(r"<[^>]+>", "", cap.group(1)).strip()
+    md = rep.files["report_md"].read_text(encoding="utf-8")
+    for p in pngs:  # Markdown: the image, then its caption in italics on the next line
+        assert re.search(rf"!\[[^\]]{{40,}}\]\({re.escape(p.name)}\)\n\*[^*\n]+", md)
+
+
+def test_claims_table_rows_are_classed_by_verdict(rep):
+    page = rep.files["report_html"].read_text(encoding="utf-8")
+    table = page.split('id="claims-of-the-paper"', 1)[1].split("</table>", 1)[0]
+    rows = re.findall(r"<tr( class=\"[^\"]*\")?>\s*(.*?)</tr>", table, flags=re.S)[1:]
+    assert len(rows) == len(rep.claims)
+    # The brief's classes: agree / approx / no, on the row and on its verdict cell.
+    want = {"yes": "agree", "approximately": "approx", "no": "no"}
+    for (row_cls, cells), claim in zip(rows, rep.claims, strict=True):
+        verdict = re.findall(r"<td[^>]*>(.*?)</td>", cells, flags=re.S)[3]
+        assert verdict == claim.agree
+        assert row_cls == f' class="{want[claim.agree]}"'
+        assert f'<td class="{want[claim.agree]}">{claim.agree}</td>' in cells
+
+
+# --------------------------------------------------------------------------- in a browser
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
+needs_chromium = pytest.mark.skipif(
+    not os.access(CHROMIUM, os.X_OK),
+    reason=f"{CHROMIUM} not installed (Debian: apt-get install chromium)",
+)
+
+
+class _DevTools:
+    """Headless Chromium driven by the DevTools protocol over --remote-debugging-pipe.
+
+    No websocket: Chromium reads commands on fd 3 and writes answers and events on fd 4,
+    one JSON message each, NUL-terminated.
+    """
+
+    def __init__(self, profile: Path, width: int, height: int, timeout: float = 60.0) -> None:
+        child_in, self._w = os.pipe()
+        self._r, child_out = os.pipe()
+
+        def to_fds_3_and_4() -> None:  # in the child, before exec
+            a, b = os.dup(child_in), os.dup(child_out)
+            os.dup2(a, 3)
+            os.dup2(b, 4)
+
+        cmd = [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}"]
+        cmd += [f"--window-size={width},{height}", "--remote-debugging-pipe", "about:blank"]
+        self.proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            close_fds=False,
+            preexec_fn=to_fds_3_and_4,
+        )
+        os.close(child_in)
+        os.close(child_out)
+        self.timeout, self.events, self._buf, self._id = timeout, [], b"", 0
+
+    def _message(self, deadline: float) -> dict:
+        while b"\0" not in self._buf:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self._r], [], [], left)[0]:
+                raise TimeoutError("Chromium did not answer")
+            chunk = os.read(self._r, 1 << 20)
+            if not chunk:
+                raise EOFError("Chromium closed its DevTools pipe")
+            self._buf += chunk
+        msg, self._buf = self._buf.split(b"\0", 1)
+        return json.loads(msg)
+
+    def send(self, method: str, params: dict | None = None, session: str | None = None) -> dict:
+        self._id += 1
+        msg = {"id": self._id, "method": method, "params": params or {}}
+        if session:
+            msg["sessionId"] = session
+        os.write(self._w, json.dumps(msg).encode() + b"\0")
+        deadline = time.monotonic() + self.timeout
+        while True:
+            m = self._message(deadline)
+            if m.get("id") == self._id:
+                assert "error" not in m, f"{method}: {m.get('error')}"
+                return m["result"]
+            self.events.append(m)
+
+    def wait_for(self, method: str) -> dict:
+        deadline = time.monotonic() + self.timeout
+        while not any(m.get("method") == method for m in self.events):
+            self.events.append(self._message(deadline))
+        return next(m for m in self.events if m.get("method") == method)
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.send("Browser.close")
+        try:
+            self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        os.close(self._w)
+        os.close(self._r)
+
+
+# What the page reports about itself, evaluated in it after the load event.
+_PAGE_CHECK = """JSON.stringify({
+  client: document.documentElement.clientWidth,
+  scroll: document.documentElement.scrollWidth,
+  images: [...document.images].map(i => ({ok: i.complete, w: i.naturalWidth,
+    alt: i.alt, caption: (i.closest('figure')?.querySelector('figcaption')?.textContent
+    || '').trim()})),
+  tables: [...document.querySelectorAll('table')].map(t => t.getBoundingClientRect().right),
+  links: [...document.querySelectorAll('a[href^="#"]')].map(a =>
+    !!document.getElementById(a.getAttribute('href').slice(1))),
+  verdicts: Object.fromEntries(['agree', 'approx', 'no'].map(c => [c,
+    [...new Set([...document.querySelectorAll('td.' + c)].map(td =>
+      getComputedStyle(td).backgroundColor))]])),
+})"""
+
+
+@needs_chromium
+def test_html_report_in_headless_chromium(rep, tmp_path):
+    page = rep.files["report_html"]
+    pngs = [p for p in rep.files.values() if p.suffix == ".png"]
+    # A screenshot from Chromium's command line: a real, non-blank render of the page.
+    shot = tmp_path / "report.png"
+    cmd = [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'profile-shot'}"]
+    cmd += [f"--screenshot={shot}", "--window-size=1280,2400", page.as_uri()]
+    subprocess.run(
+        cmd,
+        capture_output=True,
+        timeout=120,
+        check=True,
+    )
+    from PIL import Image
+
+    with Image.open(shot) as im:
+        assert im.size == (1280, 2400)
+        assert np.asarray(im.convert("L")).std() > 10  # text and figures, not a blank page
+
+    browser = _DevTools(tmp_path / "profile", 1280, 900)
+    try:
+        target = browser.send("Target.createTarget", {"url": "about:blank"})["targetId"]
+        sid = browser.send("Target.attachToTarget", {"targetId": target, "flatten": True})
+        sid = sid["sessionId"]
+        for domain in ("Page", "Runtime", "Log"):
+            browser.send(f"{domain}.enable", session=sid)
+        results = {}
+        for width in (1280, 640):  # a desktop window and a narrow one
+            metrics = {"width": width, "height": 900, "deviceScaleFactor": 1, "mobile": False}
+            browser.send("Emulation.setDeviceMetricsOverride", metrics, session=sid)
+            browser.events.clear()
+            browser.send("Page.navigate", {"url": page.as_uri()}, session=sid)
+            browser.wait_for("Page.loadEventFired")
+            got = browser.send(
+                "Runtime.evaluate", {"expression": _PAGE_CHECK, "returnByValue": True}, sid
+            )
+            results[width] = json.loads(got["result"]["value"])
+            problems = [
+                m
+                for m in browser.events
+                if m.get("method") == "Runtime.exceptionThrown"
+                or (
+                    m.get("method") == "Runtime.consoleAPICalled"
+                    and m["params"]["type"] in ("error", "warning", "assert")
+                )
+                or (
+                    m.get("method") == "Log.entryAdded"
+                    and m["params"]["entry"]["level"] in ("error", "warning")
+                )
+            ]
+            assert not problems, f"console errors at width {width}: {problems}"
+    finally:
+        browser.close()
+    for width, r in results.items():
+        assert len(r["images"]) == len(pngs)
+        for img in r["images"]:
+            assert img["ok"] and img["w"] > 0, f"an image did not load: {img['alt'][:60]}"
+            assert img["alt"] and img["caption"]
+        # Tables (and so the page) no wider than the window: no sideways scrolling.
+        assert r["client"] <= width  # the window, less a vertical scroll bar if any
+        assert max(r["tables"]) <= r["client"] + 0.5  # sub-pixel layout
+        assert r["scroll"] <= r["client"]
+        assert r["links"] and all(r["links"])
+    # The verdict colours: one colour per class, three different colours.
+    colours = results[1280]["verdicts"]
+    assert all(len(colours[c]) == 1 for c in ("agree", "approx", "no"))
+    assert len({colours[c][0] for c in colours}) == 3
