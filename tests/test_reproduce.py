@@ -412,3 +412,206 @@ def test_html_report_in_headless_chromium(rep, tmp_path):
     colours = results[1280]["verdicts"]
     assert all(len(colours[c]) == 1 for c in ("agree", "approx", "no"))
     assert len({colours[c][0] for c in colours}) == 3
+
+
+# --------------------------------------------------------------------------- whole or nothing
+def _snapshot(folder: Path) -> dict[str, tuple[bytes, int]]:
+    return {
+        p.relative_to(folder).as_posix(): (p.read_bytes(), p.stat().st_mtime_ns)
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+@pytest.fixture
+def previous(tmp_path):
+    """A previous run's folder: its report, a figure, and a file no new run makes."""
+    root = tmp_path / "parent"
+    out = root / "out"
+    out.mkdir(parents=True)
+    (out / "report.md").write_text("# an older report\n", encoding="utf-8")
+    (out / "fig5.png").write_bytes(b"old figure")
+    (out / "stale.png").write_bytes(b"from a run with other settings")
+    return out
+
+
+def _fresh(rep):
+    """A copy of the module's run that reproduce() can fill in again (no files yet)."""
+    import dataclasses
+
+    return dataclasses.replace(
+        rep, files={}, notes=[], timings=dict(rep.timings), claims=list(rep.claims)
+    )
+
+
+def test_a_run_failing_in_a_study_leaves_the_previous_folder_untouched(previous, monkeypatch):
+    import mjtraction.paper.study as study
+
+    before = _snapshot(previous)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the observer map broke")
+
+    monkeypatch.setattr(study, "run_observer_map", broken)
+    with pytest.raises(RuntimeError, match="observer map broke"):
+        reproduce(previous, Settings.quick_settings(), progress=False)
+    assert _snapshot(previous) == before
+    assert sorted(p.name for p in previous.parent.iterdir()) == ["out"]  # no temp folder
+
+
+def test_a_run_failing_after_its_figures_leaves_the_previous_folder_untouched(
+    rep, previous, monkeypatch
+):
+    import mjtraction.paper.pipeline as pipeline
+
+    before = _snapshot(previous)
+    written = []
+
+    def broken_report(rep_, out, final=None):
+        written.extend(sorted(p.name for p in Path(out).iterdir()))
+        raise OSError("disk full")
+
+    monkeypatch.setattr(pipeline, "run_reproduction", lambda *a, **k: _fresh(rep))
+    monkeypatch.setattr(pipeline, "write_report", broken_report)
+    with pytest.raises(OSError, match="disk full"):
+        reproduce(previous, rep.settings, progress=False)
+    assert "fig5.png" in written  # the new figures were there, in the temporary folder
+    assert _snapshot(previous) == before
+    assert sorted(p.name for p in previous.parent.iterdir()) == ["out"]
+
+
+def test_a_finished_run_replaces_the_previous_folder_whole(rep, previous, monkeypatch):
+    import mjtraction.paper.pipeline as pipeline
+
+    # A temporary folder left by a killed run (a process id no system has) is cleared.
+    leftover = previous.parent / ".out.tmp-999999999-abcdefgh"
+    leftover.mkdir()
+    (leftover / "fig5.png").write_bytes(b"half a run")
+    monkeypatch.setattr(pipeline, "run_reproduction", lambda *a, **k: _fresh(rep))
+    new = reproduce(previous, rep.settings, progress=False)
+    names = sorted(p.relative_to(previous).as_posix() for p in previous.rglob("*"))
+    assert "stale.png" not in names
+    assert (previous / "fig5.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    manifest = json.loads((previous / "manifest.json").read_text(encoding="utf-8"))
+    # The manifest lists exactly what else is there.
+    assert sorted([*manifest["files"], "manifest.json"]) == names
+    assert all(p.parent == previous and p.is_file() for p in new.files.values())
+    assert sorted(p.name for p in previous.parent.iterdir()) == ["out"]
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda d: (d / "f").write_text("x"), "not a folder"),  # --out is a file
+        (lambda d: (d / "f").write_text("x") and "f/sub", "is not a folder"),  # under a file
+        (lambda d: (d / "f").mkdir() or (d / "f" / "mine.txt").write_text("x"), "not a previous"),
+        (lambda d: "n" * 240, "too long"),  # legal alone, not with the temporary suffix
+    ],
+)
+def test_cli_refuses_an_unusable_out_before_any_work(tmp_path, capsys, monkeypatch, make, message):
+    import mjtraction.paper.pipeline as pipeline
+    from mjtraction.cli import main
+
+    name = make(tmp_path)
+    out = tmp_path / (name if isinstance(name, str) else "f")
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the run started")
+
+    monkeypatch.setattr(pipeline, "run_reproduction", no_work)
+    assert main(["reproduce", "--out", str(out), "--quick", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write to a read-only-mode folder")
+def test_cli_refuses_an_out_in_an_unwritable_folder(tmp_path, capsys):
+    from mjtraction.cli import main
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o555)
+    try:
+        assert main(["reproduce", "--out", str(locked / "out"), "--quick"]) == 2
+        assert "not writable" in capsys.readouterr().err
+    finally:
+        locked.chmod(0o755)
+
+
+# --------------------------------------------------------------------------- packaging
+TEMPLATES = ("report.md.j2", "report.html.j2", "report.css")
+
+
+def test_templates_are_package_data():
+    import fnmatch
+    import tomllib
+    from importlib.resources import files
+
+    folder = files("mjtraction.paper") / "templates"
+    for name in TEMPLATES:
+        assert (folder / name).is_file()
+    # pyproject ships them: each file of the folder matches a package-data pattern.
+    root = Path(__file__).resolve().parent.parent
+    conf = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["tool"]
+    assert "mjtraction.paper" in conf["setuptools"]["packages"]
+    patterns = conf["setuptools"]["package-data"]["mjtraction.paper"]
+    for entry in folder.iterdir():
+        assert any(fnmatch.fnmatch(f"templates/{entry.name}", p) for p in patterns), entry.name
+
+
+def test_templates_are_found_in_an_installed_wheel(tmp_path):
+    import shutil
+    import sys
+    import zipfile
+
+    root = Path(__file__).resolve().parent.parent
+    src = tmp_path / "src"  # a copy, so the build leaves no build/ in the checkout
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(root / name, src / name)
+    for name in ("mjtraction", "models"):
+        shutil.copytree(root / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+    built = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(tmp_path), str(src)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    if built.returncode != 0 and "No matching distribution" in built.stderr:
+        pytest.skip(f"no build backend available: {built.stderr.strip()[-200:]}")
+    assert built.returncode == 0, built.stderr[-2000:]
+    (wheel,) = tmp_path.glob("mjtraction-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    assert {f"mjtraction/paper/templates/{n}" for n in TEMPLATES} <= set(names)
+    site = tmp_path / "site"
+    zipfile.ZipFile(wheel).extractall(site)  # what pip install puts in site-packages
+    probe = (
+        "import mjtraction, pathlib; from importlib.resources import files; "
+        "from mjtraction.paper import render_html; "
+        f"assert pathlib.Path(mjtraction.__file__).is_relative_to({str(site)!r}); "
+        "assert (files('mjtraction.paper') / 'templates' / 'report.md.j2').is_file(); "
+        "page = render_html('# t', pathlib.Path('.')); "
+        "assert '<h1 id=\"t\">t</h1>' in page and 'td.agree' in page; print('ok')"
+    )
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    run = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, env=env, cwd=tmp_path
+    )
+    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-2000:]
+
+
+def test_old_module_is_a_deprecated_alias():
+    import importlib
+    import sys
+
+    import mjtraction.paper as paper
+
+    with pytest.warns(DeprecationWarning, match="mjtraction.paper"):
+        if "mjtraction.reproduce" in sys.modules:
+            alias = importlib.reload(sys.modules["mjtraction.reproduce"])
+        else:
+            alias = importlib.import_module("mjtraction.reproduce")
+    for name in ("reproduce", "run_reproduction", "paper_cases", "judge_claims", "write_report"):
+        assert getattr(alias, name) is getattr(paper, name)
