@@ -615,3 +615,33 @@ def test_old_module_is_a_deprecated_alias():
             alias = importlib.import_module("mjtraction.reproduce")
     for name in ("reproduce", "run_reproduction", "paper_cases", "judge_claims", "write_report"):
         assert getattr(alias, name) is getattr(paper, name)
+
+
+def test_sigterm_midway_leaves_the_previous_folder_and_no_temp_folder(previous):
+    import signal
+    import sys
+
+    before = _snapshot(previous)
+    script = (
+        "import sys, time\n"
+        "import mjtraction.paper.study as study\n"
+        "from mjtraction.paper import Settings, reproduce\n"
+        "def stuck(*a, **k):\n"
+        "    print('midway', flush=True)\n"
+        "    time.sleep(600)\n"
+        "study.run_observer_map = stuck\n"
+        "reproduce(sys.argv[1], Settings.quick_settings(), progress=False)\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script, str(previous)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout.readline().strip() == "midway"
+        assert len(list(previous.parent.iterdir())) == 2  # out and the temporary folder
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(60) == 128 + signal.SIGTERM
+    finally:
+        proc.kill()
+        proc.wait()
+    assert _snapshot(previous) == before
+    assert sorted(p.name for p in previous.parent.iterdir()) == ["out"]
