@@ -6,7 +6,9 @@ Same as ``mjtraction reproduce``; run from a checkout:
     python scripts/reproduce_paper.py --out out          # everything (a few minutes)
     python scripts/reproduce_paper.py --out /tmp/q --quick --no-videos
 
-Options are those of ``mjtraction reproduce --help``.
+Options are those of ``mjtraction reproduce --help``. The folder is replaced whole when the
+run completes (a failed or stopped run leaves the previous one); from Python the same is
+``mjtraction.paper.reproduce(out, settings)``.
 """
 
 from __future__ import annotations
