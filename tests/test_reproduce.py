@@ -645,3 +645,25 @@ def test_sigterm_midway_leaves_the_previous_folder_and_no_temp_folder(previous):
         proc.wait()
     assert _snapshot(previous) == before
     assert sorted(p.name for p in previous.parent.iterdir()) == ["out"]
+
+
+def test_report_shows_a_video_as_a_captioned_player_with_a_link(rep, tmp_path):
+    import dataclasses
+    import shutil
+
+    from mjtraction.paper import write_report
+
+    files = {}
+    for key, p in rep.files.items():
+        if p.suffix == ".png":
+            files[key] = Path(shutil.copy(p, tmp_path / p.name))
+    (tmp_path / "fig6b.mp4").write_bytes(b"not decoded by the report")
+    files["video_fig6b"] = tmp_path / "fig6b.mp4"
+    md, page = write_report(dataclasses.replace(rep, files=files), tmp_path)
+    text = md.read_text(encoding="utf-8")
+    assert "[fig6b: diverging (red gate: the command; red wheel: slip)](fig6b.mp4)" in text
+    assert "No videos in this run" not in text
+    html = page.read_text(encoding="utf-8")
+    player = r'<figure><video controls src="fig6b.mp4"></video>\s*<figcaption>(.*?)</fig'
+    fig = re.search(player, html)
+    assert fig and '<a href="fig6b.mp4">fig6b: diverging' in fig.group(1)
