@@ -39,7 +39,7 @@ def test_pd_policy_reaches_the_step_and_random_policy_does_not():
     total_pd, last = 0.0, None
     for _ in range(1500):
         u = 1.0 * (1.0 - obs[0]) - 1.414 * obs[1]
-        obs, r, terminated, truncated, _ = env.step([tq * u])
+        obs, r, terminated, _, _ = env.step([tq * u])
         total_pd += r
         last = r
         assert not terminated
