@@ -35,6 +35,12 @@ import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 from scipy.optimize import brentq
 
+# Law (18) at the paper's parameters (c = 1, g·μmax = 1, G1 = 1, G2 = 1.414), recorded:
+XC_COULOMB = 3.281031527556479  # critical_step(xtol=1e-10) below, about 1 s
+# soft_critical_step(xtol=1e-8) below: Radau at rtol 1e-11, 400 s per run, 2 minutes; at
+# rtol 1e-10 it decides x_c (1 ± 1e-6) the same way (tests/test_analysis.py checks ±3e-5).
+XC_SOFT = 3.2698892474174506
+
 
 @dataclass(frozen=True)
 class Phase:
@@ -128,7 +134,7 @@ class CoulombLoop:
         f = lambda s: float(self.C @ self.roll_state(e0, v0, s)[:, 0]) - level  # noqa: E731
         if f(a) * f(b) > 0:  # touch at the extremum itself
             return b
-        return brentq(f, a, b, xtol=1e-15, rtol=4e-16)
+        return brentq(f, a, b, xtol=1e-15, rtol=1e-15)
 
     # ------------------------------------------------------------------ sliding closed form
     def _slide_coeffs(self, x0, v0, vs0, sigma):

@@ -5,9 +5,11 @@ import math
 import control
 import numpy as np
 import pytest
+from reference_coulomb import XC_COULOMB, XC_SOFT
 
 from mjtraction import Case, simulate
 from mjtraction.analysis import (
+    certified_convergence,
     characteristic_polynomial,
     critical_amplitude,
     critical_gain,
@@ -18,6 +20,7 @@ from mjtraction.analysis import (
     outcome,
     outcome_arrays,
     printed_slip_criterion,
+    slip_growing,
 )
 from mjtraction.control import PDController, SlipController
 from mjtraction.friction import (
@@ -41,27 +44,78 @@ def test_coulomb_describing_function_closed_form():
     )
 
 
-@pytest.mark.parametrize(
-    "model",
-    [
-        Coulomb(),
-        SoftCoulomb(sharpness=5.0),
-        SoftCoulomb(),
-        LuGre(),
-        FriedlandHysteresis(),
-        ResetIntegrator(),
-    ],
-    ids=lambda m: m.name,
-)
-def test_describing_function_matches_python_control(model):
-    ours = describing_function(model, A)
-    theirs = control.describing_function(
-        lambda x: float(model.sliding(np.array(x))), A, num_points=10000
-    )
-    # python-control integrates on a fixed grid: at a sign discontinuity its relative error
-    # is about 1.6/num_points = 1.6e-4; smooth models agree to rounding.
-    np.testing.assert_allclose(ours.real, np.real(theirs), rtol=1e-3)
-    assert np.all(ours.imag == 0)
+def test_relay_models_match_python_controls_relay_object():
+    # python-control's own relay (hysteresis width c = 0) has the closed form 4b/(πA):
+    # an implementation independent of ours. Our adaptive quadrature is good to 1e-11.
+    for model in (Coulomb(level=1.7), ResetIntegrator(level=0.6)):
+        relay = control.relay_hysteresis_nonlinearity(model.level, 0.0)
+        theirs = np.array([relay.describing_function(a) for a in A])
+        np.testing.assert_allclose(describing_function(model, A), theirs, rtol=1e-10)
+
+
+def test_soft_coulomb_describing_function_matches_python_control_on_tanh():
+    # python-control's fixed-grid integration of K tanh(s x), written here (not the model's
+    # sliding curve). The integrand is smooth and periodic, so the rectangle rule converges
+    # geometrically: at 20000 points it is exact to rounding even for s·A = 5.
+    for sharp in (5.0, 100.0):
+        model = SoftCoulomb(level=0.8, sharpness=sharp)
+        theirs = control.describing_function(
+            lambda x, s=sharp: 0.8 * np.tanh(s * x), A, num_points=20000
+        )
+        np.testing.assert_allclose(describing_function(model, A), np.real(theirs), rtol=1e-9)
+
+
+def test_lugre_describing_function_closed_form():
+    # Steady state a = level (g(v) sgn v + σ2 v), g = 1 + (β − 1) e^{−(v/v_S)²}. With
+    # t = cos θ, ∫_0^{π/2} e^{−a² sin²θ} sin θ dθ = e^{−a²} ∫_0^1 e^{a² t²} dt = D(a)/a
+    # (D: Dawson's integral), so N = level (4/(πA)) (1 + (β − 1) D(a)/a) + level σ2,
+    # a = A/v_S.
+    from scipy.special import dawsn
+
+    m = LuGre(level=1.3)
+    amps = np.array([2e-4, 1e-3, 3e-3, 0.05, 1.0, 3.0])
+    a = amps / m.v_stribeck
+    ref = 1.3 * (4 / (np.pi * amps) * (1 + 0.5 * dawsn(a) / a) + m.sigma2)
+    got = describing_function(m, amps).real
+    np.testing.assert_allclose(got[:4], ref[:4], rtol=1e-9)
+    # For A >= 1000 v_S the Stribeck bump is 1e-3 rad wide at θ = 0 and the adaptive
+    # quadrature under-resolves it: 1.9e-7 relative measured at A = 1 m/s (the closed form
+    # agrees with a 2000-panel quadrature to 1e-15). Bound kept at 1e-6 until
+    # describing_function gets a breakpoint at θ ≈ asin(v_S/A).
+    np.testing.assert_allclose(got[4:], ref[4:], rtol=1e-6)
+
+
+def test_friedland_describing_function_closed_form():
+    # eps = 0: steady state a = level sgn(v) e^{−d|v|}. With x = d A,
+    # ∫_0^{π/2} sin θ e^{−x sin θ} dθ = 1 − (π/2)(I1(x) − L1(x)) (I: modified Bessel,
+    # L: modified Struve; differentiate ∫ e^{−x sin θ} dθ = (π/2)(I0 − L0)), so
+    # N = (4 level/(πA)) (1 − (π/2)(I1(x) − L1(x))).
+    from scipy.special import iv, modstruve
+
+    m = FriedlandHysteresis(level=2.0, decay=0.7, eps=0.0)
+    x = 0.7 * A
+    ref = 4 * 2.0 / (np.pi * A) * (1 - np.pi / 2 * (iv(1, x) - modstruve(1, x)))
+    np.testing.assert_allclose(describing_function(m, A).real, ref, rtol=1e-9)
+
+
+def test_hysteresis_describing_function_closed_form():
+    # Branches hi = level(b + (1 − b)ψ), lo = level ψ, ψ(s) = (s/v_p) e^{1 − s/v_p}. Upper
+    # branch on (0, π/2), lower on (π/2, π):
+    #   Re N = (2/(πA)) ∫_0^{π/2} (hi + lo)(A sin θ) sin θ dθ
+    #        = (2 level/(πA)) (b + (2 − b) e J(x)),  x = A/v_p,
+    #   J(x) = ∫_0^{π/2} x sin²θ e^{−x sin θ} dθ = (π/2)(x (I0 − L0) − (I1 − L1)),
+    #   Im N = (2/(πA)) ∫_0^1 (hi − lo)(A t) dt = (2 level b/(πA)) (1 − (e/x)(1 − (1+x)e^{−x})).
+    from scipy.special import iv, modstruve
+
+    # v_peak = 1 keeps x <= 3: beyond ~10, I0 − L0 cancels to 1e-5 in double precision.
+    m = Hysteresis(level=1.4, breakaway=0.3, v_peak=1.0)
+    x = A / 1.0
+    J = np.pi / 2 * (x * (iv(0, x) - modstruve(0, x)) - (iv(1, x) - modstruve(1, x)))
+    re = 2 * 1.4 / (np.pi * A) * (0.3 + 1.7 * np.e * J)
+    im = 2 * 1.4 * 0.3 / (np.pi * A) * (1 - np.e / x * (1 - (1 + x) * np.exp(-x)))
+    got = describing_function(m, A)
+    np.testing.assert_allclose(got.real, re, rtol=1e-9)
+    np.testing.assert_allclose(got.imag, im, rtol=1e-9)
 
 
 def test_hysteresis_describing_function_matches_python_control_with_memory():
@@ -183,11 +237,182 @@ def test_outcome_arrays_classifies_synthetic_traces():
     )
 
 
-def test_critical_step_brackets_the_boundary():
-    case = Case(friction=SoftCoulomb(), duration=60.0)
-    crit = critical_step(case, rtol=2e-3, progress=False)
-    # Independent check by direct simulation on both sides of the returned value.
-    assert outcome(simulate(case.replace(x_r=crit))) == "converged"
-    assert outcome(simulate(case.replace(x_r=crit * 1.01))) != "converged"
-    # The paper calls 3.1 "slightly too large"; our boundary is within 10 % of that.
-    assert abs(crit - 3.1) / 3.1 < 0.1
+def test_outcome_arrays_decisive_mode_and_slip_growth():
+    t = np.linspace(0, 10, 1001)
+    x = np.stack([np.ones_like(t), 1 + np.sin(t), 1 + np.sin(t), np.full_like(t, np.inf)])
+    got = outcome_arrays(t, x, 1.0, certified=[True, False, False, False], growing=[0, 1, 0, 0])
+    np.testing.assert_array_equal(got, ["converged", "diverged", "undecided", "diverged"])
+    # Slip episodes of alternating sign, peak ratio r per episode (dead band 0.01 m/s).
+    tt = np.linspace(0, 12 * np.pi, 60001)
+    half = np.floor(tt / np.pi)
+    traces = np.stack([np.sin(tt) * r**half for r in (1.05, 1.0, 0.9, 1.01)])
+    np.testing.assert_array_equal(slip_growing(traces, 0.01), [True, False, False, False])
+    assert slip_growing(traces[3], 0.01, growth=0.005)  # 1 % per peak passes a 0.5 % bar
+    # The episode still running counts with its peak so far: growing once it passes 1.02×.
+    assert not slip_growing(traces[0, : 60001 * 11 // 12 - 5000], 0.01, count=13)
+
+
+@pytest.mark.parametrize("G2", [1.414, 2.0, 5.0], ids=["under", "critical", "over"])
+def test_rolling_sup_is_the_sup_of_the_closed_form(G2):
+    # c ü + G2 u̇ + G1 u = 0 sampled densely with the matrix exponential: the sampled max is
+    # below the true sup by at most h²/8·max|ü| ~ 1e-9 at h = 4e-4 s.
+    from scipy.linalg import expm
+
+    from mjtraction.analysis import _rolling_sup
+
+    c, G1 = 1.3, 0.9
+    M = np.array([[0.0, 1.0], [-G1 / c, -G2 / c]])
+    rng = np.random.default_rng(1)
+    y0 = rng.normal(size=(2, 12))
+    ts = np.arange(0, 60, 4e-4)
+    step = expm(M * 4e-4)
+    traj = [y0]
+    for _ in range(len(ts) - 1):
+        traj.append(step @ traj[-1])
+    sampled = np.max(np.abs(np.array(traj)[:, 0, :]), axis=0)
+    sup = _rolling_sup(y0[0], y0[1], c, G1, G2)
+    np.testing.assert_allclose(sup, sampled, rtol=0, atol=1e-8)
+    assert np.all(sup >= sampled - 1e-12)
+
+
+def test_drive_gain_is_the_l1_norm_of_the_impulse_response():
+    # The response of ū = −G1 e − G2 w to v_s through (e, w)' = A (e, w) + b v_s,
+    # b = (−1/c, (G2/c − G3)/c), plus the direct term |G2/c − G3|; trapezoid on 4e-4 s.
+    from scipy.linalg import expm
+
+    from mjtraction.analysis import _drive_gain
+
+    for c, G1, G2, G3 in ((1.0, 1.0, 1.414, 0.0), (1.7, 1.3, 4.0, 25.0)):
+        M = np.array([[0.0, 1.0], [-G1 / c, -G2 / c]])
+        k = G2 / c - G3
+        b = np.array([-1.0 / c, k / c])
+        h, step, y = [], expm(M * 4e-4), b
+        for _ in range(200_000):  # 80 s: 40+ time constants
+            h.append(abs(-G1 * y[0] - G2 * y[1]))
+            y = step @ y
+        l1 = np.trapezoid(h, dx=4e-4) + abs(k)
+        assert _drive_gain(c, G1, G2, G3) == pytest.approx(l1, rel=1e-6)
+
+
+def test_stick_certificate_is_the_exact_rolling_phase():
+    # At zero slip on Coulomb friction the certificate must say "never breaks away" exactly
+    # when the event-driven reference, which scans the closed-form rolling phase, does.
+    from reference_coulomb import CoulombLoop
+
+    case = Case(x_r=2.0)
+    ref = CoulombLoop(x_r=2.0)
+    rng = np.random.default_rng(2)
+    u, v = rng.uniform(-1, 1, 200), rng.uniform(-3, 3, 200)  # sticking now: |u/c| < K
+    x = 2.0 - u - 1.414 * v
+    cert = certified_convergence(case, x, v, np.zeros_like(x))
+    exact = [math.isinf(ref._roll_breakaway(xi - 2.0, vi)) for xi, vi in zip(x, v, strict=True)]
+    np.testing.assert_array_equal(cert, np.array(exact))
+    assert 0.2 < cert.mean() < 0.9  # both kinds of state were drawn
+
+
+def test_certified_states_converge_when_integrated():
+    # Soundness of both certificates on the model the analytic engine integrates: from
+    # certified states with slip, the contact keeps sticking (Coulomb: |v_s| never grows)
+    # or the slip stays in the band (soft Coulomb), and the error goes to zero.
+    rng = np.random.default_rng(3)
+    for fr, vs_scale in ((Coulomb(), 2e-5), (SoftCoulomb(), 0.02)):
+        case = Case(friction=fr, x_r=1.0)
+        n = 400
+        y = np.stack([rng.uniform(0, 2, n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)])
+        y[2] *= vs_scale
+        ok = certified_convergence(case, *y)
+        assert ok.sum() >= 10, fr.name
+        loop = case.closed_loop()
+        t = np.linspace(0, 40, 4001)
+        for y0 in y[:, ok].T[:10]:
+            sol = loop.integrate(t, y0)
+            if fr.name == "coulomb":
+                assert np.all(np.abs(sol[2]) <= abs(y0[2]) * (1 + 1e-6) + 1e-15)
+            else:
+                assert np.all(np.abs(sol[2]) < 0.03)
+            assert abs(sol[0, -1] - 1.0) < 1e-6
+
+
+def orbit_closed_form(c=1.0, K=1.0, G1=1.0, G2=1.414):
+    """The symmetric slip-reversal orbit of law (18) on Coulomb (docs/errata.md, E10).
+
+    A slide from v_s = 0 at (e0, v0) that ends at (−e0, −v0) has v0 + K T = −v0, so
+    T = −2 v0/K and e1 = e0 + v0 T + K T²/2 = e0: symmetry forces e0 = 0. Zero net slip,
+    ∫ (u − cK) dτ = G1 K T³/12 − c K T = 0, gives T = 2 √(3c/G1), v0 = −K √(3c/G1).
+    The slip peaks where u = cK: G1 K τ²/2 + (G1 v0 + G2 K) τ + G2 v0 + c K = 0.
+    Returns (half period [s], v0 [m/s], slip amplitude [m/s]).
+    """
+    T = 2 * math.sqrt(3 * c / G1)
+    v0 = -K * T / 2
+    qa, qb, qc = G1 * K / 2, G1 * v0 + G2 * K, G2 * v0 + c * K
+    tau = (-qb + math.sqrt(qb * qb - 4 * qa * qc)) / (2 * qa)
+    amp = -G1 * (v0 * tau**2 / 2 + K * tau**3 / 6) - G2 * (v0 * tau + K * tau**2 / 2) - c * K * tau
+    return T, v0, amp
+
+
+def test_exact_coulomb_critical_step_and_orbit():
+    from reference_coulomb import CoulombLoop
+    from reference_coulomb import critical_step as exact_critical_step
+
+    xc = exact_critical_step(xtol=1e-10)
+    assert xc == pytest.approx(XC_COULOMB, rel=1e-9)
+    T, v0, amp = orbit_closed_form()
+    assert (2 * T, math.pi / T, amp) == pytest.approx(
+        (4 * math.sqrt(3), 0.906900, 2.203146), abs=1e-6
+    )
+    # Started on the orbit, the event-driven reference repeats it: 8 half periods, each
+    # exact to rounding amplified by the orbit's multiplier (about 3 per half period).
+    loop = CoulombLoop(x_r=xc)
+    phases, _ = loop.run(8 * T, x0=xc, v0=v0)
+    slides = [p for p in phases if p.sigma != 0][:8]
+    np.testing.assert_allclose([p.t1 - p.t0 for p in slides], T, rtol=1e-9)
+    np.testing.assert_allclose(loop.slip_peaks(slides), amp, rtol=1e-9)
+    # The run from rest just inside the boundary shadows it (deviation 1e-9 relative grows
+    # by about 3 per half period: 1e-3 of the amplitude after 12 half periods).
+    phases, out = CoulombLoop(x_r=xc * (1 - 1e-9)).run(400.0)
+    assert out == "converged"
+    slides = [p for p in phases if p.sigma != 0]
+    np.testing.assert_allclose([p.t1 - p.t0 for p in slides[6:12]], T, rtol=1e-3)
+
+
+def test_soft_coulomb_reference_value_straddles():
+    from reference_coulomb import soft_decide
+
+    # ±3e-5 is 300× the reference's bisection width and covers its rtol sensitivity.
+    assert soft_decide(XC_SOFT * (1 - 3e-5)) == "converged"
+    assert soft_decide(XC_SOFT * (1 + 3e-5)) == "diverged"
+
+
+@pytest.mark.parametrize("delta", [-2e-4, 2e-4])
+def test_outcome_near_the_boundary_decides_like_the_exact_reference(delta):
+    # 2e-4 from the boundary a 30 s run has left the orbit (exact: escape by 24 s); the
+    # analytic engine's regularized Coulomb boundary sits 6e-5 above the exact one.
+    from reference_coulomb import CoulombLoop, decide
+
+    x_r = XC_COULOMB * (1 + delta)
+    assert outcome(simulate(Case(x_r=x_r))) == decide(CoulombLoop(x_r=x_r))
+
+
+def test_a_run_still_on_the_orbit_is_undecided_and_a_longer_one_decides():
+    # The regularized Coulomb's boundary sits 6.3e-5/(stick_rate/1e4) above the exact one;
+    # at stick_rate 1e6 (6e-7) the engine resolves x_c (1 ± 1e-6), where the exact runs
+    # leave the orbit at 40.6 s (inside) and 37.5 s (outside): undecided at 30 s (the
+    # window criterion said diverged for both), decided as the reference at 60 s.
+    base = Case(friction=Coulomb(stick_rate=1e6))
+    for delta, final in ((-1e-6, "converged"), (1e-6, "diverged")):
+        case = base.replace(x_r=XC_COULOMB * (1 + delta))
+        assert outcome(simulate(case)) == "undecided"
+        assert outcome(simulate(case.replace(duration=60.0))) == final
+
+
+def test_critical_step_is_the_exact_value():
+    # Bisection to rtol 1e-4 (result below the engine's boundary by at most that), and the
+    # engine's boundary is above the exact one by the stick regularization, 6.3e-5 at
+    # stick_rate 1e4 (6.3e-6 at 1e5: it scales like 1/stick_rate).
+    got = critical_step(Case(), progress=False)
+    assert XC_COULOMB * (1 - 1e-4) <= got <= XC_COULOMB * (1 + 7e-5)
+    # Soft Coulomb: LSODA at rtol 1e-8 against the tight reference.
+    got = critical_step(Case(friction=SoftCoulomb()), progress=False)
+    assert XC_SOFT * (1 - 1.2e-4) <= got <= XC_SOFT * (1 + 2e-5)
+    # The paper's 3.1 "slightly too large" is outside: 5.5 % below the boundary.
+    assert got > 3.1 * 1.05

@@ -163,11 +163,16 @@ def test_cli_argparse_errors_exit_2(capsys):
     assert e.value.code == 2
 
 
-def test_cli_critical_step_prints_a_number_last(capsys):
-    rc = main(["critical-step", "--friction", "soft-coulomb", "--rtol", "0.02"])
+def test_cli_critical_step_prints_the_exact_boundary_last(capsys):
+    from reference_coulomb import XC_SOFT
+
+    rc = main(["critical-step", "--friction", "soft-coulomb", "--rtol", "1e-4"])
     assert rc == 0
     value = float(capsys.readouterr().out.strip().splitlines()[-1])
-    assert 3.0 < value < 3.5  # the boundary checked by direct simulation in test_analysis
+    # Against the tight long-run reference (tests/reference_coulomb.py): at most the
+    # bisection width 1e-4 below, plus LSODA's 2e-5 at rtol 1e-8 either way; printed to 6
+    # digits (1.5e-6). The paper's 3.1 would fail by 5 %.
+    assert XC_SOFT * (1 - 1.2e-4) <= value <= XC_SOFT * (1 + 2e-5)
 
 
 def test_outputs_get_ordinary_permissions(traj, tmp_path):
