@@ -216,7 +216,7 @@ class CoulombLoop:
             tau = t[m] - p.t0
             if p.sigma == 0:
                 e, v = self.roll_state(p.x0 - self.x_r, p.v0, tau)
-                out[:, m] = e + self.x_r, v, 0.0
+                out[0, m], out[1, m], out[2, m] = e + self.x_r, v, 0.0
             else:
                 K = p.sigma * self.K
                 coeffs, _ = self._slide_coeffs(p.x0, p.v0, p.vs0, p.sigma)

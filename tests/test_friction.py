@@ -194,3 +194,52 @@ def test_bad_parameters_are_refused_by_name(cls, kwargs, match):
 def test_static_models_have_no_state():
     with pytest.raises(TypeError, match="static"):
         SoftCoulomb().dz(0.0, np.zeros(1))
+
+
+def _lugre_under_sinusoidal_slip(method, atol, max_step):
+    # One period of v_s = 2 sin(0.05 t) (a slow slip reversal at t = 20π s), z alone.
+    m = LuGre(level=1.0)
+    w = 0.05
+    t = np.linspace(0, 2 * np.pi / w, 2001)
+    sol = solve_ivp(
+        lambda tt, z: m.dz(2.0 * np.sin(w * tt), z),
+        (0, t[-1]),
+        [0.0],
+        method=method,
+        t_eval=t,
+        rtol=1e-10,
+        atol=atol,
+        max_step=max_step,
+    )
+    assert sol.success  # every failure below is silent
+    v = 2.0 * np.sin(w * t)
+    # Reference: the quasi-steady deflection z* = sgn(v) g(v)/σ0 (ż = 0 at fixed v). z relaxes
+    # to it at σ0|v|/g >= 700/s wherever |v| > 0.01 m/s, while z* moves at most 1e-9 m/s
+    # there: the lag is below 1e-12 m, 1e-7 of z*.
+    zs = np.sign(v) * (1 + 0.5 * np.exp(-((v / 1e-3) ** 2))) / 1e5
+    mask = (np.abs(v) > 0.01) & (t > 1.0)
+    return sol.y[0][mask], zs[mask]
+
+
+@pytest.mark.parametrize(
+    "method,max_step",
+    [(m, s) for m in ("LSODA", "BDF", "Radau") for s in (np.inf, 10.0)]
+    + [("LSODA", 0.01), ("BDF", 0.01)],
+)
+def test_lugre_state_follows_a_slow_slip_reversal_at_tight_atol(method, max_step):
+    # At atol 1e-10 (1e-5 of the bristle scale 1/σ0, the engine's default) every method
+    # follows the switch, bounded step or not. max_step 0.01 s is the engine's default.
+    z, zs = _lugre_under_sinusoidal_slip(method, 1e-10, max_step)
+    np.testing.assert_allclose(z, zs, rtol=0, atol=3e-6 * 1e-5)  # measured <= 2e-6 of 1/σ0
+
+
+@pytest.mark.parametrize("method", ["LSODA", "BDF"])
+def test_lugre_state_misses_the_reversal_with_loose_atol_and_unbounded_steps(method):
+    # The silent stall of the issue: atol 1e-8 is 1e-3 of the deflection scale, and with no
+    # step bound the multistep methods step across the reversal and keep the old branch for
+    # half the period, reporting success. A step bound (10 s here) removes it. If this test
+    # starts failing, SciPy's solvers got more careful; the recommendation stands.
+    z, zs = _lugre_under_sinusoidal_slip(method, 1e-8 if method == "LSODA" else 1e-6, np.inf)
+    assert np.mean(np.sign(z) != np.sign(zs)) > 0.45
+    z, zs = _lugre_under_sinusoidal_slip(method, 1e-8, 10.0)
+    assert np.all(np.sign(z) == np.sign(zs))

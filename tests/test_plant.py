@@ -7,7 +7,13 @@ from scipy.linalg import expm
 from mjtraction import Case, simulate
 from mjtraction.analysis import outcome
 from mjtraction.control import PDController, SlipController
-from mjtraction.friction import Coulomb, SoftCoulomb
+from mjtraction.friction import (
+    Coulomb,
+    FriedlandHysteresis,
+    LuGre,
+    ResetIntegrator,
+    SoftCoulomb,
+)
 from mjtraction.observer import SlipObserver
 from mjtraction.params import PlantParams
 from mjtraction.plant import ClosedLoop, SimulationError
@@ -107,3 +113,62 @@ def test_runaway_raises_instead_of_returning_garbage():
     )
     with pytest.raises(SimulationError, match="ran away"):
         simulate(case)
+
+
+@pytest.mark.parametrize("stiction", [1.0, 1.2])
+def test_analytic_coulomb_follows_the_exact_event_driven_loop(stiction):
+    # Step 3.1: slide, reversal, slide, stick (tests/reference_coulomb.py integrates it
+    # exactly). The engine's regularized Coulomb (stick_rate k, band eps) is first order in
+    # 1/k and eps: the error drops 100× from (1e4, 1e-4) to (1e6, 1e-6). Bounds: measured
+    # 9.3e-4 (stiction 1) and 1.7e-3 (1.2) at the defaults, +30 %.
+    from reference_coulomb import CoulombLoop
+
+    ref = CoulombLoop(x_r=3.1, Ks=stiction)
+    phases, out = ref.run(30.0)
+    assert [p.sigma for p in phases] == [1, -1, 1, 0] and out == "converged"
+    errors = []
+    for k, eps in ((1e4, 1e-4), (1e6, 1e-6)):
+        traj = simulate(
+            Case(x_r=3.1, duration=30.0, friction=Coulomb(stiction=stiction, stick_rate=k, eps=eps))
+        )
+        x_ref = ref.sample(phases, traj.t)[0]
+        errors.append(np.max(np.abs(traj.x - x_ref)))
+    assert errors[0] < (1.2e-3 if stiction == 1.0 else 2.2e-3)
+    assert 80 < errors[0] / errors[1] < 120
+
+
+# Slip reversals in each case below: LuGre and friedland 2, reset-integrator 4 (step 3.5,
+# law 18, 30 s, growing oscillation). Recommended options for the analytic engine, passed
+# explicitly: LSODA, max_step = the output interval (0.01 s), atol 1e-10, rtol 1e-8.
+RECOMMENDED = {"method": "LSODA", "max_step": 0.01, "rtol": 1e-8, "atol": 1e-10}
+
+
+@pytest.mark.parametrize(
+    "friction,bound",
+    [(LuGre(), 1e-6), (FriedlandHysteresis(), 2e-6)],
+    ids=lambda p: getattr(p, "name", ""),
+)
+def test_dynamic_friction_closed_loop_agrees_with_radau(friction, bound):
+    # Second method: Radau (implicit Runge-Kutta, not a multistep method like LSODA's BDF),
+    # rtol 1e-10, max_step 0.01 s. Measured: 6.6e-8 (LuGre), 5.1e-7 (friedland) in x [m]; the
+    # growing orbit multiplies differences by about 3 per half period.
+    case = Case(friction=friction, x_r=3.5, duration=30.0)
+    a = simulate(case, **RECOMMENDED)
+    b = simulate(case, method="Radau", max_step=0.01, rtol=1e-10, atol=1e-13)
+    reversals = np.sum(np.diff(np.sign(a.v_s[np.abs(a.v_s) > 1e-3])) != 0)
+    assert reversals >= 2
+    assert np.max(np.abs(a.x - b.x)) < bound
+
+
+def test_reset_integrator_closed_loop_agrees_with_ten_times_smaller_steps():
+    # Radau and BDF are no second method here: at the held/released switch of the reset
+    # integrator (a discontinuous ż) Radau at max_step 0.01 s and BDF at 0.003 s take the
+    # wrong branch (x off by 1.8 m and 0.28 m), while LSODA, BDF at 0.001 s and the
+    # fixed-step ROS2 batch engine (converging as its step shrinks) agree. So the check is
+    # LSODA against itself at 10× smaller steps and 100× tighter tolerances: measured 1.7e-5 m.
+    case = Case(friction=ResetIntegrator(), x_r=3.5, duration=30.0)
+    a = simulate(case, **RECOMMENDED)
+    b = simulate(case, method="LSODA", max_step=1e-3, rtol=1e-10, atol=1e-13)
+    reversals = np.sum(np.diff(np.sign(a.v_s[np.abs(a.v_s) > 1e-3])) != 0)
+    assert reversals >= 4
+    assert np.max(np.abs(a.x - b.x)) < 5e-5
