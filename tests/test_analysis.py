@@ -118,6 +118,17 @@ def test_hysteresis_describing_function_closed_form():
     np.testing.assert_allclose(got.imag, im, rtol=1e-9)
 
 
+def test_errata_e8_static_describing_functions_are_real_positive_and_minus_1_over_n_negative():
+    # "The describing function lies on the negative real axis" (section 3.2): for an odd
+    # single-valued f, N = (4/πA) ∫_0^{π/2} f(A sin θ) sin θ dθ is real, and positive where f
+    # has the sign of its argument. What lies on the negative real axis is the critical
+    # locus −1/N of 1 + N L(jω) = 0.
+    for model in (Coulomb(), SoftCoulomb(), LuGre(), FriedlandHysteresis(), ResetIntegrator()):
+        n = describing_function(model, A)
+        assert np.all(n.imag == 0) and np.all(n.real > 0), model.name
+        np.testing.assert_array_equal(np.angle(-1 / n), np.pi)
+
+
 def test_hysteresis_describing_function_matches_python_control_with_memory():
     model = Hysteresis()
 

@@ -243,3 +243,54 @@ def test_lugre_state_misses_the_reversal_with_loose_atol_and_unbounded_steps(met
     assert np.mean(np.sign(z) != np.sign(zs)) > 0.45
     z, zs = _lugre_under_sinusoidal_slip(method, 1e-8, 10.0)
     assert np.all(np.sign(z) == np.sign(zs))
+
+
+def test_errata_e7_friedland_traction_depends_on_slip_not_cart_velocity():
+    # Eqs. (8)-(9) print v; the traction must depend on v_s (a cart at rest under a spinning
+    # wheel is pushed). In steady slip z = v_s/K, so a = level e^{−d v_s} whatever v.
+    m = FriedlandHysteresis(level=2.0, decay=0.3, K=50.0, eps=0.0)
+    v_s = np.array([0.2, 1.0, 2.5])
+    a = m.force(v_s, (v_s / 50.0)[:, None], v=np.zeros(3))
+    np.testing.assert_allclose(a, 2.0 * np.exp(-0.3 * v_s), rtol=1e-15)
+
+
+def _friedland_loop(v_s_of_t, dv_s_of_t, K):
+    # a·dv_s/dt of the printed eq. (8) (eps = 0; equal to ours for v_s > 0, erratum E5),
+    # given z(t) of eq. (9).
+    m = FriedlandHysteresis(level=2.0, decay=0.1, K=K, eps=0.0)
+    return m, lambda t, z: float(m.force(v_s_of_t(t), np.array([z(t)]))) * dv_s_of_t(t)
+
+
+def test_errata_e9_no_loop_without_slip_reversal():
+    # v_s = 1 + 0.5 sin t never reverses; after the transient z = 1/K + 0.5 (K sin t −
+    # cos t)/(K² + 1) > 0, so a = 2F e^{−d v_s}, single-valued: the loop area ∮ a dv_s over a
+    # period is zero (adaptive quadrature of a smooth integrand: below 1e-12 of F ΔV = 1).
+    from scipy.integrate import quad
+
+    K = 100.0
+    _, integrand = _friedland_loop(lambda t: 1 + 0.5 * np.sin(t), lambda t: 0.5 * np.cos(t), K)
+    z = lambda t: 1 / K + 0.5 * (K * np.sin(t) - np.cos(t)) / (K * K + 1)  # noqa: E731
+    area = quad(lambda t: integrand(t, z), 0.0, 2 * np.pi, epsabs=1e-13, limit=200)[0]
+    assert abs(area) < 1e-12
+
+
+def test_errata_e9_reversing_slip_loop_only_within_a_omega_over_k():
+    # v_s = A sin ωt, steady z = A (K sin ωt − ω cos ωt)/(K² + ω²): z crosses zero φ/ω after
+    # v_s, φ = atan(ω/K). Only in that lag is sgn z ≠ sgn v_s, and there the (odd, E5)
+    # traction F (sgn v_s + sgn z) e^{−d|v_s|} is zero; elsewhere it is the single-valued
+    # 2F e^{−d|v_s|} sgn v_s. So the "loop" lives in |v_s| < A sin φ (5.0e-3 m/s here) and
+    # its peak, at v_s → 0, is at zero slip: the opposite of Figure 3's lower branch.
+    A, w, K = 0.5, 1.0, 100.0
+    m = FriedlandHysteresis(level=2.0, decay=0.1, K=K, eps=0.0)
+    t = np.linspace(0, 2 * np.pi, 2_000_001)
+    v = A * np.sin(w * t)
+    z = A * (K * np.sin(w * t) - w * np.cos(w * t)) / (K * K + w * w)
+    a = m.force(v, z[:, None])
+    single = 2.0 * np.exp(-0.1 * np.abs(v)) * np.sign(v)
+    off = (np.abs(a - single) > 1e-12) & (v != 0)
+    edge = A * np.sin(np.arctan(w / K))
+    # The grid resolves v_s to A ω Δt = 1.6e-6 m/s, 3e-4 of the edge.
+    assert np.max(np.abs(v[off])) == pytest.approx(edge, rel=4e-4)
+    assert np.all(a[off] == 0.0)
+    s = np.linspace(1e-6, 3.0, 10001)
+    assert np.argmax(m.sliding(s)) == 0  # e^{−d|v|}: largest at zero slip
