@@ -42,6 +42,23 @@ XC_COULOMB = 3.281031527556479  # critical_step(xtol=1e-10) below, about 1 s
 XC_SOFT = 3.2698892474174506
 
 
+def orbit_closed_form(c=1.0, K=1.0, G1=1.0, G2=1.414):
+    """The symmetric slip-reversal orbit of law (18) on Coulomb (docs/errata.md, E10).
+
+    A slide from v_s = 0 at (e0, v0) that ends at (−e0, −v0) has v0 + K T = −v0, so
+    T = −2 v0/K and e1 = e0 + v0 T + K T²/2 = e0: symmetry forces e0 = 0. Zero net slip,
+    ∫ (u − cK) dτ = G1 K T³/12 − c K T = 0, gives T = 2 √(3c/G1), v0 = −K √(3c/G1).
+    The slip peaks where u = cK: G1 K τ²/2 + (G1 v0 + G2 K) τ + G2 v0 + c K = 0.
+    Returns (half period [s], v0 [m/s], slip amplitude [m/s]).
+    """
+    T = 2 * math.sqrt(3 * c / G1)
+    v0 = -K * T / 2
+    qa, qb, qc = G1 * K / 2, G1 * v0 + G2 * K, G2 * v0 + c * K
+    tau = (-qb + math.sqrt(qb * qb - 4 * qa * qc)) / (2 * qa)
+    amp = -G1 * (v0 * tau**2 / 2 + K * tau**3 / 6) - G2 * (v0 * tau + K * tau**2 / 2) - c * K * tau
+    return T, v0, amp
+
+
 @dataclass(frozen=True)
 class Phase:
     """One piece of the trajectory: from t0, state (x0, v0, v_s0), mode σ (0: rolling)."""
