@@ -269,7 +269,7 @@ def test_rolling_sup_is_the_sup_of_the_closed_form(G2):
     # below the true sup by at most h²/8·max|ü| ~ 1e-9 at h = 4e-4 s.
     from scipy.linalg import expm
 
-    from mjtraction.analysis import _rolling_sup
+    from mjtraction.convergence import _rolling_sup
 
     c, G1 = 1.3, 0.9
     M = np.array([[0.0, 1.0], [-G1 / c, -G2 / c]])
@@ -291,7 +291,7 @@ def test_drive_gain_is_the_l1_norm_of_the_impulse_response():
     # b = (−1/c, (G2/c − G3)/c), plus the direct term |G2/c − G3|; trapezoid on 4e-4 s.
     from scipy.linalg import expm
 
-    from mjtraction.analysis import _drive_gain
+    from mjtraction.convergence import _drive_gain
 
     for c, G1, G2, G3 in ((1.0, 1.0, 1.414, 0.0), (1.7, 1.3, 4.0, 25.0)):
         M = np.array([[0.0, 1.0], [-G1 / c, -G2 / c]])
