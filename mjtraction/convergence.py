@@ -237,6 +237,11 @@ def slip_growing(v_s: ArrayLike, dead: float, *, growth: float = 0.02, count: in
     bound of its final peak). Growing: each of the last ``count`` peaks is at least
     (1 + growth) times the one before.
     """
+    if not (dead >= 0 and growth > 0 and int(count) == count and count >= 2):
+        raise ValueError(
+            f"slip_growing: need dead >= 0, growth > 0 and an integer count >= 2, got "
+            f"dead={dead!r}, growth={growth!r}, count={count!r}"
+        )
     vs = np.atleast_2d(np.asarray(v_s, dtype=float))
     out = np.zeros(vs.shape[:-1], dtype=bool)
     for idx in np.ndindex(out.shape):

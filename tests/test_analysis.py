@@ -410,3 +410,12 @@ def test_critical_step_is_the_exact_value():
     assert XC_SOFT * (1 - 1.2e-4) <= got <= XC_SOFT * (1 + 2e-5)
     # The paper's 3.1 "slightly too large" is outside: 5.5 % below the boundary.
     assert got > 3.1 * 1.05
+
+
+def test_outcome_helpers_refuse_bad_input_by_name():
+    with pytest.raises(ValueError, match="max_duration"):
+        critical_step(Case(), max_duration=10.0, progress=False)
+    with pytest.raises(ValueError, match="rtol"):
+        critical_step(Case(), rtol=0.0, progress=False)
+    with pytest.raises(ValueError, match="count"):
+        slip_growing(np.zeros(10), 0.01, count=1)
