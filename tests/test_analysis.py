@@ -419,3 +419,28 @@ def test_outcome_helpers_refuse_bad_input_by_name():
         critical_step(Case(), rtol=0.0, progress=False)
     with pytest.raises(ValueError, match="count"):
         slip_growing(np.zeros(10), 0.01, count=1)
+
+
+def test_decided_outcomes_agree_with_the_exact_reference_over_a_grid():
+    # Wherever a 30 s analytic run says converged or diverged, the exact event-driven loop run
+    # for up to 600 s says the same (c, G2, stiction and the step varied; the sticking and
+    # growth rules are what is under test). Measured on 120 such cases: no disagreement,
+    # 4 undecided; here 40 cases, at most 4 may be undecided.
+    from reference_coulomb import CoulombLoop, decide
+
+    undecided = 0
+    for c in (1.0, 1.7):
+        for G2 in (1.0, 2.5):
+            for stiction in (1.0, 1.3):
+                for x_r in (1.5, 2.6, 3.7, 4.9, 6.0):
+                    ref = decide(CoulombLoop(c=c, G2=G2, Ks=stiction, x_r=x_r), t_end=600.0)
+                    case = Case(
+                        plant=PlantParams(c=c),
+                        controller=PDController(G2=G2),
+                        friction=Coulomb(stiction=stiction),
+                        x_r=x_r,
+                    )
+                    got = outcome(simulate(case))
+                    undecided += got == "undecided"
+                    assert got in (ref, "undecided"), (c, G2, stiction, x_r)
+    assert undecided <= 4
