@@ -107,7 +107,14 @@ def test_cli_simulate_writes_the_contract_columns(tmp_path, capsys):
     )
     assert rc == 0
     assert out.read_text().splitlines()[0] == "t,x,v,v_s,u,f,v_s_hat"
-    assert (tmp_path / "o.png").stat().st_size > 10_000
+    # The plot is the trajectory the file holds: the same figure drawn from the API's run
+    # has identical pixels (Agg is deterministic), and a different step does not.
+    import matplotlib.image as mpimg
+
+    from mjtraction.atomic import save_figure
+    from mjtraction.plots import plot_trajectory
+
+    got = mpimg.imread(tmp_path / "o.png")
     # The file holds what the Python API computes for the same case.
     ref = simulate(
         Case.from_specs(
@@ -120,6 +127,11 @@ def test_cli_simulate_writes_the_contract_columns(tmp_path, capsys):
         )
     )
     np.testing.assert_allclose(Trajectory.load_columns(out)["x"], ref.x, rtol=0, atol=0)
+    for step, same in ((2.0, True), (2.5, False)):
+        other = ref if same else simulate(ref.case.replace(x_r=step))
+        fig = plot_trajectory(other, title="analytic: step 2")
+        want = mpimg.imread(save_figure(fig, tmp_path / f"ref{step}.png"))
+        assert got.shape == want.shape and np.array_equal(got, want) == same
     assert "wrote" in capsys.readouterr().out
 
 
