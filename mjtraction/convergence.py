@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import quad
+from scipy.linalg import expm
+from scipy.optimize import brentq
 
 from .control import PDController, SlipController
 from .friction import Coulomb, SoftCoulomb
@@ -75,24 +76,41 @@ def _rolling_sup(u0: NDArray, du0: NDArray, c: float, G1: float, G2: float) -> N
 
 
 def _drive_gain(c: float, G1: float, G2: float, G3: float) -> float:
-    """γ of (**) [1/s]: L1 norm of the response of u to v_s through the rolling loop."""
+    """γ of (**) [1/s]: L1 norm of the response of u to v_s through the rolling loop.
+
+    h(t) = C e^{At} b has the closed-form integral C A⁻¹ (e^{A t_b} − e^{A t_a}) b, so
+    ∫|h| is a sum of such terms between the zeros of h (found on a grid of 1/64 of the
+    oscillation's half period and polished by brentq), the last one running to infinity
+    (A is Hurwitz: e^{At} → 0).
+    """
     A = np.array([[0.0, 1.0], [-G1 / c, -G2 / c]])
     kappa = G2 / c - G3
     b = np.array([-1.0 / c, kappa / c])
+    C = np.array([-G1, -G2])
     lam, vec = np.linalg.eig(A)
-    coef = np.array([-G1, -G2]) @ vec * np.linalg.solve(vec, b.astype(complex))
+    coef = C @ vec * np.linalg.solve(vec, b.astype(complex))
 
     def h(t: float) -> float:
-        return abs(float(np.real(coef @ np.exp(lam * t))))
+        return float(np.real(coef @ np.exp(lam * t)))
+
+    CAinv = C @ np.linalg.inv(A)
+
+    def integral(ta: float, tb: float) -> float:
+        end = np.zeros(2) if math.isinf(tb) else expm(A * tb) @ b
+        return float(CAinv @ (end - expm(A * ta) @ b))
 
     decay = -float(np.max(lam.real))
-    period = math.pi / max(float(np.max(np.abs(lam.imag))), decay)
-    edges = np.arange(0.0, 60.0 / decay + period, period / 4)
-    pieces = itertools.pairwise(edges)
-    total = sum(quad(h, a, b_, epsabs=1e-14, epsrel=1e-12)[0] for a, b_ in pieces)
-    # The tail beyond 60 time constants is below e^{-60} of the peak; 1e-6 covers it and the
-    # quadrature error with room to spare.
-    return (1.0 + 1e-6) * total + abs(kappa)
+    half = math.pi / max(float(np.max(np.abs(lam.imag))), decay)
+    grid = np.arange(0.0, 60.0 / decay + half, half / 64)
+    vals = np.array([h(t) for t in grid])
+    zeros = [
+        brentq(h, grid[k], grid[k + 1], xtol=1e-15)
+        for k in np.flatnonzero(vals[:-1] * vals[1:] < 0)
+    ]
+    edges = [0.0, *zeros, math.inf]
+    # Beyond the grid (60 time constants) h keeps at most e^{-60} of its scale: a sign change
+    # missed there changes γ by less than that.
+    return sum(abs(integral(a, b_)) for a, b_ in itertools.pairwise(edges)) + abs(kappa)
 
 
 @dataclass(frozen=True)
