@@ -25,12 +25,14 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
+from .convergence import certificate_for, certified_convergence, is_certified, slip_growing
 from .friction import FrictionModel, Hysteresis
 from .laws import Controller, SlipController
 from .params import PlantParams
 
 __all__ = [
     "Outcome",
+    "certified_convergence",
     "characteristic_polynomial",
     "critical_amplitude",
     "critical_gain",
@@ -41,6 +43,7 @@ __all__ = [
     "outcome",
     "outcome_arrays",
     "printed_slip_criterion",
+    "slip_growing",
 ]
 
 Outcome = Literal["converged", "diverged", "undecided"]
@@ -164,14 +167,23 @@ def outcome_arrays(
     window: float = 0.2,
     tol: float = 0.01,
     x0: ArrayLike = 0.0,
+    certified: ArrayLike | None = None,
+    growing: ArrayLike | None = None,
 ) -> NDArray[np.str_]:
     """Lane-wise outcome of position traces x[..., n] sampled at t[n].
 
-    e = max |x − x_r| over the last ``window`` fraction of the run, relative to the initial
-    error |x_r − x0|: converged if e <= tol, diverged if e >= 1 (the error never got below
-    where it started: a growing or sustained oscillation, or a runaway) or not finite,
-    otherwise undecided (still settling when the run ended). A zero step is judged on the
-    absolute error in metres.
+    Decisive criterion (``certified`` given, a bool per lane; ``growing`` likewise, default
+    all False): converged where certified (the run ends in a state that provably converges:
+    :func:`certified_convergence`), diverged where the trace is not finite or the slip
+    peaks grow (:func:`slip_growing`), otherwise undecided: the run ended while still
+    oscillating near the unstable limit cycle, and a longer run decides.
+
+    Window criterion (no ``certified``): e = max |x − x_r| over the last ``window``
+    fraction of the run, relative to the initial error |x_r − x0|: converged if e <= tol,
+    diverged if e >= 1 (the error never got below where it started: a growing or sustained
+    oscillation, or a runaway) or not finite, otherwise undecided. A zero step is judged on
+    the absolute error in metres. Near a stability boundary it misjudges runs that have not
+    yet left the unstable limit cycle (they are judged diverged whichever way they go).
     """
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
@@ -180,46 +192,82 @@ def outcome_arrays(
         raise ValueError(f"window must be in (0, 1], got {window}")
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol}")
+    finite = np.all(np.isfinite(x), axis=-1)
+    if certified is not None:
+        cert = np.broadcast_to(np.asarray(certified, dtype=bool), finite.shape)
+        grow = np.zeros_like(cert) if growing is None else np.asarray(growing, dtype=bool)
+        res = np.where(cert, "converged", np.where(grow, "diverged", "undecided"))
+        return np.where(finite, res, "diverged")
     in_window = t >= t[0] + (1.0 - window) * (t[-1] - t[0])
     e0 = np.abs(x_r - np.asarray(x0, dtype=float))
     e0 = np.where(e0 > 0, e0, 1.0)  # a zero step is judged on the absolute error [m]
     err = np.max(np.abs(x[..., in_window] - np.asarray(x_r)[..., None]), axis=-1) / e0
-    finite = np.all(np.isfinite(x), axis=-1)
     res = np.where(err <= tol, "converged", np.where(err >= 1.0, "diverged", "undecided"))
     return np.where(finite, res, "diverged")
 
 
 def outcome(traj, *, window: float = 0.2, tol: float = 0.01) -> Outcome:
-    """Outcome of one trajectory (see :func:`outcome_arrays` for the criterion)."""
-    return str(outcome_arrays(traj.t, traj.x, traj.case.x_r, window=window, tol=tol, x0=traj.x[0]))  # type: ignore[return-value]
+    """Outcome of one trajectory.
+
+    Cases with a certificate (:func:`certified_convergence`: analytic engine, Coulomb or
+    soft Coulomb friction, law (18) or (22), no observer) get the decisive criterion of
+    :func:`outcome_arrays` at the last sample, which decides what an infinitely long run
+    would wherever it says converged or diverged; other cases get the window criterion.
+    """
+    case = traj.case
+    cert = certificate_for(case.plant, case.friction, case.controller, case.observer, traj.engine)
+    if cert is None:
+        res = outcome_arrays(traj.t, traj.x, case.x_r, window=window, tol=tol, x0=traj.x[0])
+        return str(res)  # type: ignore[return-value]
+    certified = bool(is_certified(cert, case.x_r, traj.x[-1], traj.v[-1], traj.v_s[-1]))
+    growing = bool(slip_growing(traj.v_s, cert.dead))
+    res = outcome_arrays(traj.t, traj.x, case.x_r, certified=certified, growing=growing)
+    return str(res)  # type: ignore[return-value]
 
 
 def critical_step(
     case,
     engine: str = "analytic",
     *,
-    rtol: float = 1e-3,
+    rtol: float = 1e-4,
     start: float = 1.0,
     x_max: float = 1e4,
+    max_duration: float | None = None,
     progress: bool = True,
     **options,
 ) -> float:
     """The largest step command x_r [m] for which ``case`` still converges.
 
-    Doubles x_r from ``start`` until a run fails to converge (diverged or undecided), then
-    bisects to relative width ``rtol``. Assumes one boundary: steps below it converge, above
-    it do not (what the describing-function argument predicts for saturating friction).
-    Returns inf if every step up to ``x_max`` converges, 0 if even ``start``/2**10 fails.
+    Doubles x_r from ``start`` until a run fails to converge, then bisects to relative width
+    ``rtol``: the result is at most ``rtol`` below the boundary the criterion sees. Assumes
+    one boundary: steps below it converge, above it do not (what the describing-function
+    argument predicts for saturating friction). Returns inf if every step up to ``x_max``
+    converges, 0 if even ``start``/2**10 fails.
+
+    Each run is judged by :func:`outcome`. With the decisive criterion (certified cases), an
+    undecided run, one still shadowing the unstable limit cycle, is run again twice as long,
+    up to ``max_duration`` [s] (default 8 × case.duration), and counts as not converging if
+    still undecided there; so the result is what infinitely long runs give, as long as no
+    step within the bracket needs more than ``max_duration`` to decide.
     """
     from tqdm.auto import tqdm
 
     from .engines import simulate
 
-    def converges(x_r: float) -> bool:
-        return outcome(simulate(case.replace(x_r=x_r), engine, **options)) == "converged"
-
     if not rtol > 0:
         raise ValueError(f"rtol must be > 0, got {rtol}")
+    cap = 8.0 * case.duration if max_duration is None else float(max_duration)
+    if not cap >= case.duration:
+        raise ValueError(f"max_duration must be >= case.duration ({case.duration:g} s), got {cap}")
+
+    def converges(x_r: float) -> bool:
+        duration = case.duration
+        while True:
+            res = outcome(simulate(case.replace(x_r=x_r, duration=duration), engine, **options))
+            if res != "undecided" or 2 * duration > cap * (1 + 1e-12):
+                return res == "converged"
+            duration *= 2
+
     n_bisect = max(1, math.ceil(math.log2(1.0 / rtol)))
     with tqdm(desc="critical step", unit="run", disable=not progress, leave=False) as bar:
         lo, hi = 0.0, abs(float(start)) or 1.0

@@ -319,6 +319,30 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "glfw")  # the viewer is GLFW's, before mujoco loads
+    from .viewer import view
+
+    if not (args.speed > 0):
+        raise UsageError(f"--speed must be > 0, got {args.speed}")
+    if args.engine != "mujoco":
+        raise UsageError("view runs the MuJoCo cart: --engine must be mujoco")
+    case, options = _case_and_options(args)
+    try:
+        res = view(case, speed=args.speed, **options)
+    except RuntimeError as e:
+        print(f"mjtraction view: {e}", file=sys.stderr)
+        return 1
+    print(f"viewed {res.t:g} s, x = {res.x:.6g} m for step {case.x_r:g} m ({res.stopped})")
+    # GLFW's terminate, run by an atexit hook at interpreter exit, crashes under Xvfb and
+    # Mesa (glfw/glfw#2299, #1146): the session is over and reported, so leave without it.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
+
+
 def _cmd_video(args: argparse.Namespace) -> int:
     from .render import RenderError, VideoSettings, use_gl, write_video
 
@@ -372,12 +396,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "critical-step",
         help="largest step command that still converges",
-        description="Bisect on simulations for the largest step x_r that "
-        "converges (final 20%% of the run within 1%% of the step). "
-        "The number is printed alone on the last line.",
+        description="Bisect on simulations for the largest step x_r that converges, as "
+        "mjtraction.analysis.outcome decides it (a certificate of convergence on the analytic "
+        "engine where one exists, runs lengthened while undecided; otherwise the final 20%% "
+        "of the run within 1%% of the step). The number is printed alone on the last line.",
     )
     _add_case_options(p, duration=60.0)
-    p.add_argument("--rtol", type=float, default=1e-3, help="relative width of the bracket")
+    p.add_argument(
+        "--rtol",
+        type=float,
+        default=1e-4,
+        help="relative width of the bracket (default: %(default)s)",
+    )
     p.add_argument("--start", type=float, default=1.0, help="first step tried [m]")
     p.set_defaults(func=_cmd_critical_step)
 
@@ -487,6 +517,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="MuJoCo GL backend (default: $MUJOCO_GL, else egl); set before mujoco loads",
     )
     p.set_defaults(func=_cmd_video)
+
+    p = sub.add_parser(
+        "view",
+        help="run a case live in MuJoCo's interactive viewer",
+        description="Run a case (same options as simulate, on the MuJoCo cart) in real time "
+        "in mujoco.viewer, from the MJCF's track camera, the wheels red with slip. Needs a "
+        "display (on a server: xvfb-run mjtraction view ...).",
+    )
+    _add_case_options(p, duration=30.0)
+    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second")
+    p.set_defaults(func=_cmd_view, engine="mujoco")
 
     return parser
 
