@@ -4,7 +4,7 @@ Any trajectory plays, from either engine: the cart's slide joint is x(t) and the
 axle's angle is ∫ ω dt with ω = (v + v_s)/r, so the wheel turns faster than the cart rolls
 exactly when it slips. What a viewer sees:
 
-- a camera that follows the cart (MuJoCo's tracking camera on the ``cart`` body);
+- the MJCF's ``track`` camera, which follows the cart (at ``distance`` from it);
 - the commanded position x_r as a red gate on the floor (scene user geoms, drawn into the
   ``mjvScene`` after ``update_scene``, so the model itself is not changed);
 - slip: the wheels go from grey (rolling) to red (|v_s| >= ``slip_full`` m/s), and a text
@@ -87,7 +87,7 @@ def use_gl(backend: str | None = None) -> str:
 class VideoSettings:
     """width, height: frame size [px] (even, for H.264); fps: frames per second [1/s];
     speed: simulated seconds per video second [-]; slip_full: |v_s| drawn fully red [m/s];
-    distance: camera distance from the cart [m]; overlay: draw the t/x/v_s text line."""
+    distance: the track camera's distance from the cart [m]; overlay: draw the t/x/v_s text line."""
 
     width: int = 640
     height: int = 360
@@ -190,10 +190,11 @@ def render_frames(traj: Trajectory, settings: VideoSettings | None = None) -> ND
     grey = model.geom_rgba[wheels].copy()
     red = np.array([0.9, 0.1, 0.1, 1.0])
 
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-    cam.trackbodyid = model.body("cart").id
-    cam.distance, cam.azimuth, cam.elevation = settings.distance, 90.0, -18.0
+    # The MJCF's own "track" camera (it follows the cart's centre of mass), moved along
+    # its line of sight to the asked distance.
+    cam = model.camera("track").id
+    offset = model.cam_pos[cam].copy()
+    model.cam_pos[cam] = offset * (settings.distance / np.linalg.norm(offset))
 
     x, theta = qpos_track(traj, r)
     times = frame_times(float(traj.t[-1] - traj.t[0]), settings.fps, settings.speed) + traj.t[0]
