@@ -1,0 +1,97 @@
+"""The package's shape: no import cycle, every module imports on its own, no module too big."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import mjtraction
+
+ROOT = Path(mjtraction.__file__).parent
+ALIASES = {"sim", "control", "batch", "batch_mujoco", "mjsim", "reproduce"}  # deprecated
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for p in ROOT.rglob("*.py"):
+        rel = p.relative_to(ROOT).with_suffix("")
+        parts = [x for x in rel.parts if x != "__init__"]
+        out[".".join(["mjtraction", *parts])] = p
+    return out
+
+
+def _top_level_imports(name: str, path: Path) -> set[str]:
+    """Modules of the package imported at module level (imports inside functions are lazy
+    and cannot form a cycle at import time)."""
+    tree = ast.parse(path.read_text())
+    pkg = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg.split(".")
+                base = base[: len(base) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            if mod.startswith("mjtraction"):
+                found.add(mod)
+                for a in node.names:  # "from . import callback" imports a submodule
+                    found.add(f"{mod}.{a.name}")
+        elif isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name.startswith("mjtraction")}
+    return found
+
+
+def test_no_import_cycle():
+    mods = _modules()
+    graph = {
+        m: {d for d in _top_level_imports(m, p) if d in mods and d != m} for m, p in mods.items()
+    }
+    # An import of a package runs its __init__ first; a submodule importing its own package
+    # is not a cycle of modules, so edges to a parent package are dropped.
+    for m in graph:
+        graph[m] = {d for d in graph[m] if not m.startswith(d + ".")}
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for d in graph[m]:
+            if state.get(d) == 1:
+                raise AssertionError("import cycle: " + " -> ".join([*stack[stack.index(d) :], d]))
+            if d not in state:
+                visit(d)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m)
+
+
+def test_every_module_imports_alone():
+    # Each module first in a fresh interpreter (one subprocess for all, each import in its
+    # own child), so that no module relies on another having been imported before it.
+    names = [m for m in _modules() if m.rsplit(".", 1)[-1] not in ALIASES]
+    code = (
+        "import subprocess, sys\n"
+        "bad = []\n"
+        f"for m in {names!r}:\n"
+        "    r = subprocess.run([sys.executable, '-W', 'error::DeprecationWarning', '-c',"
+        " f'import {m}'], capture_output=True, text=True)\n"
+        "    if r.returncode:\n"
+        "        bad.append((m, r.stderr.strip().splitlines()[-1:]))\n"
+        "print(bad)\n"
+        "sys.exit(1 if bad else 0)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_no_module_over_500_lines():
+    big = {m: n for m, p in _modules().items() if (n := len(p.read_text().splitlines())) > 500}
+    assert not big, big
