@@ -76,7 +76,7 @@ def test_no_import_cycle():
 def test_every_module_imports_alone():
     # Each module first in a fresh interpreter (one subprocess for all, each import in its
     # own child), so that no module relies on another having been imported before it.
-    names = [m for m in _modules() if m.rsplit(".", 1)[-1] not in ALIASES]
+    names = [m for m in _modules() if m.rsplit(".", 1)[-1] not in ALIASES | {"__main__"}]
     code = (
         "import subprocess, sys\n"
         "bad = []\n"

@@ -33,326 +33,28 @@ All methods broadcast over NumPy arrays.
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
-from numba.extending import register_jitable
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from .kernels import Kernel, kernel
-from .params import check_finite, check_positive
+from ..kernels import Kernel
+from ..params import check_finite
+from . import kernels as k
+from .base import Array, FrictionModel
 
 __all__ = [
     "FRICTION_MODELS",
     "Adhesion",
     "Coulomb",
-    "FrictionModel",
     "FriedlandHysteresis",
     "Hysteresis",
     "LuGre",
     "ResetIntegrator",
     "SoftCoulomb",
-    "stick_correction",
 ]
-
-Array = NDArray[np.float64]
-ScalarForce = Callable[[float, Any, float, float], float]  # (v_s, z, v, hold) -> a [m/s²]
-ScalarAdvance = Callable[[float, Any, float], Any]  # (v_s, z, dt) -> z
-
-
-@register_jitable
-def exp_step(z: float, a: float, b: float, dt: float) -> float:
-    """Exact step of ż = a − b z over ``dt`` with a, b frozen (b >= 0).
-
-    z + (a − b z)·(1 − e^{−b dt})/b, with the factor's limit dt (1 − b dt/2) for b dt → 0.
-    Stable for any b·dt, which is what a stiff bristle state needs in a fixed-step engine.
-    """
-    bdt = b * dt
-    phi = dt * (1.0 - 0.5 * bdt) if bdt < 1e-9 else -math.expm1(-bdt) / b
-    return z + (a - b * z) * phi
-
-
-@register_jitable
-def _sgn(x: float, eps: float) -> float:
-    """sgn(x), smoothed as tanh(x/eps) when eps > 0."""
-    if eps > 0:
-        return math.tanh(x / eps)
-    return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
-
-
-@register_jitable
-def _clip(x: float, lo: float, hi: float) -> float:
-    return lo if x < lo else (hi if x > hi else x)
-
-
-@dataclass(frozen=True)
-class FrictionModel:
-    """Base class. ``level``: traction level [m/s²] (g·μmax for the plant)."""
-
-    level: float = 1.0
-
-    name: ClassVar[str] = ""
-    n_states: ClassVar[int] = 0
-    needs_hold: ClassVar[bool] = False
-    needs_velocity: ClassVar[bool] = False
-    # Built-in models: scalar kernels and the fields they take, in order (see module doc).
-    kernel_fields: ClassVar[tuple[str, ...]] = ()
-    force_kernel: ClassVar[Kernel | None] = None  # (*params, v_s, z, v, hold) -> a
-    dz_kernel: ClassVar[Kernel | None] = None  # (*params, v_s, z) -> dz/dt
-    advance_kernel: ClassVar[Kernel | None] = None  # (*params, v_s, z, dt) -> z
-    steady_kernel: ClassVar[Kernel | None] = None  # (*params, v_s) -> steady-state z
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "level", check_positive("level", self.level))
-
-    def _positive(self, *names: str, allow_zero: bool = False) -> None:
-        for n in names:
-            object.__setattr__(
-                self, n, check_positive(f"{self.name}.{n}", getattr(self, n), allow_zero=allow_zero)
-            )
-
-    def with_level(self, level: float) -> FrictionModel:
-        """The same model at another level (e.g. an observer's under- or over-estimate)."""
-        return dataclasses.replace(self, level=level)
-
-    def params(self) -> tuple:
-        """The kernel parameters (floats, or (N,) arrays in a lane model)."""
-        return tuple(getattr(self, f) for f in self.kernel_fields)
-
-    @property
-    def peak(self) -> float:
-        """The largest traction the model can give [m/s²] (stiction included)."""
-        return self.level
-
-    def _inputs(self, v_s, z, v, hold) -> tuple:
-        if self.needs_velocity and v is None:
-            raise ValueError(f"{self.name} friction needs v= (the cart velocity)")
-        if self.needs_hold and hold is None:
-            raise ValueError(
-                f"{self.name} friction needs hold= (the traction that keeps v_s constant)"
-            )
-        if self.n_states:
-            if z is None:
-                raise ValueError(f"{self.name} friction needs z= (the model's state)")
-            z = np.asarray(z, dtype=float)[..., 0]
-        else:
-            z = 0.0
-        return (
-            np.asarray(v_s, dtype=float),
-            z,
-            0.0 if v is None else np.asarray(v, dtype=float),
-            0.0 if hold is None else np.asarray(hold, dtype=float),
-        )
-
-    def force(
-        self,
-        v_s: ArrayLike,
-        z: ArrayLike | None = None,
-        *,
-        v: ArrayLike | None = None,
-        hold: ArrayLike | None = None,
-    ) -> Array:
-        """Traction [m/s²] at slip velocity ``v_s`` [m/s] (state z: shape (..., n_states))."""
-        if self.force_kernel is None:
-            raise NotImplementedError(f"{type(self).__name__} must implement force()")
-        return np.asarray(self.force_kernel.lanes(*self.params(), *self._inputs(v_s, z, v, hold)))
-
-    def sliding(self, v_s: ArrayLike) -> Array:
-        """The static sliding characteristic a(v_s) [m/s²]: what a describing function sees.
-
-        For stick-slip models this is the curve outside the stick band; dynamic models
-        give their steady state.
-        """
-        if self.n_states and self.steady_kernel is not None:
-            v_s = np.asarray(v_s, dtype=float)
-            z = self.steady_kernel.lanes(*self.params(), v_s)
-            return self.force(v_s, np.asarray(z)[..., None])
-        return self.force(v_s)
-
-    def z0(self, shape: tuple[int, ...] = ()) -> Array:
-        """Initial state (at rest, unloaded)."""
-        return np.zeros((*shape, self.n_states))
-
-    def dz(self, v_s: ArrayLike, z: ArrayLike) -> Array:
-        """dz/dt of the internal state [state unit/s], shape (..., n_states)."""
-        if self.dz_kernel is None:
-            raise TypeError(f"{self.name} friction is static: it has no state")
-        v_s, zz, _, _ = self._inputs(v_s, z, None, None)
-        return np.asarray(self.dz_kernel.lanes(*self.params(), v_s, zz))[..., None]
-
-    def advance(self, v_s: ArrayLike, z: ArrayLike, dt: float) -> Array:
-        """The state one fixed step ``dt`` [s] later, slip velocity held."""
-        if self.advance_kernel is None:
-            raise TypeError(f"{self.name} friction is static: it has no state")
-        v_s, zz, _, _ = self._inputs(v_s, z, None, None)
-        return np.asarray(self.advance_kernel.lanes(*self.params(), v_s, zz, dt))[..., None]
-
-    # -- the per-step scalar path (one cart stepped from Python) -------------------------
-    def _kernel_path(self) -> bool:
-        """True when the kernels define this model (its NumPy methods are the base's)."""
-        cls = type(self)
-        return cls.force_kernel is not None and all(
-            getattr(cls, m) is getattr(FrictionModel, m) for m in ("force", "dz", "advance")
-        )
-
-    def scalar_z0(self) -> Any:
-        """The initial state in the form :meth:`scalar_force` takes: a float for one state."""
-        if not self.n_states:
-            return 0.0
-        if self._kernel_path() and self.n_states == 1:
-            return float(self.z0()[0])
-        return self.z0()
-
-    def scalar_force(self) -> ScalarForce:
-        """force(v_s, z, v, hold) -> a on floats: the kernel itself, or a wrapper of force()."""
-        if self._kernel_path():
-            return functools.partial(self.force_kernel.py, *self.params())
-        model = self
-
-        def force(v_s: float, z: Any, v: float, hold: float) -> float:
-            zz = np.reshape(z, (model.n_states,)) if model.n_states else None
-            return float(model.force(v_s, zz, v=v, hold=hold))
-
-        return force
-
-    def scalar_advance(self) -> ScalarAdvance | None:
-        """advance(v_s, z, dt) -> z on floats (None for a static model)."""
-        if not self.n_states:
-            return None
-        if self._kernel_path():
-            return functools.partial(self.advance_kernel.py, *self.params())
-        model = self
-
-        def advance(v_s: float, z: Any, dt: float) -> Any:
-            return np.asarray(model.advance(v_s, z, dt), dtype=float)
-
-        return advance
-
-
-# --------------------------------------------------------------------------- kernels
-@kernel(9)
-def _adhesion_force(level, B, C, E, v_min, vs, z, v, hold):
-    rho = vs / max(abs(v), v_min)
-    br = B * rho
-    return level * math.sin(C * math.atan(br - E * (br - math.atan(br))))
-
-
-@kernel(8)
-def _coulomb_force(level, stiction, eps, stick_rate, vs, z, v, hold):
-    b = stiction * level if abs(vs) < eps else level
-    return _clip(hold + stick_rate * vs, -b, b)
-
-
-@kernel(6)
-def _soft_coulomb_force(level, sharpness, vs, z, v, hold):
-    return level * math.tanh(sharpness * vs)
-
-
-@register_jitable
-def _hysteresis_branches(level, breakaway, v_peak, vs):
-    s = abs(vs) / v_peak
-    psi = s * math.exp(1.0 - s)
-    return level * psi, level * (breakaway + (1.0 - breakaway) * psi)
-
-
-@kernel(9)
-def _hysteresis_force(level, breakaway, v_peak, eps, stick_rate, vs, z, v, hold):
-    lo, hi = _hysteresis_branches(level, breakaway, v_peak, vs)
-    if abs(vs) < eps:
-        return _clip(hold + stick_rate * vs, -hi, hi)  # hi ≈ a·level near zero slip
-    sgn = 1.0 if vs > 0 else -1.0  # for v_s < 0 the loop is mirrored: [-hi, -lo]
-    return sgn * _clip(sgn * hold, lo, hi)
-
-
-@kernel(5)
-def _hysteresis_lower(level, breakaway, v_peak, eps, vs):
-    return _hysteresis_branches(level, breakaway, v_peak, vs)[0]
-
-
-@kernel(5)
-def _hysteresis_upper(level, breakaway, v_peak, eps, vs):
-    return _hysteresis_branches(level, breakaway, v_peak, vs)[1]
-
-
-@kernel(8)
-def _friedland_force(level, decay, K, eps, vs, z, v, hold):
-    return 0.5 * level * (_sgn(vs, eps) + _sgn(K * z, eps)) * math.exp(-decay * abs(vs))
-
-
-@kernel(6)
-def _friedland_dz(level, decay, K, eps, vs, z):
-    return -K * z + vs
-
-
-@kernel(7)
-def _friedland_advance(level, decay, K, eps, vs, z, dt):
-    return exp_step(z, vs, K, dt)
-
-
-@kernel(5)
-def _friedland_steady(level, decay, K, eps, vs):
-    return vs / K
-
-
-@register_jitable
-def _lugre_rate(sigma0, stiction, v_stribeck, vs):
-    """σ0 |v_s| / g(v_s), g(v) = 1 + (Fs/Fc − 1) e^{−(v/vs)²} [1/s]."""
-    q = vs / v_stribeck
-    return sigma0 * abs(vs) / (1.0 + (stiction - 1.0) * math.exp(-q * q))
-
-
-@kernel(10)
-def _lugre_force(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs, z, v, hold):
-    zdot = vs - _lugre_rate(sigma0, stiction, v_stribeck, vs) * z
-    return level * (sigma0 * z + sigma1 * zdot + sigma2 * vs)
-
-
-@kernel(8)
-def _lugre_dz(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs, z):
-    return vs - _lugre_rate(sigma0, stiction, v_stribeck, vs) * z
-
-
-@kernel(9)
-def _lugre_advance(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs, z, dt):
-    return exp_step(z, vs, _lugre_rate(sigma0, stiction, v_stribeck, vs), dt)
-
-
-@kernel(7)
-def _lugre_steady(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs):
-    b = _lugre_rate(sigma0, stiction, v_stribeck, vs)
-    return vs / b if b > 0 else 0.0
-
-
-@register_jitable
-def _reset_held(z_max, vs, z):
-    return abs(z) >= z_max and z * vs > 0
-
-
-@kernel(8)
-def _reset_force(level, z_max, damping, stiction, vs, z, v, hold):
-    boost = stiction if abs(z) < z_max else 1.0
-    zdot = 0.0 if _reset_held(z_max, vs, z) else vs
-    return level * (boost * _clip(z / z_max, -1.0, 1.0) + damping * zdot)
-
-
-@kernel(6)
-def _reset_dz(level, z_max, damping, stiction, vs, z):
-    return 0.0 if _reset_held(z_max, vs, z) else vs
-
-
-@kernel(7)
-def _reset_advance(level, z_max, damping, stiction, vs, z, dt):
-    return _clip(z + vs * dt, -z_max, z_max)
-
-
-@kernel(5)
-def _reset_steady(level, z_max, damping, stiction, vs):
-    return z_max if vs > 0 else (-z_max if vs < 0 else 0.0)
 
 
 # --------------------------------------------------------------------------- models
@@ -377,7 +79,7 @@ class Adhesion(FrictionModel):
     name: ClassVar[str] = "adhesion"
     needs_velocity: ClassVar[bool] = True
     kernel_fields: ClassVar[tuple[str, ...]] = ("level", "B", "C", "E", "v_min")
-    force_kernel: ClassVar[Kernel] = _adhesion_force
+    force_kernel: ClassVar[Kernel] = k._adhesion_force
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -432,7 +134,7 @@ class Coulomb(FrictionModel):
     name: ClassVar[str] = "coulomb"
     needs_hold: ClassVar[bool] = True
     kernel_fields: ClassVar[tuple[str, ...]] = ("level", "stiction", "eps", "stick_rate")
-    force_kernel: ClassVar[Kernel] = _coulomb_force
+    force_kernel: ClassVar[Kernel] = k._coulomb_force
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -456,7 +158,7 @@ class SoftCoulomb(FrictionModel):
 
     name: ClassVar[str] = "soft-coulomb"
     kernel_fields: ClassVar[tuple[str, ...]] = ("level", "sharpness")
-    force_kernel: ClassVar[Kernel] = _soft_coulomb_force
+    force_kernel: ClassVar[Kernel] = k._soft_coulomb_force
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -491,7 +193,7 @@ class Hysteresis(FrictionModel):
     name: ClassVar[str] = "hysteresis"
     needs_hold: ClassVar[bool] = True
     kernel_fields: ClassVar[tuple[str, ...]] = ("level", "breakaway", "v_peak", "eps", "stick_rate")
-    force_kernel: ClassVar[Kernel] = _hysteresis_force
+    force_kernel: ClassVar[Kernel] = k._hysteresis_force
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -504,8 +206,8 @@ class Hysteresis(FrictionModel):
         """(lower, upper) traction magnitudes [m/s²] at slip speed |v_s|."""
         p = self.params()[:4]
         v_s = np.asarray(v_s, dtype=float)
-        return np.asarray(_hysteresis_lower.lanes(*p, v_s)), np.asarray(
-            _hysteresis_upper.lanes(*p, v_s)
+        return np.asarray(k._hysteresis_lower.lanes(*p, v_s)), np.asarray(
+            k._hysteresis_upper.lanes(*p, v_s)
         )
 
     def sliding(self, v_s):
@@ -539,10 +241,10 @@ class FriedlandHysteresis(FrictionModel):
     name: ClassVar[str] = "friedland"
     n_states: ClassVar[int] = 1
     kernel_fields: ClassVar[tuple[str, ...]] = ("level", "decay", "K", "eps")
-    force_kernel: ClassVar[Kernel] = _friedland_force
-    dz_kernel: ClassVar[Kernel] = _friedland_dz
-    advance_kernel: ClassVar[Kernel] = _friedland_advance
-    steady_kernel: ClassVar[Kernel] = _friedland_steady
+    force_kernel: ClassVar[Kernel] = k._friedland_force
+    dz_kernel: ClassVar[Kernel] = k._friedland_dz
+    advance_kernel: ClassVar[Kernel] = k._friedland_advance
+    steady_kernel: ClassVar[Kernel] = k._friedland_steady
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -583,10 +285,10 @@ class LuGre(FrictionModel):
         "stiction",
         "v_stribeck",
     )
-    force_kernel: ClassVar[Kernel] = _lugre_force
-    dz_kernel: ClassVar[Kernel] = _lugre_dz
-    advance_kernel: ClassVar[Kernel] = _lugre_advance
-    steady_kernel: ClassVar[Kernel] = _lugre_steady
+    force_kernel: ClassVar[Kernel] = k._lugre_force
+    dz_kernel: ClassVar[Kernel] = k._lugre_dz
+    advance_kernel: ClassVar[Kernel] = k._lugre_advance
+    steady_kernel: ClassVar[Kernel] = k._lugre_steady
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -624,10 +326,10 @@ class ResetIntegrator(FrictionModel):
     name: ClassVar[str] = "reset-integrator"
     n_states: ClassVar[int] = 1
     kernel_fields: ClassVar[tuple[str, ...]] = ("level", "z_max", "damping", "stiction")
-    force_kernel: ClassVar[Kernel] = _reset_force
-    dz_kernel: ClassVar[Kernel] = _reset_dz
-    advance_kernel: ClassVar[Kernel] = _reset_advance
-    steady_kernel: ClassVar[Kernel] = _reset_steady
+    force_kernel: ClassVar[Kernel] = k._reset_force
+    dz_kernel: ClassVar[Kernel] = k._reset_dz
+    advance_kernel: ClassVar[Kernel] = k._reset_advance
+    steady_kernel: ClassVar[Kernel] = k._reset_steady
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -641,24 +343,6 @@ class ResetIntegrator(FrictionModel):
     @property
     def peak(self) -> float:
         return self.stiction * self.level
-
-
-def stick_correction(model: FrictionModel, c: Any, dt: float | None) -> Any:
-    """Δk [1/s] that turns a stick term k·v_s into k_eff·v_s, k_eff = min(k, 1/(c·dt)).
-
-    The discrete slip update v_s ← v_s (1 − c dt k) of a fixed-step engine is stable and
-    monotone only for c dt k <= 1; k_eff = 1/(c dt) zeroes the slip in one step (deadbeat
-    sticking). The engine adds Δk·v_s to ``hold``. 0 for continuous time
-    (dt None) and for models without a stick term; broadcasts over lanes of c and k.
-    """
-    k = getattr(model, "stick_rate", None) if model.needs_hold else None
-    if dt is None or k is None:
-        return 0.0
-    if np.ndim(k) == 0 and np.ndim(c) == 0:
-        k = float(k)
-        return min(k, 1.0 / (c * dt)) - k if k > 0 else 0.0
-    k, c = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(c, dtype=float))
-    return np.where(k > 0, np.minimum(k, 1.0 / (c * dt)) - k, 0.0)
 
 
 FRICTION_MODELS: dict[str, type[FrictionModel]] = {

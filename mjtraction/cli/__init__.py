@@ -1,0 +1,190 @@
+"""The ``mjtraction`` command line. Exit status: 0 ok, 1 simulation failure, 2 bad input.
+
+Each subcommand is a ``cmd_<name>(args)`` function in :mod:`.commands` plus a parser block in
+:func:`build_parser`; :mod:`.options` holds the options every case command shares.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from ..errors import SimulationError
+from . import commands
+from .options import UsageError, add_case_options
+
+__all__ = ["UsageError", "build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mjtraction",
+        description="Traction control of a friction-driven cart (Friedland, Aspects of "
+        "Traction Control) on an analytic model and in MuJoCo.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "simulate",
+        help="run one step response and write its signals",
+        description="Run one step response; write columns t, x, v, v_s, u, f "
+        "(and v_s_hat with an observer).",
+    )
+    add_case_options(p, duration=30.0)
+    p.add_argument(
+        "--out", required=True, metavar="FILE", help="output file, .csv (header row) or .npz"
+    )
+    p.add_argument("--plot", default=None, metavar="FILE.png", help="also plot the run")
+    p.set_defaults(func=commands.cmd_simulate)
+
+    p = sub.add_parser(
+        "critical-step",
+        help="largest step command that still converges",
+        description="Bisect on simulations for the largest step x_r that converges, as "
+        "mjtraction.analysis.outcome decides it (a certificate of convergence on the analytic "
+        "engine where one exists, runs lengthened while undecided; otherwise the final 20%% "
+        "of the run within 1%% of the step). The number is printed alone on the last line.",
+    )
+    add_case_options(p, duration=60.0)
+    p.add_argument(
+        "--rtol",
+        type=float,
+        default=1e-4,
+        help="relative width of the bracket (default: %(default)s)",
+    )
+    p.add_argument("--start", type=float, default=1.0, help="first step tried [m]")
+    p.set_defaults(func=commands.cmd_critical_step)
+
+    p = sub.add_parser(
+        "sweep",
+        help="outcome and metrics over a grid of parameters (stability maps)",
+        description="Run every case of a parameter grid around the case given by the "
+        "other options; write one row per case: outcome (converged/diverged/undecided, "
+        "as critical-step judges it) and settling_time [s], overshoot [-], peak_slip "
+        "[m/s], peak_u [m/s²], final_error [m]. Chunks run on a local process pool, or on "
+        "a Dask cluster with --scheduler; with --store an interrupted sweep resumes. "
+        "Everything (options, grid values, output paths, store) is checked before any "
+        "work; at most 1,000,000 cases. Exit status: 0 ok, 1 chunks failed or could not be "
+        "stored, 2 bad input, 130 interrupted (finished chunks stay in --store).",
+    )
+    add_case_options(p, duration=60.0)
+    p.add_argument(
+        "--grid",
+        action="append",
+        required=True,
+        metavar="NAME=VALUES",
+        help="one grid axis (repeat for more): NAME is x_r or part.field with part "
+        "plant, friction, controller or observer (e.g. controller.G2, friction.scale, "
+        "observer.scale, observer.K2, controller.u_max); VALUES is a:b:n (n points), "
+        "log:a:b:n (log-spaced) or v1,v2,...",
+    )
+    p.add_argument("--out", required=True, metavar="FILE", help="results: .nc, .parquet or .csv")
+    p.add_argument("--plot", default=None, metavar="FILE.png", help="also draw the map")
+    p.add_argument("--chunk-size", type=int, default=256, help="cases per task (default: 256)")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: CPUs)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="Dask scheduler address (tcp://host:8786) instead of local processes",
+    )
+    p.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="how long to try to reach --scheduler [s] (default: %(default)s)",
+    )
+    p.add_argument(
+        "--store",
+        default=None,
+        metavar="DIR",
+        help="save finished chunks here (each checked against its own cases when "
+        "reused); rerun the same command to resume",
+    )
+    p.add_argument(
+        "--retries",
+        type=int,
+        default=2,
+        help="resubmissions of a failing chunk (default: %(default)s; bad input is not retried)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=commands.cmd_sweep)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="the paper's Figures 5-9, describing function vs simulation, videos, report",
+        description="Run the paper's case study on both engines and write the figures, "
+        "the Fig. 6/7 videos and report.md/report.html (each claim of the paper beside "
+        "what this run measured) into DIR.",
+    )
+    p.add_argument(
+        "--out",
+        default="out",
+        metavar="DIR",
+        help="output folder (default: out), replaced whole when the run completes",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="fast check: small map, coarse critical steps, 2 s tiny videos",
+    )
+    p.add_argument("--analytic-only", action="store_true", help="skip the MuJoCo engine")
+    p.add_argument("--no-videos", action="store_true", help="figures and report only")
+    p.add_argument(
+        "--gl",
+        choices=("egl", "osmesa"),
+        default=None,
+        help="MuJoCo GL backend for the videos (default: $MUJOCO_GL, else egl)",
+    )
+    p.add_argument("--fps", type=int, default=30, help="video frame rate (default: 30)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=commands.cmd_reproduce)
+
+    p = sub.add_parser(
+        "video",
+        help="render an MP4 of one step response off-screen",
+        description="Simulate a case (same options as simulate) and replay it in MuJoCo's "
+        "off-screen renderer: the camera follows the cart, a red gate marks x_r, the "
+        "wheels turn red with slip, and a text line shows t, x and v_s.",
+    )
+    add_case_options(p, duration=30.0)
+    p.add_argument("--out", required=True, metavar="FILE.mp4", help="output video")
+    p.add_argument("--fps", type=int, default=30, help="frames per second (default: 30)")
+    p.add_argument("--width", type=int, default=640, help="frame width [px], even")
+    p.add_argument("--height", type=int, default=360, help="frame height [px], even")
+    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per video second")
+    p.add_argument(
+        "--gl",
+        choices=("egl", "osmesa"),
+        default=None,
+        help="MuJoCo GL backend (default: $MUJOCO_GL, else egl); set before mujoco loads",
+    )
+    p.set_defaults(func=commands.cmd_video)
+
+    p = sub.add_parser(
+        "view",
+        help="run a case live in MuJoCo's interactive viewer",
+        description="Run a case (same options as simulate, on the MuJoCo cart) in real time "
+        "in mujoco.viewer, from the MJCF's track camera, the wheels red with slip. Needs a "
+        "display (on a server: xvfb-run mjtraction view ...).",
+    )
+    add_case_options(p, duration=30.0)
+    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second")
+    p.set_defaults(func=commands.cmd_view, engine="mujoco")
+
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (UsageError, ValueError) as e:
+        print(f"mjtraction {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except SimulationError as e:
+        print(f"mjtraction {args.command}: simulation failed: {e}", file=sys.stderr)
+        return 1

@@ -1,0 +1,213 @@
+"""The subcommands: one ``cmd_<name>(args) -> exit status`` each."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from ..atomic import save_figure
+from ..engines import simulate
+from .options import UsageError, case_and_options
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if out.suffix.lower() not in (".csv", ".npz"):
+        raise UsageError(f"--out must end in .csv or .npz, got {args.out!r}")
+    if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
+        raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    case, options = case_and_options(args)
+    traj = simulate(case, args.engine, **options)
+    from ..analysis import outcome
+
+    traj.save(out)
+    if args.plot is not None:
+        from ..plots import plot_trajectory
+
+        fig = plot_trajectory(traj, title=f"{args.engine}: step {case.x_r:g}")
+        save_figure(fig, args.plot)
+    print(
+        f"{outcome(traj)}: x({traj.t[-1]:g} s) = {traj.x[-1]:.6g} m for step {case.x_r:g} m; "
+        f"wrote {out}"
+    )
+    return 0
+
+
+def cmd_critical_step(args: argparse.Namespace) -> int:
+    from ..analysis import critical_step
+
+    case, options = case_and_options(args)
+    if args.rtol <= 0 or args.rtol >= 1:
+        raise UsageError(f"--rtol must be in (0, 1), got {args.rtol}")
+    value = critical_step(case, args.engine, rtol=args.rtol, start=args.start, **options)
+    print(f"largest converging step for {args.engine} (relative width {args.rtol:g}):")
+    print(f"{value:.6g}")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    try:
+        return _sweep(args)
+    except KeyboardInterrupt as e:  # SweepInterrupted says what the store kept
+        print(f"mjtraction sweep: {e or 'interrupted'}", file=sys.stderr)
+        return 130
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from ..sweep import (
+        Grid,
+        SweepError,
+        check_output_path,
+        plot_stability_map,
+        save_outputs,
+        sweep,
+    )
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".nc", ".parquet", ".csv"):
+        raise UsageError(f"--out must end in .nc, .parquet or .csv, got {args.out!r}")
+    if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
+        raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    for name in ("chunk_size", "workers"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise UsageError(f"--{name.replace('_', '-')} must be >= 1, got {value}")
+    if args.retries < 0:
+        raise UsageError(f"--retries must be >= 0, got {args.retries}")
+    if not args.connect_timeout > 0:
+        raise UsageError(f"--connect-timeout must be > 0 [s], got {args.connect_timeout}")
+    if args.engine == "mujoco" and args.contact == "native":
+        raise UsageError("--contact native is not batched: sweeps inject --friction")
+    args.contact = None if args.engine == "analytic" else args.contact
+    case, _ = case_and_options(args)
+    grid = Grid.parse(args.grid)
+    if args.plot is not None:
+        varying = [n for n, v in grid.axes if len(v) > 1]
+        if len(varying) != 2:
+            raise UsageError(
+                f"--plot needs exactly two grid axes with several values, got {varying}"
+            )
+        x = "x_r" if "x_r" in varying else varying[-1]
+        y = next(n for n in varying if n != x)
+    check_output_path(out, "--out")
+    if args.plot is not None:
+        check_output_path(args.plot, "--plot")
+    try:
+        ds = sweep(
+            case,
+            grid,
+            engine=args.engine,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            chunk_size=args.chunk_size,
+            store=args.store,
+            retries=args.retries,
+            progress=not args.no_progress,
+            connect_timeout=args.connect_timeout,
+        )
+    except SweepError as e:
+        print(f"mjtraction sweep: {e}", file=sys.stderr)
+        return 1
+    fig = None
+    if args.plot is not None:  # the figure is made before anything is written
+        fig = plot_stability_map(ds, x=x, y=y, title=f"{args.engine}: outcome over {y} × {x}")
+    try:
+        save_outputs(ds, out, fig, args.plot)
+    except OSError as e:
+        written = "nothing written" if not out.exists() else f"{out} left as it was"
+        print(f"mjtraction sweep: cannot write the outputs ({e}); {written}", file=sys.stderr)
+        return 1
+    counts = {
+        k: int((ds["outcome"].values == k).sum()) for k in ("converged", "diverged", "undecided")
+    }
+    wrote = f"{out} and {args.plot}" if args.plot is not None else f"{out}"
+    print(
+        ", ".join(f"{v} {k}" for k, v in counts.items()) + f" of {grid.size} cases; wrote {wrote}"
+    )
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    import dataclasses
+    import time
+
+    from ..paper import Settings, check_out_dir, reproduce
+
+    check_out_dir(args.out)  # ValueError (exit 2) before any work
+    if args.fps < 1:
+        raise UsageError(f"--fps must be >= 1, got {args.fps}")
+    base = Settings.quick_settings() if args.quick else Settings()
+    settings = dataclasses.replace(
+        base,
+        engines=("analytic",) if args.analytic_only else ("analytic", "mujoco"),
+        videos=not args.no_videos,
+        gl=args.gl,
+        fps=args.fps if args.fps != 30 or not args.quick else base.fps,
+    )
+    t0 = time.perf_counter()
+    rep = reproduce(args.out, settings, progress=not args.no_progress)
+    agree = {k: sum(c.agree == k for c in rep.claims) for k in ("yes", "approximately", "no")}
+    for note in rep.notes:
+        print(f"note: {note}", file=sys.stderr)
+    print(
+        f"{len(rep.claims)} claims: {agree['yes']} agree, {agree['approximately']} "
+        f"approximately, {agree['no']} do not; {len(rep.files)} files in {args.out} "
+        f"({time.perf_counter() - t0:.0f} s); open {rep.files['report_html']}"
+    )
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+
+    os.environ.setdefault("MUJOCO_GL", "glfw")  # the viewer is GLFW's, before mujoco loads
+    from ..viewer import view
+
+    if not (args.speed > 0):
+        raise UsageError(f"--speed must be > 0, got {args.speed}")
+    if args.engine != "mujoco":
+        raise UsageError("view runs the MuJoCo cart: --engine must be mujoco")
+    case, options = case_and_options(args)
+    try:
+        res = view(case, speed=args.speed, **options)
+    except RuntimeError as e:
+        print(f"mjtraction view: {e}", file=sys.stderr)
+        return 1
+    print(f"viewed {res.t:g} s, x = {res.x:.6g} m for step {case.x_r:g} m ({res.stopped})")
+    # GLFW's terminate, run by an atexit hook at interpreter exit, crashes under Xvfb and
+    # Mesa (glfw/glfw#2299, #1146): the session is over and reported, so leave without it.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
+
+
+def cmd_video(args: argparse.Namespace) -> int:
+    from ..render import RenderError, VideoSettings, use_gl, write_video
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".mp4":
+        raise UsageError(f"--out must end in .mp4, got {args.out!r}")
+    settings = VideoSettings(width=args.width, height=args.height, fps=args.fps, speed=args.speed)
+    try:
+        use_gl(args.gl)  # before anything imports mujoco: it reads MUJOCO_GL at import
+    except RenderError as e:
+        print(f"mjtraction video: {e}", file=sys.stderr)
+        return 1
+    case, options = case_and_options(args)
+    traj = simulate(case, args.engine, **options)
+    try:
+        write_video(traj, out, settings)
+    except RenderError as e:
+        print(f"mjtraction video: {e}", file=sys.stderr)
+        return 1
+    from ..analysis import outcome
+
+    print(
+        f"{outcome(traj)}: wrote {out} ({settings.width}×{settings.height}, {settings.fps} fps, "
+        f"{traj.t[-1]:g} s at {settings.speed:g}× speed)"
+    )
+    return 0
+
+
+# --------------------------------------------------------------------------- parser

@@ -1,0 +1,169 @@
+"""What every command shares: the case options and the usage error (exit status 2)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..case import Case
+from ..engines import ENGINES
+from ..friction import FRICTION_MODELS
+
+__all__ = ["UsageError", "add_case_options", "case_and_options"]
+
+
+class UsageError(Exception):
+    """Bad input found after parsing; reported with exit status 2."""
+
+
+# --------------------------------------------------------------------------- shared options
+def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
+    g = p.add_argument_group("plant and engine")
+    g.add_argument(
+        "--engine",
+        choices=tuple(ENGINES),
+        default="analytic",
+        help="analytic: eqs. (15)-(17) with SciPy; mujoco: the MJCF cart (default: %(default)s)",
+    )
+    g.add_argument(
+        "--contact",
+        choices=("injected", "native"),
+        default=None,
+        help="mujoco only: 'injected' (default) applies --friction through a passive "
+        "callback; 'native' uses MuJoCo's contact friction (mu from --g-mu-max) "
+        "and refuses --friction",
+    )
+    g.add_argument(
+        "--c",
+        type=float,
+        default=1.0,
+        metavar="C",
+        help="inertia ratio c = 1 + m r²/J, >= 1 (default: %(default)s)",
+    )
+    g.add_argument(
+        "--g-mu-max",
+        type=float,
+        default=1.0,
+        metavar="A",
+        help="friction-limited acceleration g·μmax [m/s²] (default: %(default)s)",
+    )
+    g.add_argument(
+        "--u-max",
+        type=float,
+        default=None,
+        metavar="U",
+        help="saturation |u| <= U of the drive u = rτ/J [m/s²] (default: none)",
+    )
+    g = p.add_argument_group("models (SPEC = name or name:key=value,...)")
+    g.add_argument(
+        "--friction",
+        default=None,
+        metavar="SPEC",
+        help=f"plant friction: {', '.join(FRICTION_MODELS)}; every SPEC takes scale "
+        "(× g·μmax); soft-coulomb takes sharpness (default: coulomb)",
+    )
+    g.add_argument(
+        "--controller",
+        default="pd",
+        metavar="SPEC",
+        help="pd (G1, G2; eq. 18), slip (G1, G2, G3; eq. 22) or torque (u: an open-loop "
+        "drive [m/s²]) (default: pd with G1=1, G2=1.414; slip defaults G1=1, G2=4, G3=25)",
+    )
+    g.add_argument(
+        "--observer",
+        default=None,
+        metavar="SPEC",
+        help="slip observer (24)-(25): a static friction SPEC plus K1, K2, e.g. "
+        "soft-coulomb:scale=0.8,K2=1; the controller then uses the estimate",
+    )
+    g = p.add_argument_group("run")
+    g.add_argument(
+        "--step",
+        type=float,
+        default=1.0,
+        metavar="XR",
+        help="step command x_r [m] (default: %(default)s)",
+    )
+    g.add_argument(
+        "--duration",
+        type=float,
+        default=duration,
+        metavar="T",
+        help="simulated time [s] (default: %(default)s)",
+    )
+    g.add_argument(
+        "--output-dt",
+        type=float,
+        default=None,
+        metavar="DT",
+        help="output sampling interval [s] (default: "
+        + ", ".join(f"{e.name} {e.output_dt:g}" for e in ENGINES.values())
+        + ")",
+    )
+    g.add_argument(
+        "--physics-dt",
+        type=float,
+        default=None,
+        metavar="DT",
+        help="mujoco only: physics time step [s], dividing --output-dt and --control-dt "
+        "(default: 0.001)",
+    )
+    g.add_argument(
+        "--control-dt",
+        type=float,
+        default=None,
+        metavar="DT",
+        help="the controller's sample period [s] with zero-order hold (default: continuous "
+        "on the analytic engine, every physics step on mujoco)",
+    )
+    g.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        metavar="DT",
+        help="deprecated: --output-dt, and on mujoco --physics-dt too (the old meaning)",
+    )
+
+
+def case_and_options(args: argparse.Namespace) -> tuple[Case, dict]:
+    options: dict = {}
+    friction = args.friction
+    if args.engine == "mujoco":
+        options["contact"] = args.contact or "injected"
+        if options["contact"] == "native" and friction is not None:
+            raise UsageError(
+                "--friction cannot be used with --contact native: MuJoCo's own contact "
+                "friction applies (set its level with --g-mu-max); use --contact injected "
+                "to apply a friction model"
+            )
+    elif args.contact is not None:
+        raise UsageError("--contact applies only to --engine mujoco")
+    engine = ENGINES[args.engine]
+    output_dt = args.output_dt
+    if args.dt is not None:
+        if args.output_dt is not None or args.physics_dt is not None:
+            raise UsageError("--dt is the old name of --output-dt: give one of them")
+        print("mjtraction: --dt is deprecated; use --output-dt (and --physics-dt)", file=sys.stderr)
+        output_dt = args.dt
+        if args.engine == "mujoco":
+            options["physics_dt"] = args.dt
+    if args.physics_dt is not None:
+        if args.engine != "mujoco":
+            raise UsageError("--physics-dt applies only to --engine mujoco")
+        options["physics_dt"] = args.physics_dt
+    case = Case.from_specs(
+        c=args.c,
+        g_mu_max=args.g_mu_max,
+        friction=friction or "coulomb",
+        controller=args.controller,
+        observer=args.observer,
+        u_max=args.u_max,
+        x_r=args.step,
+        duration=args.duration,
+        output_dt=engine.output_dt if output_dt is None else output_dt,
+        control_dt=args.control_dt,
+    )
+    return case, options
+
+
+# --------------------------------------------------------------------------- subcommands

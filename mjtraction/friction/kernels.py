@@ -1,0 +1,150 @@
+"""The built-in friction models' equations, one scalar kernel each (see mjtraction.kernels).
+
+Plain Python on floats: ``math``, ``abs``, ``if``. Parameters first, in the order of the
+model's ``kernel_fields``, then (v_s, z, v, hold) for a force, (v_s, z) for a state rate,
+(v_s, z, dt) for a state step, (v_s,) for a steady state. Helpers shared by several
+kernels are ``register_jitable``: plain functions for Python, compiled inside numba.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba.extending import register_jitable
+
+from ..kernels import kernel
+from .base import exp_step
+
+
+@register_jitable
+def _sgn(x: float, eps: float) -> float:
+    """sgn(x), smoothed as tanh(x/eps) when eps > 0."""
+    if eps > 0:
+        return math.tanh(x / eps)
+    return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
+
+
+@register_jitable
+def _clip(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else (hi if x > hi else x)
+
+
+# --------------------------------------------------------------------------- kernels
+@kernel(9)
+def _adhesion_force(level, B, C, E, v_min, vs, z, v, hold):
+    rho = vs / max(abs(v), v_min)
+    br = B * rho
+    return level * math.sin(C * math.atan(br - E * (br - math.atan(br))))
+
+
+@kernel(8)
+def _coulomb_force(level, stiction, eps, stick_rate, vs, z, v, hold):
+    b = stiction * level if abs(vs) < eps else level
+    return _clip(hold + stick_rate * vs, -b, b)
+
+
+@kernel(6)
+def _soft_coulomb_force(level, sharpness, vs, z, v, hold):
+    return level * math.tanh(sharpness * vs)
+
+
+@register_jitable
+def _hysteresis_branches(level, breakaway, v_peak, vs):
+    s = abs(vs) / v_peak
+    psi = s * math.exp(1.0 - s)
+    return level * psi, level * (breakaway + (1.0 - breakaway) * psi)
+
+
+@kernel(9)
+def _hysteresis_force(level, breakaway, v_peak, eps, stick_rate, vs, z, v, hold):
+    lo, hi = _hysteresis_branches(level, breakaway, v_peak, vs)
+    if abs(vs) < eps:
+        return _clip(hold + stick_rate * vs, -hi, hi)  # hi ≈ a·level near zero slip
+    sgn = 1.0 if vs > 0 else -1.0  # for v_s < 0 the loop is mirrored: [-hi, -lo]
+    return sgn * _clip(sgn * hold, lo, hi)
+
+
+@kernel(5)
+def _hysteresis_lower(level, breakaway, v_peak, eps, vs):
+    return _hysteresis_branches(level, breakaway, v_peak, vs)[0]
+
+
+@kernel(5)
+def _hysteresis_upper(level, breakaway, v_peak, eps, vs):
+    return _hysteresis_branches(level, breakaway, v_peak, vs)[1]
+
+
+@kernel(8)
+def _friedland_force(level, decay, K, eps, vs, z, v, hold):
+    return 0.5 * level * (_sgn(vs, eps) + _sgn(K * z, eps)) * math.exp(-decay * abs(vs))
+
+
+@kernel(6)
+def _friedland_dz(level, decay, K, eps, vs, z):
+    return -K * z + vs
+
+
+@kernel(7)
+def _friedland_advance(level, decay, K, eps, vs, z, dt):
+    return exp_step(z, vs, K, dt)
+
+
+@kernel(5)
+def _friedland_steady(level, decay, K, eps, vs):
+    return vs / K
+
+
+@register_jitable
+def _lugre_rate(sigma0, stiction, v_stribeck, vs):
+    """σ0 |v_s| / g(v_s), g(v) = 1 + (Fs/Fc − 1) e^{−(v/vs)²} [1/s]."""
+    q = vs / v_stribeck
+    return sigma0 * abs(vs) / (1.0 + (stiction - 1.0) * math.exp(-q * q))
+
+
+@kernel(10)
+def _lugre_force(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs, z, v, hold):
+    zdot = vs - _lugre_rate(sigma0, stiction, v_stribeck, vs) * z
+    return level * (sigma0 * z + sigma1 * zdot + sigma2 * vs)
+
+
+@kernel(8)
+def _lugre_dz(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs, z):
+    return vs - _lugre_rate(sigma0, stiction, v_stribeck, vs) * z
+
+
+@kernel(9)
+def _lugre_advance(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs, z, dt):
+    return exp_step(z, vs, _lugre_rate(sigma0, stiction, v_stribeck, vs), dt)
+
+
+@kernel(7)
+def _lugre_steady(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs):
+    b = _lugre_rate(sigma0, stiction, v_stribeck, vs)
+    return vs / b if b > 0 else 0.0
+
+
+@register_jitable
+def _reset_held(z_max, vs, z):
+    return abs(z) >= z_max and z * vs > 0
+
+
+@kernel(8)
+def _reset_force(level, z_max, damping, stiction, vs, z, v, hold):
+    boost = stiction if abs(z) < z_max else 1.0
+    zdot = 0.0 if _reset_held(z_max, vs, z) else vs
+    return level * (boost * _clip(z / z_max, -1.0, 1.0) + damping * zdot)
+
+
+@kernel(6)
+def _reset_dz(level, z_max, damping, stiction, vs, z):
+    return 0.0 if _reset_held(z_max, vs, z) else vs
+
+
+@kernel(7)
+def _reset_advance(level, z_max, damping, stiction, vs, z, dt):
+    return _clip(z + vs * dt, -z_max, z_max)
+
+
+@kernel(5)
+def _reset_steady(level, z_max, damping, stiction, vs):
+    return z_max if vs > 0 else (-z_max if vs < 0 else 0.0)
