@@ -27,6 +27,7 @@ from scipy.optimize import brentq
 
 from .control import Controller, SlipController
 from .friction import FrictionModel, Hysteresis
+from .harmonic import harmonic_balance
 from .params import PlantParams
 
 __all__ = [
@@ -75,17 +76,42 @@ def _df_hysteresis(model: Hysteresis, amplitude: float) -> complex:
     return complex(2 * re / (math.pi * amplitude), 2 * im / (math.pi * amplitude))
 
 
-def describing_function(model: FrictionModel, amplitude: ArrayLike) -> NDArray[np.complex128]:
-    """N(A) [1/s] of the friction's sliding characteristic for slip amplitude A [m/s].
+def describing_function(
+    model: FrictionModel, amplitude: ArrayLike, omega: ArrayLike | None = None
+) -> NDArray[np.complex128]:
+    """N(A) or N(A, ω) [1/s] of the friction for slip amplitude A [m/s] (and frequency ω).
 
-    N(A) = (1/πA) ∫_0^{2π} a(A sin θ)·(sin θ + j cos θ) dθ, the first harmonic of the
-    traction over the input sinusoid. Static, odd models give real N (Coulomb: 4K/(πA));
-    the hysteresis model's branch follows |v_s| along the sinusoid and gives a complex N.
-    Dynamic models use their steady-state (sliding) curve. Computed by adaptive quadrature.
+    N = (1/πA) ∫_0^{2π} a(θ)·(sin θ + j cos θ) dθ along v_s = A sin θ, θ = ωt: the first
+    harmonic of the traction, b1 sin θ + a1 cos θ, as (b1 + j a1)/A.
+
+    omega omitted: the static N(A) of the sliding characteristic, by adaptive quadrature.
+    Static, odd models give real N (Coulomb: 4K/(πA)); the hysteresis model's branch follows
+    |v_s| along the sinusoid and gives a complex N. Dynamic models use their steady-state
+    (sliding) curve, the ω → 0 limit.
+
+    omega given [rad/s]: N(A, ω) on the broadcast shape of (amplitude, omega). Dynamic models
+    (n_states > 0) by harmonic balance on their own state equation
+    (:func:`mjtraction.harmonic.harmonic_balance`). Static models give their static N(A) at
+    every ω: the hysteresis model too, since its branch depends on the sign of d|v_s|/dt
+    only, not on the rate (rate-independent hysteresis).
     """
     amps = np.asarray(amplitude, dtype=float)
     if np.any(~np.isfinite(amps)) or np.any(amps <= 0):
         raise ValueError("describing_function: amplitude must be finite and > 0")
+    if omega is not None:
+        oms = np.asarray(omega, dtype=float)
+        if np.any(~np.isfinite(oms)) or np.any(oms <= 0):
+            raise ValueError("describing_function: omega must be finite and > 0 [rad/s]")
+        try:
+            shape = np.broadcast_shapes(amps.shape, oms.shape)
+        except ValueError:
+            raise ValueError(
+                f"describing_function: amplitude {amps.shape} and omega {oms.shape} "
+                "do not broadcast"
+            ) from None
+        if model.n_states > 0:
+            return harmonic_balance(model, amps, oms).N
+        return np.broadcast_to(describing_function(model, amps), shape).copy()
     if isinstance(model, Hysteresis):
         out = [_df_hysteresis(model, a) for a in amps.ravel()]
     else:

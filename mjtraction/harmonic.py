@@ -131,21 +131,54 @@ def _broadcast(amplitude: ArrayLike, omega: ArrayLike) -> tuple[NDArray, NDArray
     return amps.ravel().copy(), oms.ravel().copy()
 
 
+def _relaxation_rate(model, v, z):
+    """b = −∂ż/∂z [1/s] where ż = v − b z is affine in z near z (LuGre, eq. 9), else 0.
+
+    From the public ``dz`` by chords at z ± δ; where the two disagree (the reset integrator
+    at its limit) or b < 0 the step falls back to the midpoint slip (b = 0).
+    """
+    d = 1e-7 * np.maximum(np.abs(z), 1e-300)
+    f0, fu, fd = model.dz(v, np.stack([z, z + d, z - d]))  # one call: the march is per step
+    up = (f0 - fu) / d
+    dn = (fd - f0) / d
+    ok = (up >= 0) & (np.abs(up - dn) <= 1e-5 * np.maximum(np.abs(up), 1e-300))
+    return np.where(ok, up, 0.0)[..., 0]
+
+
+def _hold_weight(x):
+    """w(x) = 1/(1 − e^{−x}) − 1/x: 1/2 at x → 0, 1 as x → ∞ (see _march)."""
+    small = x < 1e-6
+    xs = np.where(small, 1.0, x)
+    return np.where(small, 0.5 + x / 12.0, 1.0 / -np.expm1(-xs) - 1.0 / xs)
+
+
 def _march(model, th, amps, oms, z0, *, with_force: bool):
-    """z(π) from z(0) = z0 along v_s = A sin θ (and the first-harmonic integrals)."""
+    """z(π) from z(0) = z0 along v_s = A sin θ (and the first-harmonic integrals).
+
+    Each step is ``model.advance`` with the slip frozen at v* = v_k + w(b h)(v_{k+1} − v_k):
+    for ż = v(t) − b z with v linear over the step (length h) the exact solution is
+    z0 e^{−bh} + v*(1 − e^{−bh})/b exactly when w(x) = 1/(1 − e^{−x}) − 1/x, x = b h
+    (∫_0^h s e^{−b(h−s)} ds = h/b − (1 − e^{−bh})/b²). w = 1/2 (the midpoint, second order)
+    when the step is short against 1/b and w → 1 when it is long, where z then sits on its
+    quasi-static value v_{k+1}/b instead of lagging half a step: the ω → 0 limit is the
+    static curve to rounding, not to O(dθ).
+    """
     z = z0[:, None]
     s_int = np.zeros_like(amps)
     c_int = np.zeros_like(amps)
     sin_th, cos_th = np.sin(th), np.cos(th)
     f_prev = model.force(amps * sin_th[0], z) if with_force else None
     for k in range(len(th) - 1):
-        dth = th[k + 1] - th[k]
+        h = (th[k + 1] - th[k]) / oms
+        v0, v1 = amps * sin_th[k], amps * sin_th[k + 1]
         v_mid = amps * math.sin(0.5 * (th[k] + th[k + 1]))
-        z = model.advance(v_mid, z, dth / oms)
+        b = _relaxation_rate(model, v_mid, z)
+        v_eff = np.where(b > 0, v0 + _hold_weight(b * h) * (v1 - v0), v_mid)
+        z = model.advance(v_eff, z, h)
         if with_force:
-            f = model.force(amps * sin_th[k + 1], z)
-            s_int += 0.5 * dth * (f_prev * sin_th[k] + f * sin_th[k + 1])
-            c_int += 0.5 * dth * (f_prev * cos_th[k] + f * cos_th[k + 1])
+            f = model.force(v1, z)
+            s_int += 0.5 * (th[k + 1] - th[k]) * (f_prev * sin_th[k] + f * sin_th[k + 1])
+            c_int += 0.5 * (th[k + 1] - th[k]) * (f_prev * cos_th[k] + f * cos_th[k + 1])
             f_prev = f
     return z[:, 0], s_int, c_int
 
