@@ -125,9 +125,7 @@ def _broadcast(amplitude: ArrayLike, omega: ArrayLike) -> tuple[NDArray, NDArray
     try:
         amps, oms = np.broadcast_arrays(amps, oms)
     except ValueError:
-        raise ValueError(
-            f"amplitude {amps.shape} and omega {oms.shape} do not broadcast"
-        ) from None
+        raise ValueError(f"amplitude {amps.shape} and omega {oms.shape} do not broadcast") from None
     return amps.ravel().copy(), oms.ravel().copy()
 
 
@@ -152,6 +150,19 @@ def _hold_weight(x):
     return np.where(small, 0.5 + x / 12.0, 1.0 / -np.expm1(-xs) - 1.0 / xs)
 
 
+_SUBSTEPS = 256
+
+
+def _step(model, amps, oms, th0, th1, z):
+    """One exact step from phase th0 to th1 (first-order hold on the slip, see _march)."""
+    h = (th1 - th0) / oms
+    v0, v1 = amps * math.sin(th0), amps * math.sin(th1)
+    v_mid = amps * math.sin(0.5 * (th0 + th1))
+    b = _relaxation_rate(model, v_mid, z)
+    v_eff = np.where(b > 0, v0 + _hold_weight(b * h) * (v1 - v0), v_mid)
+    return model.advance(v_eff, z, h)
+
+
 def _march(model, th, amps, oms, z0, *, with_force: bool):
     """z(π) from z(0) = z0 along v_s = A sin θ (and the first-harmonic integrals).
 
@@ -168,18 +179,45 @@ def _march(model, th, amps, oms, z0, *, with_force: bool):
     c_int = np.zeros_like(amps)
     sin_th, cos_th = np.sin(th), np.cos(th)
     f_prev = model.force(amps * sin_th[0], z) if with_force else None
+    df_prev = np.zeros_like(amps)
+    h_prev = 1.0
     for k in range(len(th) - 1):
-        h = (th[k + 1] - th[k]) / oms
-        v0, v1 = amps * sin_th[k], amps * sin_th[k + 1]
-        v_mid = amps * math.sin(0.5 * (th[k] + th[k + 1]))
-        b = _relaxation_rate(model, v_mid, z)
-        v_eff = np.where(b > 0, v0 + _hold_weight(b * h) * (v1 - v0), v_mid)
-        z = model.advance(v_eff, z, h)
-        if with_force:
-            f = model.force(v1, z)
-            s_int += 0.5 * (th[k + 1] - th[k]) * (f_prev * sin_th[k] + f * sin_th[k + 1])
-            c_int += 0.5 * (th[k + 1] - th[k]) * (f_prev * cos_th[k] + f * cos_th[k + 1])
-            f_prev = f
+        z_k = z
+        z = _step(model, amps, oms, th[k], th[k + 1], z)
+        if not with_force:
+            continue
+        f = model.force(amps * sin_th[k + 1], z)
+        dth = th[k + 1] - th[k]
+        df = f - f_prev
+        # A jump of the force inside the step (the reset integrator reaching z_max, a sign
+        # switch of eq. 8) costs the trapezoid O(h·jump): spot it as a change much larger
+        # than the previous step's (scaled by the step ratio) and sub-step those lanes, if
+        # the error it can cause, |jump|·h/2, matters (1e-10 of the level: not the rounding
+        # flicker of the reset integrator's |z| = z_max test in the first 1e-9 rad).
+        jump = (np.abs(df) > 8.0 * np.abs(df_prev) * (dth / h_prev)) & (
+            np.abs(df) * dth > 1e-10 * model.level
+        )
+        if np.any(jump):
+            idx = np.nonzero(jump)[0]
+            sub = np.linspace(th[k], th[k + 1], _SUBSTEPS + 1)
+            zi, fi = z_k[idx], f_prev[idx]
+            si, ci = np.zeros(len(idx)), np.zeros(len(idx))
+            for j in range(_SUBSTEPS):
+                zi = _step(model, amps[idx], oms[idx], sub[j], sub[j + 1], zi)
+                fj = model.force(amps[idx] * math.sin(sub[j + 1]), zi)
+                ds = sub[j + 1] - sub[j]
+                si += 0.5 * ds * (fi * math.sin(sub[j]) + fj * math.sin(sub[j + 1]))
+                ci += 0.5 * ds * (fi * math.cos(sub[j]) + fj * math.cos(sub[j + 1]))
+                fi = fj
+            s_int[idx] += si
+            c_int[idx] += ci
+            z[idx], f[idx] = zi, fi
+            keep = ~jump
+        else:
+            keep = slice(None)
+        s_int[keep] += (0.5 * dth * (f_prev * sin_th[k] + f * sin_th[k + 1]))[keep]
+        c_int[keep] += (0.5 * dth * (f_prev * cos_th[k] + f * cos_th[k + 1]))[keep]
+        df_prev, h_prev, f_prev = f - f_prev, dth, f
     return z[:, 0], s_int, c_int
 
 

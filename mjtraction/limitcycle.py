@@ -100,7 +100,7 @@ def predict_limit_cycle(
     u = np.log([a0, w0])
     h = 1e-6
     for it in range(max_iter + 1):
-        pts = np.stack([u, u + [h, 0.0], u + [0.0, h]])
+        pts = np.stack([u, u + np.array([h, 0.0]), u + np.array([0.0, h])])
         r = residual(pts)
         if abs(r[0]) <= tol:
             a, w = np.exp(u)
@@ -108,8 +108,12 @@ def predict_limit_cycle(
             return LimitCycle(float(a), float(w), n, float(abs(r[0])), it)
         if it == max_iter:
             break
-        jac = np.array([[(r[1] - r[0]).real, (r[2] - r[0]).real],
-                        [(r[1] - r[0]).imag, (r[2] - r[0]).imag]]) / h  # fmt: skip
+        jac = (
+            np.array(
+                [[(r[1] - r[0]).real, (r[2] - r[0]).real], [(r[1] - r[0]).imag, (r[2] - r[0]).imag]]
+            )
+            / h
+        )
         try:
             step = np.linalg.solve(jac, -np.array([r[0].real, r[0].imag]))
         except np.linalg.LinAlgError:
@@ -191,8 +195,13 @@ def plot_nyquist_loci(data: NyquistLoci, ax=None):
     if data.cycle is not None:
         c = data.cycle
         p = -1.0 / c.N
-        ax.plot(p.real, p.imag, "r*", ms=11,
-                label=f"limit cycle A = {c.amplitude:.3g} m/s, ω = {c.omega:.3g} rad/s")  # fmt: skip
+        ax.plot(
+            p.real,
+            p.imag,
+            "r*",
+            ms=11,
+            label=f"limit cycle A = {c.amplitude:.3g} m/s, ω = {c.omega:.3g} rad/s",
+        )
     ax.set_xlabel("Re [s]")
     ax.set_ylabel("Im [s]")
     ax.grid(True, alpha=0.3)
