@@ -46,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--engines", nargs="+", default=["analytic"], choices=sorted(ENGINE_DT))
     p.add_argument("--models", nargs="+", default=list(MODELS), choices=list(MODELS))
     p.add_argument("--rtol", type=float, default=1e-6, help="critical-step bisection width")
+    p.add_argument("--predict-only", action="store_true", help="no simulations (figure only)")
     p.add_argument("--out", help="write the Markdown table here")
     p.add_argument("--figure", help="write the Nyquist-style figure here (PNG)")
     args = p.parse_args(argv)
@@ -62,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         lc = predict_limit_cycle(model, plant, ctrl)
         cycles[name] = lc
         a_h, w_h = (lc.amplitude, lc.omega) if lc else (math.nan, math.nan)
-        for engine in args.engines:
+        for engine in [] if args.predict_only else args.engines:
             base = Case(plant=plant, friction=model, controller=ctrl, duration=40.0)
             base = base.replace(dt=ENGINE_DT[engine])
             opts = {"contact": "injected"} if engine == "mujoco" else {}
@@ -99,10 +100,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         write_text(args.out, table)
     if args.figure:
+        import matplotlib
+
+        matplotlib.use("Agg")  # off-screen
         import matplotlib.pyplot as plt
 
         names = [n for n in ("friedland (K = 2)", "lugre") if n in args.models]
-        fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4.5), squeeze=False)
+        fig, axes = plt.subplots(
+            1, len(names), figsize=(6 * len(names), 4.5), squeeze=False, layout="constrained"
+        )
         for ax, name in zip(axes[0], names, strict=True):
             lc = cycles[name]
             w0 = lc.omega if lc else 1.0
