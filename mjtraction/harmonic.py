@@ -28,8 +28,10 @@ error control takes its smallest steps exactly where the branch switches (sign o
 reset integrator's hold, the sign of z in eq. 8) sit. The exact step is stable for any dt, the
 grid has a node at every zero of v_s (θ = 0, π), so no step straddles the |v_s| kink, and it
 is geometrically refined next to those zeros (ratio ``ratio`` from ``theta_min``), where the
-presliding transition and the switches happen. The slip is frozen at each step's midpoint,
-which makes the step second order. The first harmonic is the trapezoid rule on the same nodes.
+presliding transition and the switches happen. The slip frozen in each step is chosen so
+that the step is exact for a slip linear over it (see ``_march``): second order for short
+steps, quasi-static for long ones. The first harmonic is the trapezoid rule on the same nodes,
+with the few steps where the force jumps sub-stepped.
 The whole (A, ω) grid marches in one vectorized pass per bracket step.
 """
 

@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from .analysis import describing_function
 from .control import Controller, SlipController
 from .friction import FrictionModel, Hysteresis
 from .params import PlantParams
@@ -104,7 +105,6 @@ def closed_loop_ss(N: float, plant: PlantParams, controller: Controller):
 @functools.cache
 def _nonlinearity_class():
     ct = require_control()
-    from .analysis import describing_function
 
     class FrictionNonlinearity(ct.DescribingFunctionNonlinearity):
         """A static friction model as python-control's describing-function nonlinearity.
