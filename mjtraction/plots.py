@@ -173,42 +173,33 @@ def plot_outcome_map(steps, scales, outcomes, ax: Axes | None = None) -> Figure:
 
     outcomes: array (len(scales), len(steps)) of 'converged'|'undecided'|'diverged'.
     The dashed line is the true level: below it the observer underestimates the friction.
+    Drawn by the package's one map figure, :func:`mjtraction.sweep.plot_stability_map`.
     """
     import numpy as np
-    from matplotlib.colors import ListedColormap
-    from matplotlib.patches import Patch
+    import xarray as xr
+
+    from .sweep.plots import plot_stability_map
 
     outcomes = np.asarray(outcomes)
     if outcomes.shape != (len(scales), len(steps)):
         raise ValueError(
             f"outcomes must have shape ({len(scales)}, {len(steps)}), got {outcomes.shape}"
         )
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(6.5, 4.5), layout="constrained")
-    else:
-        fig = ax.figure
-    names = list(OUTCOME_COLORS)
-    codes = np.vectorize(names.index)(outcomes)
-    ax.imshow(
-        codes,
-        origin="lower",
-        aspect="auto",
-        cmap=ListedColormap(list(OUTCOME_COLORS.values())),
-        vmin=-0.5,
-        vmax=len(names) - 0.5,
-        interpolation="nearest",
+    ds = xr.Dataset(
+        {"outcome": (("observer.scale", "x_r"), outcomes)},
+        coords={"observer.scale": np.asarray(scales, float), "x_r": np.asarray(steps, float)},
     )
-    ax.set_xticks(range(len(steps)), [f"{s:g}" for s in steps])
-    ax.set_yticks(range(len(scales)), [f"{s:g}" for s in scales])
-    ax.set_xlabel("step command x_r [m]")
-    ax.set_ylabel("observer friction level [× true g·μmax]")
-    true_row = np.interp(1.0, np.asarray(scales, float), np.arange(len(scales)))
-    ax.axhline(true_row, color="k", ls="--", lw=1)
-    ax.legend(
-        handles=[Patch(color=c, label=n) for n, c in OUTCOME_COLORS.items()],
-        fontsize=7,
-        loc="upper left",
-        bbox_to_anchor=(1.01, 1.0),
+    return plot_stability_map(
+        ds,
+        x="x_r",
+        y="observer.scale",
+        ax=ax,
+        log=("x_r",),
+        reference={"observer.scale": 1.0},
+        reference_label="true level",
+        labels={
+            "x_r": "step command x_r [m]",
+            "observer.scale": "observer friction level [× true g·μmax]",
+        },
+        title="law (22) with the slip observer (dashed: true level)",
     )
-    ax.set_title("law (22) with the slip observer (dashed: true level)", fontsize=9)
-    return fig

@@ -26,7 +26,7 @@ from mjtraction.friction import Coulomb, FriedlandHysteresis, LuGre, ResetIntegr
 from mjtraction.laws import PDController
 from mjtraction.limitcycle import nyquist_loci, plot_nyquist_loci, predict_limit_cycle
 from mjtraction.params import PlantParams
-from mjtraction.reproduce import ENGINE_DT, measure_periodic_orbit
+from mjtraction.paper import ENGINE_DT, measure_periodic_orbit
 
 MODELS = {
     "coulomb": Coulomb(),

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import metrics
 from ..analysis import (
     critical_amplitude,
     critical_gain,
@@ -48,14 +49,13 @@ __all__ = [
 
 
 def settling_time(traj: Trajectory, band: float = 0.02) -> float:
-    """First time [s] after which |x − x_r| stays within ``band``·|x_r| (inf if never)."""
-    err = np.abs(traj.x - traj.case.x_r)
-    outside = np.nonzero(err > band * abs(traj.case.x_r))[0]
-    if len(outside) == 0:
-        return float(traj.t[0])
-    if outside[-1] == len(err) - 1:
-        return math.inf
-    return float(traj.t[outside[-1] + 1])
+    """First time [s] after which |x − x_r| stays within ``band``·|x_r|; inf if never.
+
+    :func:`mjtraction.metrics.settling_time` (the one definition), with inf instead of NaN
+    for a run that ends outside the band, as the report prints it.
+    """
+    ts = metrics.settling_time(traj.t, traj.x, traj.case.x_r, band)
+    return math.inf if math.isnan(ts) else float(ts)
 
 
 def minimum_time(x_r: float, a_max: float) -> float:
