@@ -28,6 +28,8 @@ from .specstrings import make_controller, make_friction, make_observer
 __all__ = ["Case", "Trajectory", "whole_multiple"]
 
 MAX_SAMPLES = 10_000_000
+MAX_STEP = 1e6  # [m] the largest step command: beyond it the physics is not a cart's
+MAX_DURATION = 1e6  # [s]
 
 
 @dataclass(frozen=True)
@@ -69,7 +71,11 @@ class Case:
         if self.observer is not None and not isinstance(self.observer, Observer):
             raise ValueError(f"observer must be an Observer or None, got {self.observer!r}")
         object.__setattr__(self, "x_r", check_finite("x_r (step command)", self.x_r))
+        if abs(self.x_r) > MAX_STEP:
+            raise ValueError(f"x_r (step command) must be within ±{MAX_STEP:g} m, got {self.x_r:g}")
         object.__setattr__(self, "duration", check_positive("duration", self.duration))
+        if self.duration > MAX_DURATION:
+            raise ValueError(f"duration must be <= {MAX_DURATION:g} s, got {self.duration:g}")
         object.__setattr__(self, "output_dt", check_positive("output_dt", self.output_dt))
         dt = self.output_dt
         if dt > self.duration:
@@ -203,23 +209,27 @@ class Trajectory:
         Refuses a trajectory with NaN or inf: a file of garbage is worse than none.
         """
         path = Path(path)
-        suffix = path.suffix.lower()
+        with atomic_path(path) as tmp:
+            self.write(tmp, path.suffix)
+        return path
+
+    def write(self, path: str | os.PathLike, suffix: str | None = None) -> None:
+        """Write to ``path`` as it is (no temp file) in the format of ``suffix`` ('.csv' or
+        '.npz'; default: the path's own). :meth:`save` is the atomic version."""
+        path = Path(path)
+        suffix = (suffix or path.suffix).lower()
         if suffix not in (".csv", ".npz"):
             raise ValueError(f"output file must end in .csv or .npz, got {path.name!r}")
         cols = self.columns()
         bad = [k for k, a in cols.items() if not np.all(np.isfinite(a))]
         if bad:
             raise SimulationError(f"refusing to write non-finite columns: {', '.join(bad)}")
-        with atomic_path(path) as tmp:
-            if suffix == ".csv":
-                data = np.column_stack(list(cols.values()))
-                np.savetxt(
-                    tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g"
-                )
-            else:
-                with open(tmp, "wb") as fh:
-                    np.savez(fh, **cols)
-        return path
+        if suffix == ".csv":
+            data = np.column_stack(list(cols.values()))
+            np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+        else:
+            with open(path, "wb") as fh:
+                np.savez(fh, **cols)
 
     @classmethod
     def load_columns(cls, path: str | os.PathLike) -> dict[str, NDArray]:

@@ -34,6 +34,8 @@ from .params import check_finite, check_positive
 
 __all__ = ["CONTROLLERS", "Controller", "PDController", "SlipController", "TorqueController"]
 
+MAX_GAIN = 1e6  # |G1| [1/s²], |G2|, |G3| [1/s], |u| [m/s²]
+
 
 @dataclass(frozen=True)
 class Controller:
@@ -53,9 +55,13 @@ class Controller:
         if self.u_max is not None:
             object.__setattr__(self, "u_max", check_positive("u_max", self.u_max))
 
-    def _finite(self, *names: str) -> None:
+    def _finite(self, *names: str, bound: float = MAX_GAIN) -> None:
+        """Each field a finite number within ±bound (a gain beyond it is not a controller)."""
         for g in names:
-            object.__setattr__(self, g, check_finite(f"{self.name}.{g}", getattr(self, g)))
+            value = check_finite(f"{self.name}.{g}", getattr(self, g))
+            if abs(value) > bound:
+                raise ValueError(f"{self.name}.{g} must be within ±{bound:g}, got {value:g}")
+            object.__setattr__(self, g, value)
 
     @property
     def sampled(self) -> bool:

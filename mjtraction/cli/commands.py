@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
 
-from ..atomic import save_figure
+from ..atomic import atomic_paths, check_output_path
 from ..engines import simulate
 from .options import UsageError, case_and_options
 
@@ -18,16 +19,27 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise UsageError(f"--out must end in .csv or .npz, got {args.out!r}")
     if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
         raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    check_output_path(out, "--out")  # before the work, not after it
+    if args.plot is not None:
+        check_output_path(args.plot, "--plot")
     case, options = case_and_options(args)
     traj = simulate(case, args.engine, **options)
     from ..analysis import outcome
 
-    traj.save(out)
-    if args.plot is not None:
+    if args.plot is None:
+        traj.save(out)
+    else:
+        import matplotlib.pyplot as plt
+
         from ..plots import plot_trajectory
 
         fig = plot_trajectory(traj, title=f"{args.engine}: step {case.x_r:g}")
-        save_figure(fig, args.plot)
+        try:
+            with atomic_paths(out, args.plot) as (tmp_out, tmp_plot):  # both or neither
+                traj.write(tmp_out, out.suffix)
+                fig.savefig(tmp_plot, dpi=110)
+        finally:
+            plt.close(fig)
     print(
         f"{outcome(traj)}: x({traj.t[-1]:g} s) = {traj.x[-1]:.6g} m for step {case.x_r:g} m; "
         f"wrote {out}"
@@ -39,8 +51,10 @@ def cmd_critical_step(args: argparse.Namespace) -> int:
     from ..analysis import critical_step
 
     case, options = case_and_options(args)
-    if args.rtol <= 0 or args.rtol >= 1:
-        raise UsageError(f"--rtol must be in (0, 1), got {args.rtol}")
+    if not 1e-12 <= args.rtol < 1:
+        raise UsageError(f"--rtol must be in [1e-12, 1), got {args.rtol}")
+    if not (math.isfinite(args.start) and 0 < abs(args.start) <= 1e6):
+        raise UsageError(f"--start must be a step in (0, 1e6] m, got {args.start}")
     value = critical_step(case, args.engine, rtol=args.rtol, start=args.start, **options)
     print(f"largest converging step for {args.engine} (relative width {args.rtol:g}):")
     print(f"{value:.6g}")
@@ -188,6 +202,7 @@ def cmd_video(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".mp4":
         raise UsageError(f"--out must end in .mp4, got {args.out!r}")
+    check_output_path(out, "--out")
     settings = VideoSettings(width=args.width, height=args.height, fps=args.fps, speed=args.speed)
     try:
         use_gl(args.gl)  # before anything imports mujoco: it reads MUJOCO_GL at import

@@ -19,6 +19,7 @@ from ..params import check_positive
 __all__ = ["FrictionModel", "exp_step", "stick_correction"]
 
 Array = NDArray[np.float64]
+MAX_LEVEL = 1e4  # [m/s²] a traction level (about 1000 g: beyond any tyre)
 ScalarForce = Callable[[float, Any, float, float], float]  # (v_s, z, v, hold) -> a [m/s²]
 ScalarAdvance = Callable[[float, Any, float], Any]  # (v_s, z, dt) -> z
 
@@ -54,6 +55,8 @@ class FrictionModel:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "level", check_positive("level", self.level))
+        if self.level > MAX_LEVEL:
+            raise ValueError(f"level must be <= {MAX_LEVEL:g} m/s², got {self.level:g}")
 
     def _positive(self, *names: str, allow_zero: bool = False) -> None:
         for n in names:

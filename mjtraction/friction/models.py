@@ -335,6 +335,10 @@ class ResetIntegrator(FrictionModel):
         super().__post_init__()
         self._positive("z_max", "stiction")
         self._positive("damping", allow_zero=True)
+        if not 1e-9 <= self.z_max <= 1.0:
+            raise ValueError(
+                f"reset-integrator.z_max must be in [1e-9, 1] m (presliding), got {self.z_max:g}"
+            )
         if self.stiction < 1:
             raise ValueError(
                 f"reset-integrator.stiction (K_s/K) must be >= 1, got {self.stiction!r}"

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -16,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..atomic import atomic_path
+from ..atomic import atomic_path, check_output_path
 from ..case import Case
 from ..metrics import SETTLING_BAND
 from .grid import Grid
@@ -93,30 +92,6 @@ def make_dataset(
 
 
 # --------------------------------------------------------------------------- paths
-def check_output_path(path: str | os.PathLike, what: str = "output") -> Path:
-    """Raise ValueError unless ``path`` can be written by :mod:`mjtraction.atomic`.
-
-    The folder must exist and take a new file (tried with a temp file of the name the
-    atomic write will use: this finds a read-only folder or file system, a name too long
-    once the temp suffix is added, ...); ``path`` must not be a folder.
-    """
-    path = Path(path)
-    parent = path.parent
-    if path.is_dir():
-        raise ValueError(f"{what} {str(path)!r} is a folder; give a file name")
-    if not parent.exists():
-        raise ValueError(f"{what} {str(path)!r}: folder {str(parent)!r} does not exist")
-    if not parent.is_dir():
-        raise ValueError(f"{what} {str(path)!r}: {str(parent)!r} is not a folder")
-    try:
-        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=path.suffix)
-    except OSError as e:
-        raise ValueError(f"{what} {str(path)!r} cannot be written: {e.strerror or e}") from None
-    os.close(fd)
-    os.unlink(tmp)
-    return path
-
-
 def _check_suffix(path: Path) -> str:
     suffix = path.suffix.lower()
     if suffix not in RESULT_SUFFIXES:
