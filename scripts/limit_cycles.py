@@ -25,8 +25,8 @@ from mjtraction.atomic import save_figure, write_text
 from mjtraction.friction import Coulomb, FriedlandHysteresis, LuGre, ResetIntegrator
 from mjtraction.laws import PDController
 from mjtraction.limitcycle import nyquist_loci, plot_nyquist_loci, predict_limit_cycle
-from mjtraction.params import PlantParams
 from mjtraction.paper import ENGINE_DT, measure_periodic_orbit
+from mjtraction.params import PlantParams
 
 MODELS = {
     "coulomb": Coulomb(),
