@@ -29,6 +29,7 @@ __all__ = ["Case", "Trajectory", "whole_multiple"]
 
 MAX_SAMPLES = 10_000_000
 MAX_STEP = 1e6  # [m] the largest step command: beyond it the physics is not a cart's
+MIN_STEP = 1e-9  # [m] the smallest nonzero step (below it the solvers work in subnormals)
 MAX_DURATION = 1e6  # [s]
 
 
@@ -71,8 +72,11 @@ class Case:
         if self.observer is not None and not isinstance(self.observer, Observer):
             raise ValueError(f"observer must be an Observer or None, got {self.observer!r}")
         object.__setattr__(self, "x_r", check_finite("x_r (step command)", self.x_r))
-        if abs(self.x_r) > MAX_STEP:
-            raise ValueError(f"x_r (step command) must be within ±{MAX_STEP:g} m, got {self.x_r:g}")
+        if abs(self.x_r) > MAX_STEP or 0 < abs(self.x_r) < MIN_STEP:
+            raise ValueError(
+                f"x_r (step command) must be 0 or {MIN_STEP:g} to {MAX_STEP:g} m in size, "
+                f"got {self.x_r:g}"
+            )
         object.__setattr__(self, "duration", check_positive("duration", self.duration))
         if self.duration > MAX_DURATION:
             raise ValueError(f"duration must be <= {MAX_DURATION:g} s, got {self.duration:g}")

@@ -45,11 +45,55 @@ def integrate(
     t0: float | None = None,
 ) -> NDArray:
     """States (n_y, len(t_eval)) of a one-lane loop from y0 (default: at rest) at t0
-    (default t_eval[0]) to t_eval[-1]; u: the held drive [m/s²] (None: continuous time)."""
+    (default t_eval[0]) to t_eval[-1]; u: the held drive [m/s²] (None: continuous time).
+
+    A converging run's state decays towards zero, and over hundreds of seconds its
+    components reach the subnormal range (1e-300), where LSODA's history breaks down and
+    returns NaN while the state is still far inside the runaway bound. The integration is
+    then restarted from the last finite sample with components below ``TINY`` set to zero
+    (a change of at most 1e-200, some 190 orders below atol): the run continues as the
+    converged run it is. NaN from a state with no tiny component is a solver failure
+    (SimulationError); a state past the bound is a divergence (Diverged).
+    """
     t_eval = np.asarray(t_eval, dtype=float)
     y0 = loop.y0(1)[0] if y0 is None else np.asarray(y0, dtype=float)
     t0 = float(t_eval[0]) if t0 is None else t0
+    out = np.empty((len(y0), len(t_eval)))
+    done = 0  # output columns filled
+    for _ in range(MAX_RESTARTS):
+        y = _solve(loop, t_eval[done:], y0, u, t0, method, rtol, atol, max_step)
+        finite = np.all(np.isfinite(y), axis=0)
+        if finite.all():
+            out[:, done:] = y
+            return out
+        first_bad = int(np.argmin(finite))
+        out[:, done : done + first_bad] = y[:, :first_bad]
+        if first_bad == 0 or not np.any(np.abs(y[:, first_bad - 1]) < TINY):
+            raise SimulationError(
+                f"solve_ivp ({method}) produced NaN or inf at t = {t_eval[done + first_bad]:.6g} s "
+                "from a finite state inside the runaway bound"
+            )
+        done += first_bad - 1
+        y0 = np.where(np.abs(y[:, first_bad - 1]) < TINY, 0.0, y[:, first_bad - 1])
+        t0 = float(t_eval[done])
+    raise SimulationError(f"solve_ivp ({method}) kept producing NaN ({MAX_RESTARTS} restarts)")
 
+
+TINY = 1e-200  # [state units] below this a decayed state component is zero
+MAX_RESTARTS = 10
+
+
+def _solve(
+    loop: ClosedLoop,
+    t_eval: NDArray,
+    y0: NDArray,
+    u: float | None,
+    t0: float,
+    method: str,
+    rtol: float,
+    atol: float,
+    max_step: float,
+) -> NDArray:
     def rhs(t: float, y: NDArray) -> NDArray:
         return loop.rhs(t, y[None, :], u)[0]
 
@@ -57,17 +101,18 @@ def integrate(
         return RUNAWAY - np.max(np.abs(y))
 
     runaway.terminal = True
-    sol = solve_ivp(
-        rhs,
-        (t0, t_eval[-1]),
-        y0,
-        method=method,
-        t_eval=t_eval,
-        rtol=rtol,
-        atol=atol,
-        max_step=max_step,
-        events=runaway,
-    )
+    with np.errstate(invalid="ignore", over="ignore"):  # NaN is judged by the caller
+        sol = solve_ivp(
+            rhs,
+            (t0, t_eval[-1]),
+            y0,
+            method=method,
+            t_eval=t_eval,
+            rtol=rtol,
+            atol=atol,
+            max_step=max_step,
+            events=runaway,
+        )
     if sol.status == 1:
         t_run = float(sol.t_events[0][0])
         raise Diverged(
@@ -76,8 +121,6 @@ def integrate(
         )
     if sol.status != 0:
         raise SimulationError(f"solve_ivp ({method}) failed: {sol.message}")
-    if not np.all(np.isfinite(sol.y)):
-        raise Diverged("the analytic simulation produced NaN or inf")
     return sol.y
 
 

@@ -1,0 +1,87 @@
+"""Bad input is refused before any work, outputs are written as a unit, and valid input that
+once failed or hung now runs (regression tests from the reliability issue)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mjtraction.cli.commands as commands
+from mjtraction.case import Case
+from mjtraction.cli import main
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """Fail the test if a command starts simulating."""
+
+    def refuse(*a, **k):
+        raise AssertionError("the command simulated before refusing its input")
+
+    monkeypatch.setattr(commands, "simulate", refuse)
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["simulate", "--step=1e300", "--out", "x.csv"], "x_r"),
+        (["simulate", "--step=1e-300", "--out", "x.csv"], "x_r"),
+        (["simulate", "--controller", "pd:G1=1e308,G2=1e308", "--out", "x.csv"], "pd.G1"),
+        (["simulate", "--friction", "reset-integrator:z_max=1e-300", "--out", "x.csv"], "z_max"),
+        (["simulate", "--friction", "coulomb:scale=1e9", "--out", "x.csv"], "level"),
+        (["simulate", "--duration", "2", "--output-dt", "0.3", "--out", "x.csv"], "multiple"),
+        (["simulate", "--duration", "1e9", "--out", "x.csv"], "duration"),
+        (["critical-step", "--rtol=5e-324"], "--rtol"),
+        (["critical-step", "--start", "nan"], "--start"),
+        (["critical-step", "--start=1e300"], "--start"),
+    ],
+)
+def test_bad_values_exit_2_naming_them_before_any_work(argv, named, no_work, tmp_path, capsys):
+    argv = [str(tmp_path / a) if a.endswith(".csv") else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert named in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("bad", ["missing/x.csv", "adir"])
+def test_unusable_output_paths_exit_2_before_any_work(bad, no_work, tmp_path, capsys):
+    (tmp_path / "adir").mkdir()
+    assert main(["simulate", "--out", str(tmp_path / bad)]) == 2
+    assert "--out" in capsys.readouterr().err
+    plot = tmp_path / "missing" / "p.png"
+    assert main(["simulate", "--out", str(tmp_path / "ok.csv"), "--plot", str(plot)]) == 2
+    assert not (tmp_path / "ok.csv").exists()
+
+
+def test_csv_and_plot_are_written_both_or_neither(tmp_path, monkeypatch):
+    # The figure fails to save after the CSV is written to its temp file: neither target
+    # may appear, and no temp file stays behind.
+    import matplotlib.figure
+
+    def broken(self, *a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", broken)
+    out, plot = tmp_path / "run.csv", tmp_path / "run.png"
+    with pytest.raises(OSError):
+        main(["simulate", "--duration", "2", "--out", str(out), "--plot", str(plot)])
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_negative_numbers_are_option_values(tmp_path):
+    out = tmp_path / "neg.csv"
+    assert main(["simulate", "--step", "-1e3", "--duration", "1", "--out", str(out)]) == 0
+    x = np.genfromtxt(out, delimiter=",", names=True)["x"]
+    assert x[-1] < 0  # moving towards −1000 m
+
+
+def test_a_long_converging_run_converges():
+    # 600 s of the default case: the state decays into subnormal numbers (1e-297), where
+    # LSODA's history breaks down; the engine restarts from the last finite sample with
+    # those components zeroed, and the run is the converged run it is.
+    from mjtraction import simulate
+    from mjtraction.analysis import outcome
+
+    traj = simulate(Case(duration=600.0, output_dt=0.05))
+    assert np.all(np.isfinite(traj.x)) and outcome(traj) == "converged"
+    assert abs(traj.x[-1] - 1.0) < 1e-12
