@@ -118,3 +118,22 @@ def test_settings_and_backend_validation():
         VideoSettings(fps=0)
     with pytest.raises(RenderError, match="MUJOCO_GL"):
         use_gl("directx")
+
+
+@pytest.mark.parametrize("backend", ["egl", "osmesa"])
+def test_each_gl_backend_renders_for_real(backend, tmp_path):
+    # Each back end in its own process (MuJoCo fixes its GL at import): the video must
+    # decode to frames that show the moving cart, i.e. differ from each other. OSMesa is
+    # Debian's libosmesa6 (README, Development); without the library the test says so.
+    import ctypes.util
+
+    if backend == "osmesa" and ctypes.util.find_library("OSMesa") is None:
+        pytest.skip("libOSMesa is not installed (Debian: apt-get install libosmesa6)")
+    out, res = _video(tmp_path, f"{backend}.mp4", 2.0, gl_env=backend)
+    if backend == "egl" and res.returncode == 1 and "OpenGL backend" in res.stderr:
+        pytest.skip(f"EGL does not work on this machine: {res.stderr.strip()[:200]}")
+    assert res.returncode == 0, res.stderr
+    frames = _decode(out)
+    assert frames.shape[1:] == (H, W, 3)
+    assert len({f.tobytes() for f in frames}) > len(frames) // 2  # the scene changes
+    assert frames.std() > 5  # not a blank image
