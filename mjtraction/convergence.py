@@ -252,8 +252,10 @@ def slip_growing(v_s: ArrayLike, dead: float, *, growth: float = 0.02, count: in
 
     An episode is a maximal run of samples with |v_s| > dead [m/s] of one sign; its peak is
     its max |v_s|. The episode still running at the end counts with its peak so far (a lower
-    bound of its final peak). Growing: each of the last ``count`` peaks is at least
-    (1 + growth) times the one before.
+    bound of its final peak) when that already exceeds the one before; otherwise it is left
+    out. Growing: each of the last ``count`` peaks is at least (1 + growth) times the one
+    before, or the running episode's peak is (1 + growth)^count times every earlier one (a
+    wheel spinning up without reversal, which never completes another episode).
     """
     if not (dead >= 0 and growth > 0 and int(count) == count and count >= 2):
         raise ValueError(
@@ -270,7 +272,14 @@ def slip_growing(v_s: ArrayLike, dead: float, *, growth: float = 0.02, count: in
             continue
         cut = np.flatnonzero((np.diff(nz) > 1) | (np.diff(sgn[nz]) != 0)) + 1
         peaks = [np.max(np.abs(tr[g])) for g in np.split(nz, cut)]
+        running = sgn[-1] != 0  # the trace ends inside its last episode
+        if running and len(peaks) >= 2 and peaks[-1] < (1.0 + growth) * peaks[-2]:
+            peaks = peaks[:-1]  # a lower bound that says nothing yet: judge the finished ones
+        grows = False
         if len(peaks) >= count:
             p = np.asarray(peaks[-count:])
-            out[idx] = bool(np.all(p[1:] >= (1.0 + growth) * p[:-1]))
+            grows = bool(np.all(p[1:] >= (1.0 + growth) * p[:-1]))
+        if running and len(peaks) >= 2:  # a spin-up past every earlier episode
+            grows |= bool(peaks[-1] >= (1.0 + growth) ** count * max(peaks[:-1]))
+        out[idx] = grows
     return out.reshape(np.shape(v_s)[:-1])

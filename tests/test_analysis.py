@@ -447,3 +447,15 @@ def test_decided_outcomes_agree_with_the_exact_reference_over_a_grid():
                     undecided += got == "undecided"
                     assert got in (ref, "undecided"), (c, G2, stiction, x_r)
     assert undecided <= 4
+
+
+@pytest.mark.parametrize("x_r", [3.5, 32.8])
+def test_runs_above_the_exact_critical_step_are_judged_diverged(x_r):
+    # Above the exact critical step (tests/reference_coulomb.py: 3.2810) law (18) diverges.
+    # At 3.5 the slip episodes grow (1.7, 3.7, 7.2, 30, 234 m/s) while the last one has
+    # only begun; at 32.8 the wheel spins up without reversing (131 then 1989 m/s). Both
+    # must be "diverged" after 40 s, not "undecided".
+    from reference_coulomb import XC_COULOMB
+
+    assert x_r > XC_COULOMB
+    assert outcome(simulate(Case.from_specs(x_r=x_r, duration=40.0))) == "diverged"
