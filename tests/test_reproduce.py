@@ -102,10 +102,16 @@ def test_describing_function_column_is_the_closed_form(rep):
 
 
 def test_orbit_measurement_matches_the_near_critical_run(rep):
+    from reference_coulomb import orbit_closed_form
+
     study = rep.df["coulomb"]
-    # The shadowed orbit: its slip peaks sit between A* and 2 A*, its period near 2π/Ω.
-    assert study.a_star < study.amplitude["analytic"] < 2 * study.a_star
-    assert 2 * math.pi / study.omega < study.period["analytic"] < 1.3 * 2 * math.pi / study.omega
+    # The shadowed orbit against the exact one (closed form, docs/errata.md E10: half
+    # period 2√3 s, slip amplitude 2.2031 m/s). The report's run shadows it from up to 1e-4
+    # inside the boundary and leaves it slowly: measured −1.2 % in amplitude and −0.7 % in
+    # period in quick mode, so 1.5 % and 0.06 s (0.9 %).
+    half_period, _, amplitude = orbit_closed_form()
+    assert study.amplitude["analytic"] == pytest.approx(amplitude, rel=0.015)
+    assert study.period["analytic"] == pytest.approx(2 * half_period, abs=0.06)
 
 
 def test_observer_map_entries_match_independent_runs(rep):
