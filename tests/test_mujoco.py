@@ -320,16 +320,17 @@ def test_a_foreign_callback_keeps_serving_its_own_data():
     def sentinel(m, d):
         seen.append(id(d))
 
-    # LuGre at dt = 0.01: its damping term σ1·ż ≈ σ1·v_s gives the slip an explicit decay
-    # factor 1 − c·level·σ1·dt = 1 − 3.16 per step, beyond Euler's limit (|.| <= 1): the
-    # slip oscillation grows until MuJoCo flags a bad acceleration and resets its data.
-    case = Case.from_specs(friction="lugre", output_dt=0.01, duration=5.0)
-    cart = Cart(case, physics_dt=0.01)  # compiled before: MuJoCo compiles without callbacks
+    # Positive slip feedback (G3 < 0) makes the slip grow past the runaway bound: a run
+    # that fails inside the step loop.
+    case = Case.from_specs(
+        friction="soft-coulomb", controller="slip:G1=1,G2=0,G3=-50", output_dt=DT, duration=5.0
+    )
+    cart = Cart(case)  # compiled before: MuJoCo compiles without callbacks
     other = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
     data = mujoco.MjData(other)
     mujoco.set_mjcb_passive(sentinel)
     try:
-        with pytest.raises(SimulationError, match=r"diverged.*BADQACC"):
+        with pytest.raises(SimulationError, match=r"diverged"):
             cart.run()
         seen.clear()
         mujoco.mj_step(other, data)
@@ -417,3 +418,36 @@ def test_non_finite_state_raises():
     sim.data.qvel[sim._iv] = math.nan
     with pytest.raises(SimulationError, match="not finite"):
         sim.run()
+
+
+def test_lugre_step_limit_is_refused_and_holds():
+    # Explicit Euler on LuGre's presliding mode is stable for dt < (σ1 + σ2)/σ0 = 3.17 ms at
+    # the default parameters (LuGre.max_stable_dt derives it). Independent check on the
+    # real nonlinear kernel: the discrete slip map v ← v − dt·c·a(v, z), z ← advance(v, z)
+    # started from a small slip decays just below the limit and keeps chattering above it.
+    from mjtraction import LuGre
+
+    fr = LuGre()
+    limit = fr.max_stable_dt(1.0)
+    assert limit == pytest.approx((fr.sigma1 + fr.sigma2) / fr.sigma0, rel=1e-12)
+
+    def chatter(dt, n=4000):
+        v, z = 1e-6, 0.0
+        force, advance = fr.scalar_force(), fr.scalar_advance()
+        for _ in range(n):
+            a = force(v, z, 0.0, 0.0)
+            z = advance(v, z, dt)
+            v = v - dt * a
+        return abs(v)
+
+    assert chatter(0.95 * limit) < 1e-9  # decays
+    assert chatter(1.10 * limit) > 1e-6  # grows until the nonlinearity bounds it
+    case = Case.from_specs(friction="lugre", x_r=1.0, output_dt=0.004, duration=1.0)
+    with pytest.raises(ValueError, match=r"physics_dt = 0.004 s.*lugre.*0.003166"):
+        Cart(case, physics_dt=0.004)
+    # Below the limit the MuJoCo cart agrees with the analytic engine: first-order Euler
+    # at 3 ms, within dt·max|v| plus the c = 1 offset (C_ONE − 1)·x_r.
+    case = Case.from_specs(friction="lugre", x_r=1.0, output_dt=0.003, duration=12.0)
+    got, ref = simulate(case, "mujoco", physics_dt=0.003), simulate(case)
+    tol = 0.003 * np.max(np.abs(ref.v)) + (C_ONE - 1.0) * 1.0
+    assert np.max(np.abs(got.x - ref.x)) < tol

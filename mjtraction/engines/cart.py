@@ -150,6 +150,13 @@ class Cart:
         self.c = 1.0 + self.mass * self.r**2 / self.inertia
         self.torque_per_u = self.inertia / self.r  # τ = J u / r
         self.normal = self.mass * self.physical.g  # m g [N], the paper's normal force
+        limit = case.friction.max_stable_dt(self.c) if contact == "injected" else math.inf
+        if dt >= limit:
+            raise ValueError(
+                f"physics_dt = {dt:g} s is at or above the stable step of {case.friction.name} "
+                f"friction with explicit Euler, {limit:.4g} s (its docstring derives it): "
+                "take a smaller physics_dt"
+            )
         self.loop = ClosedLoop.of_cases([case], c=self.c, physics_dt=dt, lanes=False)
         self._s = _LoopState()
         self._busy = threading.Lock()

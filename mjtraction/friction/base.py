@@ -77,6 +77,11 @@ class FrictionModel:
         """The largest traction the model can give [m/s²] (stiction included)."""
         return self.level
 
+    def max_stable_dt(self, c: float) -> float:
+        """The largest fixed time step [s] a fixed-step engine may take on this model with a
+        plant of inertia ratio c (math.inf where no limit is known)."""
+        return math.inf
+
     def _inputs(self, v_s, z, v, hold) -> tuple:
         if self.needs_velocity and v is None:
             raise ValueError(f"{self.name} friction needs v= (the cart velocity)")

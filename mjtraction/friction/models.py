@@ -297,6 +297,29 @@ class LuGre(FrictionModel):
         if self.stiction < 1:
             raise ValueError(f"lugre.stiction (Fs/Fc) must be >= 1, got {self.stiction!r}")
 
+    def max_stable_dt(self, c: float) -> float:
+        """The largest fixed step [s] at which explicit (semi-implicit) Euler is stable.
+
+        Near zero slip the bristles are in presliding (z' ≈ v_s, since σ0|v_s|z/g ≈ 0) and
+        the slip obeys v_s' = −c·level·(σ0 z + (σ1 + σ2) v_s): a damped oscillator. A step
+        of MuJoCo's engine is z_{k+1} = z_k + dt·v_k, v_{k+1} = v_k − dt·cL(σ0 z_k +
+        (σ1 + σ2) v_k), with characteristic polynomial λ² − (2 − b)λ + (1 − b + a),
+        a = dt²·cLσ0, b = dt·cL(σ1 + σ2). Jury's conditions for |λ| < 1 are a < b, i.e.
+        dt < (σ1 + σ2)/σ0 (whatever c and the level), and 4 − 2b + a > 0. The default
+        parameters give 3.17 ms; beyond it the traction chatters (bounded by the
+        nonlinearity, so the run does not blow up: it is just wrong).
+        """
+        s = self.sigma1 + self.sigma2
+        k = c * self.level
+        limit = s / self.sigma0
+        # 4 − 2 dt k s + dt² k σ0 > 0: its smallest positive root, when it has real roots.
+        disc = (2 * k * s) ** 2 - 16 * k * self.sigma0
+        if disc >= 0:
+            root = (2 * k * s - math.sqrt(disc)) / (2 * k * self.sigma0)
+            if root > 0:
+                limit = min(limit, root)
+        return limit
+
     @property
     def peak(self) -> float:
         return self.stiction * self.level
