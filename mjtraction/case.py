@@ -170,6 +170,17 @@ def whole_multiple(name: str, value: float, of_name: str, of: float) -> int:
 
 
 COLUMNS = ("t", "x", "v", "v_s", "u", "f", "v_s_hat")
+UNITS = {"t": "s", "x": "m", "v": "m/s", "v_s": "m/s", "u": "m/s^2", "f": "m/s^2", "v_s_hat": "m/s"}
+DESCRIPTIONS = {
+    "t": "time",
+    "x": "cart position",
+    "v": "cart velocity",
+    "v_s": "slip velocity r*omega - v",
+    "u": "drive r*tau/J",
+    "f": "traction per unit mass g*mu",
+    "v_s_hat": "observer's slip estimate",
+}
+SUFFIXES = (".csv", ".npz", ".nc", ".parquet")
 
 
 @dataclass(frozen=True)
@@ -218,12 +229,13 @@ class Trajectory:
         return path
 
     def write(self, path: str | os.PathLike, suffix: str | None = None) -> None:
-        """Write to ``path`` as it is (no temp file) in the format of ``suffix`` ('.csv' or
-        '.npz'; default: the path's own). :meth:`save` is the atomic version."""
+        """Write to ``path`` as it is (no temp file) in the format of ``suffix`` ('.csv',
+        '.npz', '.nc' or '.parquet'; default: the path's own). :meth:`save` is the atomic
+        version. NetCDF and Parquet carry the units (CSV and NPZ: see :data:`UNITS`)."""
         path = Path(path)
         suffix = (suffix or path.suffix).lower()
-        if suffix not in (".csv", ".npz"):
-            raise ValueError(f"output file must end in .csv or .npz, got {path.name!r}")
+        if suffix not in SUFFIXES:
+            raise ValueError(f"output file must end in {', '.join(SUFFIXES)}, got {path.name!r}")
         cols = self.columns()
         bad = [k for k, a in cols.items() if not np.all(np.isfinite(a))]
         if bad:
@@ -231,16 +243,57 @@ class Trajectory:
         if suffix == ".csv":
             data = np.column_stack(list(cols.values()))
             np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
-        else:
+        elif suffix == ".npz":
             with open(path, "wb") as fh:
                 np.savez(fh, **cols)
+        elif suffix == ".nc":
+            self.to_xarray().to_netcdf(path, engine="scipy")
+        else:
+            self.to_pandas().to_parquet(path)
+
+    def to_xarray(self):
+        """The columns as an ``xarray.Dataset`` over ``t``, units and meanings in attributes."""
+        import xarray as xr
+
+        cols = self.columns()
+        ds = xr.Dataset(
+            {
+                k: ("t", a, {"units": UNITS[k], "long_name": DESCRIPTIONS[k]})
+                for k, a in cols.items()
+                if k != "t"
+            },
+            coords={"t": ("t", cols["t"], {"units": UNITS["t"], "long_name": DESCRIPTIONS["t"]})},
+        )
+        ds.attrs.update(engine=self.engine, x_r=self.case.x_r, duration=self.case.duration)
+        return ds
+
+    def to_pandas(self):
+        """The columns as a ``pandas.DataFrame`` (column ``t`` first); units in ``df.attrs``."""
+        import pandas as pd
+
+        cols = self.columns()
+        df = pd.DataFrame(cols)
+        df.attrs["units"] = {k: UNITS[k] for k in cols}
+        df.attrs["engine"] = self.engine
+        return df
 
     @classmethod
     def load_columns(cls, path: str | os.PathLike) -> dict[str, NDArray]:
         """Read back the columns written by :meth:`save`."""
         path = Path(path)
-        if path.suffix.lower() == ".npz":
+        suffix = path.suffix.lower()
+        if suffix == ".npz":
             with np.load(path) as z:
                 return {k: z[k] for k in z.files}
+        if suffix == ".nc":
+            import xarray as xr
+
+            with xr.open_dataset(path, engine="scipy") as ds:
+                return {"t": ds["t"].values, **{k: ds[k].values for k in ds.data_vars}}
+        if suffix == ".parquet":
+            import pandas as pd
+
+            df = pd.read_parquet(path)
+            return {k: df[k].to_numpy() for k in df.columns}
         data = np.genfromtxt(path, delimiter=",", names=True)
         return {k: np.asarray(data[k]) for k in data.dtype.names}

@@ -211,3 +211,29 @@ def test_default_friction_follows_the_plants_level():
     case = Case(plant=PlantParams(g_mu_max=2.0))
     assert type(case.friction).__name__ == "Coulomb" and case.friction.level == 2.0
     assert Case().friction.level == 1.0
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz", ".nc", ".parquet"])
+def test_every_output_format_reads_back_the_same_columns(suffix, tmp_path):
+    # One trajectory, four formats: each reads back the same columns to the last bit
+    # (CSV is written with 17 significant digits, the others are binary).
+    traj = simulate(
+        Case.from_specs(controller="slip", observer="soft-coulomb:scale=0.8", duration=2.0)
+    )
+    path = traj.save(tmp_path / f"run{suffix}")
+    back = Trajectory.load_columns(path)
+    assert list(back) == list(traj.columns())
+    for k, a in traj.columns().items():
+        np.testing.assert_array_equal(back[k], a, err_msg=k)
+
+
+def test_xarray_and_pandas_carry_the_units():
+    traj = simulate(Case.from_specs(duration=1.0))
+    ds = traj.to_xarray()
+    assert ds["x"].attrs["units"] == "m" and ds["t"].attrs["units"] == "s"
+    assert ds["f"].attrs["units"] == "m/s^2" and "v_s_hat" not in ds
+    np.testing.assert_array_equal(ds["v_s"].values, traj.v_s)
+    df = traj.to_pandas()
+    assert list(df.columns) == ["t", "x", "v", "v_s", "u", "f"]
+    assert df.attrs["units"]["v_s"] == "m/s"
+    np.testing.assert_array_equal(df["u"].to_numpy(), traj.u)

@@ -34,7 +34,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_case_options(p, duration=30.0)
     p.add_argument(
-        "--out", required=True, metavar="FILE", help="output file, .csv (header row) or .npz"
+        "--out",
+        required=True,
+        metavar="FILE",
+        help="output file: .csv (header row), .npz, .nc (NetCDF, with units) or .parquet",
     )
     p.add_argument("--plot", default=None, metavar="FILE.png", help="also plot the run")
     p.set_defaults(func=commands.cmd_simulate)

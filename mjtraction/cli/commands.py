@@ -9,16 +9,22 @@ import sys
 from pathlib import Path
 
 from ..atomic import atomic_paths, check_output_path
+from ..case import SUFFIXES
 from ..engines import simulate
 from .options import UsageError, case_and_options
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
-    if out.suffix.lower() not in (".csv", ".npz"):
-        raise UsageError(f"--out must end in .csv or .npz, got {args.out!r}")
+    if out.suffix.lower() not in SUFFIXES:
+        raise UsageError(f"--out must end in {', '.join(SUFFIXES)}, got {args.out!r}")
     if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
         raise UsageError(f"--plot must end in .png, got {args.plot!r}")
+    if out.suffix.lower() == ".parquet":
+        import importlib.util
+
+        if importlib.util.find_spec("pyarrow") is None:
+            raise UsageError("--out .parquet needs pyarrow: pip install 'mjtraction[parquet]'")
     check_output_path(out, "--out")  # before the work, not after it
     if args.plot is not None:
         check_output_path(args.plot, "--plot")
