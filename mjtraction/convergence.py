@@ -75,6 +75,9 @@ def _rolling_sup(u0: NDArray, du0: NDArray, c: float, G1: float, G2: float) -> N
     return np.maximum(np.abs(u0), np.abs(u1))
 
 
+MAX_GRID = 20_000  # samples of the impulse response scanned for sign changes
+
+
 def _drive_gain(c: float, G1: float, G2: float, G3: float) -> float:
     """γ of (**) [1/s]: L1 norm of the response of u to v_s through the rolling loop.
 
@@ -101,6 +104,8 @@ def _drive_gain(c: float, G1: float, G2: float, G3: float) -> float:
 
     decay = -float(np.max(lam.real))
     half = math.pi / max(float(np.max(np.abs(lam.imag))), decay)
+    if (60.0 / decay + half) / (half / 64) > MAX_GRID:
+        return math.inf  # a loop this lightly damped gets no certificate (window criterion)
     grid = np.arange(0.0, 60.0 / decay + half, half / 64)
     vals = np.array([h(t) for t in grid])
     zeros = [
@@ -173,6 +178,8 @@ def certificate_for(plant, friction, controller, observer, engine) -> Certificat
     c = plant.c
     u_max = math.inf if controller.u_max is None else controller.u_max
     gamma = _drive_gain(c, G1, G2, G3)
+    if not math.isfinite(gamma):
+        return None
     common = dict(c=c, G1=G1, G2=G2, G3=G3, u_max=u_max, gamma=gamma)
     if type(friction) is Coulomb:
         return Certificate(

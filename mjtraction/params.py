@@ -12,6 +12,9 @@ from dataclasses import dataclass
 
 __all__ = ["PhysicalParams", "PlantParams", "check_finite", "check_positive"]
 
+MAX_C = 1e6  # inertia ratio: beyond it the wheel is a flywheel-free point (J → 0)
+MAX_G_MU = 1e4  # [m/s²] a traction limit beyond any tyre (about 1000 g)
+
 
 def check_finite(name: str, value: float) -> float:
     """Return ``float(value)`` or raise a ValueError naming ``name``."""
@@ -46,10 +49,12 @@ class PlantParams:
 
     def __post_init__(self) -> None:
         c = check_finite("c", self.c)
-        if c < 1.0:
-            raise ValueError(f"c = 1 + m r²/J must be >= 1, got {self.c!r}")
+        if not 1.0 <= c <= MAX_C:
+            raise ValueError(f"c = 1 + m r²/J must be in [1, {MAX_C:g}], got {self.c!r}")
         object.__setattr__(self, "c", c)
         object.__setattr__(self, "g_mu_max", check_positive("g_mu_max", self.g_mu_max))
+        if self.g_mu_max > MAX_G_MU:
+            raise ValueError(f"g_mu_max must be <= {MAX_G_MU:g} m/s², got {self.g_mu_max!r}")
 
     def to_physical(self, m: float = 1.0, r: float = 0.1, g: float = 9.81) -> PhysicalParams:
         """The physical cart with mass ``m`` [kg] and wheel radius ``r`` [m] that has this c.

@@ -148,7 +148,7 @@ def test_cli_npz_without_observer_has_no_estimate(tmp_path):
         (["--friction", "soft-coulomb:sharp=2"], "sharp"),
         (["--controller", "pid"], "unknown controller 'pid'"),
         (["--controller", "pd:G3=1"], "G3"),
-        (["--c", "0.5"], "c = 1 + m r²/J must be >= 1"),
+        (["--c", "0.5"], "c = 1 + m r²/J must be in [1, 1e+06]"),
         (["--g-mu-max", "-1"], "g_mu_max"),
         (["--u-max", "0"], "u_max"),
         (["--dt", "0"], "dt"),
@@ -166,7 +166,7 @@ def test_cli_bad_input_exits_2_naming_it(argv, msg, tmp_path, capsys):
 
 def test_cli_bad_output_suffix(tmp_path, capsys):
     assert main(["simulate", "--out", str(tmp_path / "o.txt")]) == 2
-    assert ".csv or .npz" in capsys.readouterr().err
+    assert ".csv, .npz, .nc, .parquet" in capsys.readouterr().err  # the allowed formats
 
 
 def test_cli_argparse_errors_exit_2(capsys):

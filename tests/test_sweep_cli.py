@@ -161,7 +161,7 @@ def test_unreachable_scheduler_exits_2_naming_it(tmp_path, capsys):
 @pytest.mark.parametrize(
     "extra, needle",
     [
-        (["--c", "1e300", "--grid", "x_r=1,2"], "c = 1 + m r²/J = 1e+300 is too large"),
+        (["--c", "1e300", "--grid", "x_r=1,2"], "c = 1 + m r²/J must be in [1, 1e+06]"),
         (["--grid", "plant.c=1.5,2e4"], "plant.c=20000"),
     ],
 )
