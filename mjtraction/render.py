@@ -80,6 +80,10 @@ def use_gl(backend: str | None = None) -> str:
             f"MUJOCO_GL={chosen} in the environment before starting Python"
         )
     os.environ["MUJOCO_GL"] = chosen
+    if chosen in ("egl", "osmesa"):
+        # MuJoCo refuses a PYOPENGL_PLATFORM that differs from MUJOCO_GL (an inherited
+        # 'egl' breaks --gl osmesa): make them agree.
+        os.environ["PYOPENGL_PLATFORM"] = chosen
     return chosen
 
 

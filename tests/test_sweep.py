@@ -100,7 +100,7 @@ def test_apply_params_sets_every_part():
     "params, match",
     [
         ({"controller.G9": 1.0}, "controller.G9.*allowed: G1, G2"),
-        ({"plant.c": 0.5}, "plant.c.*>= 1"),
+        ({"plant.c": 0.5}, r"plant.c.*must be in \[1"),
         ({"observer.K2": 1.0}, "no observer"),
         ({"duration": 5.0}, "duration.*fixed"),
         ({"wheel.r": 1.0}, "wheel.r.*part one of"),
