@@ -324,6 +324,7 @@ def test_stick_certificate_is_the_exact_rolling_phase():
     assert 0.2 < cert.mean() < 0.9  # both kinds of state were drawn
 
 
+@pytest.mark.slow
 def test_certified_states_converge_when_integrated():
     # Soundness of both certificates on the model the analytic engine integrates: from
     # certified states with slip, the contact keeps sticking (Coulomb: |v_s| never grows)
@@ -372,6 +373,7 @@ def test_exact_coulomb_critical_step_and_orbit():
     np.testing.assert_allclose([p.t1 - p.t0 for p in slides[6:12]], T, rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_soft_coulomb_reference_value_straddles():
     from reference_coulomb import soft_decide
 
@@ -402,6 +404,7 @@ def test_a_run_still_on_the_orbit_is_undecided_and_a_longer_one_decides():
         assert outcome(simulate(case.replace(duration=60.0))) == final
 
 
+@pytest.mark.slow
 def test_critical_step_is_the_exact_value():
     # Bisection to rtol 1e-4 (result below the engine's boundary by at most that), and the
     # engine's boundary is above the exact one by the stick regularization, 6.3e-5 at
@@ -424,6 +427,7 @@ def test_outcome_helpers_refuse_bad_input_by_name():
         slip_growing(np.zeros(10), 0.01, count=1)
 
 
+@pytest.mark.slow
 def test_decided_outcomes_agree_with_the_exact_reference_over_a_grid():
     # Wherever a 30 s analytic run says converged or diverged, the exact event-driven loop run
     # for up to 600 s says the same (c, G2, stiction and the step varied; the sticking and

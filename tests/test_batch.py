@@ -34,6 +34,7 @@ def sample():
     return cases, [simulate(c) for c in cases], simulate_batch(cases)
 
 
+@pytest.mark.slow
 def test_same_outcome_as_per_case_engine(sample):
     cases, refs, batch = sample
     got = outcome_arrays(batch.t, batch.x, [c.x_r for c in cases])
@@ -55,6 +56,7 @@ def test_trajectories_within_tolerance(sample):
         assert err <= 0.02 * abs(case.x_r), (case.friction.name, err)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("i", [3, 6])  # soft Coulomb + observer; hysteresis
 def test_error_shrinks_second_order(i):
     # ROS2 is second order: halving the step quarters the error on a smooth trajectory
@@ -82,6 +84,7 @@ def test_lanes_are_independent():
         np.testing.assert_allclose(together.x[i], alone.x[0], rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_mixed_structures_keep_order(sample):
     cases, _, batch = sample
     rev = simulate_batch(cases[::-1])

@@ -19,6 +19,8 @@ import pytest
 from mjtraction import Case, Controller, FrictionModel, PlantParams, simulate, simulate_batch
 from mjtraction.observer import Observer
 
+pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'not slow'
+
 
 @dataclass(frozen=True)
 class LaggedTraction(FrictionModel):

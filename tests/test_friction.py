@@ -221,6 +221,7 @@ def _lugre_under_sinusoidal_slip(method, atol, max_step):
     return sol.y[0][mask], zs[mask]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "method,max_step",
     [(m, s) for m in ("LSODA", "BDF", "Radau") for s in (np.inf, 10.0)]

@@ -27,6 +27,8 @@ from mjtraction.laws import PDController, SlipController
 from mjtraction.limitcycle import nyquist_loci, plot_nyquist_loci, predict_limit_cycle
 from mjtraction.params import PlantParams
 
+pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'not slow'
+
 
 def brute_force_df(model, amp, omega, periods):
     """N(A, ω) by Radau on ż = γ(A sin ωt, z) from rest, the Fourier integrals as two more

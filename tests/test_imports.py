@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import mjtraction
 
 ROOT = Path(mjtraction.__file__).parent
@@ -73,6 +75,7 @@ def test_no_import_cycle():
             visit(m)
 
 
+@pytest.mark.slow
 def test_every_module_imports_alone():
     # Each module first in a fresh interpreter (one subprocess for all, each import in its
     # own child), so that no module relies on another having been imported before it.

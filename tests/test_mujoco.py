@@ -261,6 +261,7 @@ def test_native_slipping_acceleration_is_mu_g(u):
     assert accel == pytest.approx(sim.physical.g_mu_max, rel=0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("setup", "duration"),
     [
@@ -358,6 +359,7 @@ def test_interleaved_carts_each_get_their_own_friction():
         np.testing.assert_array_equal(np.array(xs[i]), solo[i].x[:500])
 
 
+@pytest.mark.slow
 def test_threads_running_and_building_carts_match_serial_runs():
     # Four carts run in four threads while a fifth thread keeps compiling new ones (the
     # compiler must run without a Python callback): every run equals its serial run.
@@ -396,6 +398,7 @@ def test_threads_running_and_building_carts_match_serial_runs():
         np.testing.assert_array_equal(got[i], x)
 
 
+@pytest.mark.slow
 def test_one_cart_in_two_threads_is_refused():
     import threading
 

@@ -97,6 +97,7 @@ def test_paper_slip_feedback_converges_at_step_50(u_max):
     assert outcome(simulate(case)) == "converged"  # Figure 7
 
 
+@pytest.mark.slow
 def test_paper_observer_underestimate_converges_overestimate_does_not():
     base = Case.from_specs(
         friction="soft-coulomb", controller="slip", u_max=10.0, x_r=50.0, duration=60.0
@@ -149,6 +150,7 @@ def test_analytic_coulomb_follows_the_exact_event_driven_loop(stiction):
 RECOMMENDED = {"method": "LSODA", "max_step": 0.01, "rtol": 1e-8, "atol": 1e-10}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "friction,bound",
     [(LuGre(), 1e-6), (FriedlandHysteresis(), 2e-6)],
@@ -166,6 +168,7 @@ def test_dynamic_friction_closed_loop_agrees_with_radau(friction, bound):
     assert np.max(np.abs(a.x - b.x)) < bound
 
 
+@pytest.mark.slow
 def test_reset_integrator_closed_loop_agrees_with_ten_times_smaller_steps():
     # Radau and BDF are no second method here: at the held/released switch of the reset
     # integrator (a discontinuous ż) Radau at max_step 0.01 s and BDF at 0.003 s take the

@@ -18,6 +18,8 @@ import pytest
 from mjtraction import Case, Trajectory
 from mjtraction.render import RenderError, VideoSettings, frame_times, qpos_track, use_gl
 
+pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'not slow'
+
 ROOT = Path(__file__).resolve().parent.parent
 W, H, FPS, DURATION = 160, 96, 10, 3.0
 

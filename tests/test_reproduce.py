@@ -29,6 +29,8 @@ from mjtraction.paper import (
     settling_time,
 )
 
+pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'not slow'
+
 
 @pytest.fixture(scope="module")
 def rep(tmp_path_factory):

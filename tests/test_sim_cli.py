@@ -175,6 +175,7 @@ def test_cli_argparse_errors_exit_2(capsys):
     assert e.value.code == 2
 
 
+@pytest.mark.slow
 def test_cli_critical_step_prints_the_exact_boundary_last(capsys):
     from reference_coulomb import XC_SOFT
 

@@ -172,6 +172,7 @@ def test_process_pool_equals_serial(serial):
     np.testing.assert_array_equal(ds["peak_u"].values, serial["peak_u"].values)
 
 
+@pytest.mark.slow
 def test_dask_local_cluster(serial):
     distributed = pytest.importorskip("distributed")
     with (
@@ -246,6 +247,7 @@ def test_interrupted_sweep_resumes_from_store(serial, tmp_path):
         sweep(BASE, GRID, executor=ex, chunk_size=3, store=store, progress=False)
 
 
+@pytest.mark.slow
 def test_thread_pool_executor_works(serial):
     with ThreadPoolExecutor(2) as ex:
         ds = sweep(BASE, GRID, executor=ex, chunk_size=1, progress=False)
@@ -301,6 +303,7 @@ def test_plot_stability_map_uses_given_axes(serial):
         plot_stability_map(serial.isel({"controller.G2": 0}))
 
 
+@pytest.mark.slow
 def test_mujoco_sweep_batched_equals_per_case():
     # Both MuJoCo engines on the grid: the same outcomes as the analytic engine (the steps
     # are far from the boundary), and batched = single-cart callback path to rounding.
@@ -315,6 +318,7 @@ def test_mujoco_sweep_batched_equals_per_case():
         )
 
 
+@pytest.mark.slow
 def test_paper_maps_show_the_papers_findings():
     # Law (18): a small step converges, a large one does not (Figures 5 and 6).
     pd = pd_step_map(

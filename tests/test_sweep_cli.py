@@ -137,6 +137,7 @@ def test_too_large_grid_is_refused(tmp_path, capsys, no_sweep, grid):
     assert rc == 2 and "1,000,000 allowed" in err and no_sweep == []
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_exits_2_naming_it(tmp_path, capsys):
     pytest.importorskip("distributed")
     rc = main(

@@ -16,6 +16,8 @@ import mjtraction.sweep.run as sweep_run
 from mjtraction import Case
 from mjtraction.sweep import Grid, SerialExecutor, SweepError, run_chunk, sweep
 
+pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'not slow'
+
 REAL_RUN_CHUNK = run_chunk
 BASE = Case.from_specs(friction="coulomb", controller="pd", duration=30.0)
 # as tests/test_sweep.py: every case far from the critical step (no borderline outcome)

@@ -12,6 +12,8 @@ import pytest
 from mjtraction import Case
 from mjtraction.sweep import Grid, SerialExecutor, SweepError, sweep
 
+pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'not slow'
+
 BASE = Case.from_specs(friction="coulomb", controller="pd", duration=30.0)
 # as tests/test_sweep.py: every case far from the critical step (no borderline outcome)
 GRID = Grid.of({"controller.G2": [1.0, 3.0], "x_r": [1.0, 4.5, 8.0]})

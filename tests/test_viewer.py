@@ -10,6 +10,8 @@ import time
 
 import pytest
 
+pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'not slow'
+
 XVFB = shutil.which("Xvfb")
 
 
