@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .friction import FrictionModel, stick_correction
-from .laws import Controller
+from .laws import Controller, saturate
 from .observer import Observer
 
 __all__ = [
@@ -52,15 +52,6 @@ __all__ = [
 
 RUNAWAY = 1e8
 """|x| [m], |v|, |v_s| [m/s] (or any state) beyond this: the closed loop diverged."""
-
-
-def saturate(u: Any, u_max: Any) -> Any:
-    """u clipped to ±u_max (None: no limit); floats stay floats, arrays stay arrays."""
-    if u_max is None:
-        return u
-    if isinstance(u, float):
-        return -u_max if u < -u_max else (u_max if u > u_max else u)
-    return np.clip(u, -u_max, u_max)
 
 
 # --------------------------------------------------------------------------- lanes
@@ -349,7 +340,7 @@ class ClosedLoop:
         v, vs = y[:, 1], y[:, 2]
         hold = u / self.c
         z = y[:, 3 : 3 + self.n_z] if self.n_z else None
-        a = self.friction.force(vs, z, v=v, hold=hold)
+        a = self.friction.force(vs, z, v=v, hold=hold)  # continuous time: no stick correction
         dy = np.empty_like(y)
         dy[:, 0] = v
         dy[:, 1] = a

@@ -106,17 +106,19 @@ class TractionCartEnv(gymnasium.Env):
         self.render_mode, self._size, self._renderer = render_mode, (height, width), None
         self._obs = np.zeros(n)
 
-    def _observe(self, o: dict[str, float]) -> np.ndarray:
+    def _observe(self, o: dict[str, float]) -> tuple[np.ndarray, float]:
+        """(observation, slip velocity v_s = r ω − v [m/s]) from the sensors."""
+        v_s = self.cart.r * o["axle_vel"] - o["cart_vel"]
         vals = [o["cart_pos"], o["cart_vel"], o["axle_vel"], o["drive_torque"]]
         if self.slip_sensor:
-            vals.append(self.cart.r * o["axle_vel"] - o["cart_vel"])
-        return np.array(vals, dtype=np.float64)
+            vals.append(v_s)
+        return np.array(vals, dtype=np.float64), v_s
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        self._obs = self._observe(self.cart.reset())
+        self._obs, _ = self._observe(self.cart.reset())
         return self._obs.copy(), {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -127,10 +129,8 @@ class TractionCartEnv(gymnasium.Env):
                 o = self.cart.step(tau)
         except Diverged as e:
             return self._obs.copy(), -10.0, True, False, {"diverged": str(e)}
-        self._obs = self._observe(o)
-        x, v, omega = o["cart_pos"], o["cart_vel"], o["axle_vel"]
-        x_r = self.case.x_r
-        v_s = self.cart.r * omega - v
+        self._obs, v_s = self._observe(o)
+        x, x_r = o["cart_pos"], self.case.x_r
         scale = abs(x_r) if x_r != 0 else 1.0
         cost = ((x - x_r) / scale) ** 2 + self.w_slip * v_s**2
         cost += self.w_effort * (tau / self.tau_max) ** 2

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import Any
 
 import numba
 import numpy as np
@@ -42,12 +41,6 @@ class Kernel:
         """The ufunc: same arguments as ``py``, each a float or an array (broadcast)."""
         sig = f"f8({','.join(['f8'] * self.nargs)})"
         return numba.vectorize([sig], cache=True)(self.py)
-
-    def __call__(self, *args: Any) -> Any:
-        """Arrays in: the ufunc's result as an ndarray; floats in: the Python result."""
-        if any(isinstance(a, np.ndarray) for a in args):
-            return self.lanes(*args)
-        return self.py(*args)
 
 
 def kernel(nargs: int) -> Callable[[Callable[..., float]], Kernel]:

@@ -32,9 +32,25 @@ from numpy.typing import ArrayLike, NDArray
 
 from .params import check_finite, check_positive
 
-__all__ = ["CONTROLLERS", "Controller", "PDController", "SlipController", "TorqueController"]
+__all__ = [
+    "CONTROLLERS",
+    "Controller",
+    "PDController",
+    "SlipController",
+    "TorqueController",
+    "saturate",
+]
 
 MAX_GAIN = 1e6  # |G1| [1/s²], |G2|, |G3| [1/s], |u| [m/s²]
+
+
+def saturate(u: Any, u_max: Any) -> Any:
+    """u clipped to ±u_max (None: no limit); floats stay floats, arrays stay arrays."""
+    if u_max is None:
+        return u
+    if isinstance(u, float):
+        return -u_max if u < -u_max else (u_max if u > u_max else u)
+    return np.clip(u, -u_max, u_max)
 
 
 @dataclass(frozen=True)
@@ -91,10 +107,9 @@ class Controller:
         """A memoryless law's saturated drive u [m/s²] at x [m], v [m/s], v_s [m/s]."""
         if self.uses_slip and v_s is None:
             raise ValueError(f"the {self.name} controller needs the slip velocity v_s")
-        u = np.asarray(self.law(x_r, x, v, 0.0 if v_s is None else v_s), dtype=float)
-        if self.u_max is not None:
-            u = np.clip(u, -self.u_max, self.u_max)
-        return u
+        return saturate(
+            np.asarray(self.law(x_r, x, v, 0.0 if v_s is None else v_s), float), self.u_max
+        )
 
 
 @dataclass(frozen=True)

@@ -18,14 +18,14 @@ solver steps adaptively (``max_step``), MuJoCo steps ``physics_dt`` (an engine o
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from ..case import Case, Trajectory
 from .batching import BatchResult
 
-__all__ = ["ENGINES", "Engine", "simulate", "simulate_batch"]
+__all__ = ["ENGINES", "Engine", "check_options", "simulate", "simulate_batch"]
 
 
 @dataclass(frozen=True)
@@ -100,13 +100,19 @@ def _engine(name: str) -> Engine:
     return ENGINES[name]
 
 
-def _check_options(engine: Engine, given: dict, allowed: tuple[str, ...], what: str) -> None:
-    unknown = sorted(set(given) - set(allowed))
+def check_options(engine: str, options: Mapping[str, Any], *, batch: bool = False) -> Engine:
+    """The engine named ``engine``, after refusing options its per-case (or, with
+    ``batch``, batched) entry point does not take; a ValueError names them and the allowed."""
+    e = _engine(engine)
+    allowed = e.batch_options if batch else e.options
+    unknown = sorted(set(options) - set(allowed))
     if unknown:
+        what = "simulate_batch" if batch else "simulate"
         raise ValueError(
-            f"unknown option(s) {', '.join(unknown)} for the {engine.name} engine's {what}; "
+            f"unknown option(s) {', '.join(unknown)} for the {e.name} engine's {what}; "
             f"allowed: {', '.join(allowed)}"
         )
+    return e
 
 
 def simulate(case: Case, engine: str = "analytic", **options: Any) -> Trajectory:
@@ -117,13 +123,9 @@ def simulate(case: Case, engine: str = "analytic", **options: Any) -> Trajectory
     """
     if not isinstance(case, Case):
         raise TypeError(f"case must be a Case, got {type(case).__name__}")
-    e = _engine(engine)
-    _check_options(e, options, e.options, "simulate")
-    return e.run(case, **options)
+    return check_options(engine, options).run(case, **options)
 
 
 def simulate_batch(cases: Sequence[Case], engine: str = "analytic", **options: Any) -> BatchResult:
     """Run many cases together on ``engine``: one lane per case (see each engine's module)."""
-    e = _engine(engine)
-    _check_options(e, options, e.batch_options, "simulate_batch")
-    return e.run_batch(cases, **options)
+    return check_options(engine, options, batch=True).run_batch(cases, **options)

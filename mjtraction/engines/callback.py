@@ -80,11 +80,6 @@ def unregister(key: int) -> None:
         _registry.pop(key, None)
 
 
-def installed() -> bool:
-    """True when MuJoCo's passive callback is mjtraction's dispatcher."""
-    return mujoco.get_mjcb_passive() is _dispatch
-
-
 @contextlib.contextmanager
 def shared() -> Iterator[None]:
     """Steps of registered carts: the dispatcher is installed for the block."""

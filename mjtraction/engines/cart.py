@@ -305,7 +305,7 @@ class Cart:
         out_every, inv_m = self.output_every, 1.0 / self.mass
         advance, sample, injected = loop.advance, loop.sample, self._injected
         mj_step = mujoco.mj_step
-        warn = [d.warning[int(w)] for w in _BAD_WARNINGS]
+        warn = self._warn = [d.warning[int(w)] for w in _BAD_WARNINGS]
 
         def steps(n: int, torque: float | None = None, log: tuple | None = None) -> None:
             k, z, u, q, w, vh, phase = s.k, s.z, s.u, s.q, s.w, s.v_s_hat, s.phase
@@ -361,9 +361,8 @@ class Cart:
         The trajectory's t restarts at 0 (times relative to this run's start); a run after
         :meth:`reset` is the case from rest. The control phase restarts with each run.
         """
-        case, d, s = self.case, self.data, self._s
+        case, s = self.case, self._s
         n = case.n_samples
-        warn = [d.warning[int(w)] for w in _BAD_WARNINGS]
         s.phase = 0
         k0 = s.k
         s.k = 0  # output samples are every output_every steps from this run's start
@@ -371,7 +370,7 @@ class Cart:
         try:
             with self._using():
                 self._steps((n - 1) * self.output_every + 1, None, log)
-                self._check_warnings(warn, s.k)
+                self._check_warnings(self._warn, s.k)
         finally:
             s.k += k0
         cols = np.array(log)

@@ -30,9 +30,8 @@ import numpy as np
 from mujoco import batch as mjbatch
 from numpy.typing import NDArray
 
-from ..case import Case, whole_multiple
+from ..case import Case
 from ..closedloop import RUNAWAY, ClosedLoop
-from ..params import check_positive
 from . import callback
 from .batching import SIGNALS, BatchResult, check_batch, run_grouped
 from .cart import _BAD_WARNINGS, Cart
@@ -172,10 +171,8 @@ def simulate_batch_mujoco(
     if control_dt is not None:
         cases = [k.replace(control_dt=control_dt) for k in cases]
     cases = check_batch(cases, "simulate_batch_mujoco")
-    dt = check_positive("physics_dt", physics_dt)
-    whole_multiple("output_dt", cases[0].output_dt, "physics_dt", dt)
-    if cases[0].control_dt is not None:
-        whole_multiple("control_dt", cases[0].control_dt, "physics_dt", dt)
+    # physics_dt and its fit with output_dt / control_dt: checked by the template Carts,
+    # which are built before any lane steps.
     if int(nthread) != nthread or nthread < 0:
         raise ValueError(f"nthread must be an integer >= 0, got {nthread!r}")
     if nthread == 0:
@@ -185,7 +182,7 @@ def simulate_batch_mujoco(
     return run_grouped(
         cases,
         lambda group: _simulate_group(
-            group, nthread=int(nthread), physics_dt=dt, integrator=integrator, bound=bound
+            group, nthread=int(nthread), physics_dt=physics_dt, integrator=integrator, bound=bound
         ),
         engine="mujoco-batch",
     )

@@ -128,19 +128,12 @@ def run_engine(cases: Sequence[Case], engine: str, options: dict) -> dict[str, N
 
 def check_options(engine: str, options: Mapping[str, Any]) -> None:
     """Refuse engine options the engine does not take, before any chunk is sent."""
-    from ..engines import ENGINES
+    from ..engines import check_options as engine_check
 
     if engine not in SWEEP_ENGINES:
         raise ValueError(f"unknown sweep engine {engine!r}; allowed: {', '.join(SWEEP_ENGINES)}")
     per_case = engine.endswith("-per-case")
-    e = ENGINES[engine.removesuffix("-per-case")]
-    allowed = e.options if per_case else e.batch_options
-    unknown = sorted(set(options) - set(allowed))
-    if unknown:
-        raise ValueError(
-            f"engine {engine!r} options {sorted(options)}: unknown {', '.join(unknown)}; "
-            f"allowed: {', '.join(allowed)}"
-        )
+    engine_check(engine.removesuffix("-per-case"), options, batch=not per_case)
 
 
 def check_cases(base: Case, grid: Grid, engine: str, options: Mapping[str, Any]) -> None:
