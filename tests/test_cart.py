@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import ClassVar
 
 import mujoco
 import numpy as np
 import pytest
+from own_models import PIDPosition
 
-from mjtraction import Case, Controller, PlantParams, TorqueController, simulate
+from mjtraction import Case, PlantParams, TorqueController, simulate
 from mjtraction.engines.cart import Cart
 from mjtraction.engines.cartmodel import SENSORS
 
@@ -73,27 +72,10 @@ def test_rest_pose_is_the_home_keyframe():
     assert np.max(np.abs(cart.data.qpos - z0)) < 1e-9
 
 
-@dataclass(frozen=True)
-class Integrating(Controller):
-    """u = Kp (x_r − x) − Kd v + Ki q, q the integral of the error: a law with a state."""
-
-    Kp: float = 1.0
-    Kd: float = 1.414
-    Ki: float = 0.2
-    u_max: float | None = None
-
-    name: ClassVar[str] = "integrating"
-    n_states: ClassVar[int] = 1
-
-    def update(self, t, x_r, x, v, v_s, q, dt):
-        e = x_r - x
-        return self.Kp * e - self.Kd * v + self.Ki * q[..., 0], (q[..., 0] + e * dt)[..., None]
-
-
 def test_save_and_restore_with_a_stateful_law_is_bit_identical():
     case = Case(
         friction=Case.from_specs(friction="lugre").friction,
-        controller=Integrating(),
+        controller=PIDPosition(Kd=1.414, Ki=0.2),  # a law with a state: its integral
         observer=Case.from_specs(observer="soft-coulomb:scale=0.8").observer,
         x_r=2.0,
         duration=2.0,
