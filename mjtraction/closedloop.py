@@ -30,6 +30,7 @@ k_eff = 1/(c dt) zeroes the slip in one step (deadbeat sticking).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -173,7 +174,7 @@ class ClosedLoop:
         set_(self, "dk", dk)
         set_(self, "traction", traction)
         set_(self, "advance", advance)
-        set_(self, "_sample", self._make_sample())
+        set_(self, "sample", self._make_sample())  # shadows the method: one call less
 
     @classmethod
     def of_cases(
@@ -255,9 +256,10 @@ class ClosedLoop:
 
         u [m/s²] is saturated; the observer's w [m/s] advances one sample period (its
         ``update``); v̂_s is NaN without an observer. The law sees v̂_s when there is an
-        observer, the true v_s when it uses slip, and 0 otherwise.
+        observer, the true v_s when it uses slip, and 0 otherwise. (Each instance's own
+        ``sample``, bound at construction, stands in front of this method.)
         """
-        return self._sample(t, x, v, v_s, q, w)
+        return self._make_sample()(t, x, v, v_s, q, w)
 
     def _make_sample(self):
         """sample() with everything that does not change bound (it runs every step).
@@ -274,6 +276,9 @@ class ClosedLoop:
         )
         memoryless = type(ctrl).update is Controller.update
         law, update = ctrl.law, ctrl.update
+        if ctrl.kernel() is not None and not self.lanes:
+            fn, params = ctrl.kernel()
+            law = functools.partial(fn, *params)
         if obs is None:
             uses_slip, nan = ctrl.uses_slip, math.nan
 

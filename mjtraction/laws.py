@@ -24,10 +24,12 @@ all four engines.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 
 from .params import check_finite, check_positive
@@ -38,7 +40,9 @@ __all__ = [
     "PDController",
     "SlipController",
     "TorqueController",
+    "pd_law",
     "saturate",
+    "slip_law",
 ]
 
 MAX_GAIN = 1e6  # |G1| [1/s²], |G2|, |G3| [1/s], |u| [m/s²]
@@ -51,6 +55,18 @@ def saturate(u: Any, u_max: Any) -> Any:
     if isinstance(u, float):
         return -u_max if u < -u_max else (u_max if u > u_max else u)
     return np.clip(u, -u_max, u_max)
+
+
+@register_jitable
+def pd_law(G1, G2, x_r, x, v, v_s):
+    """Eq. (18): u = G1 (x_r − x) − G2 v [m/s²]."""
+    return G1 * (x_r - x) - G2 * v
+
+
+@register_jitable
+def slip_law(G1, G2, G3, x_r, x, v, v_s):
+    """Eq. (22): u = G1 (x_r − x) − G2 v − G3 v_s [m/s²]."""
+    return G1 * (x_r - x) - G2 * v - G3 * v_s
 
 
 @dataclass(frozen=True)
@@ -66,6 +82,11 @@ class Controller:
     name: ClassVar[str] = ""
     uses_slip: ClassVar[bool] = False
     n_states: ClassVar[int] = 0
+    # Built-in memoryless laws: the law as one scalar function of (*params, x_r, x, v, v_s)
+    # that also broadcasts, and its parameters in order; ``law`` calls it, and the compiled
+    # MuJoCo loop (mjtraction.engines.compiled) compiles the same function.
+    law_kernel: ClassVar[Callable[..., Any] | None] = None
+    kernel_fields: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:
         if self.u_max is not None:
@@ -90,7 +111,23 @@ class Controller:
 
     def law(self, x_r: Any, x: Any, v: Any, v_s: Any) -> Any:
         """A memoryless law's drive u [m/s²] (before saturation)."""
-        raise NotImplementedError(f"{type(self).__name__} must implement law() or update()")
+        if self.law_kernel is None:
+            raise NotImplementedError(f"{type(self).__name__} must implement law() or update()")
+        return self.law_kernel(*self.params(), x_r, x, v, v_s)
+
+    def params(self) -> tuple:
+        """The law kernel's parameters (floats, or (N,) arrays in a lane model)."""
+        return tuple(getattr(self, f) for f in self.kernel_fields)
+
+    def kernel(self) -> tuple[Callable[..., Any], tuple] | None:
+        """(law_kernel, params) when the kernel alone defines this law (memoryless, law and
+        update not overridden), else None."""
+        cls = type(self)
+        if cls.law_kernel is None or cls.update is not Controller.update:
+            return None
+        if cls.law is not Controller.law:
+            return None
+        return cls.law_kernel, self.params()
 
     def update(
         self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
@@ -124,13 +161,12 @@ class PDController(Controller):
     u_max: float | None = None
 
     name: ClassVar[str] = "pd"
+    law_kernel: ClassVar = staticmethod(pd_law)
+    kernel_fields: ClassVar[tuple[str, ...]] = ("G1", "G2")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._finite("G1", "G2")
-
-    def law(self, x_r, x, v, v_s):
-        return self.G1 * (x_r - x) - self.G2 * v
 
 
 @dataclass(frozen=True)
@@ -148,13 +184,12 @@ class SlipController(Controller):
 
     name: ClassVar[str] = "slip"
     uses_slip: ClassVar[bool] = True
+    law_kernel: ClassVar = staticmethod(slip_law)
+    kernel_fields: ClassVar[tuple[str, ...]] = ("G1", "G2", "G3")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._finite("G1", "G2", "G3")
-
-    def law(self, x_r, x, v, v_s):
-        return self.G1 * (x_r - x) - self.G2 * v - self.G3 * v_s
 
 
 @dataclass(frozen=True)

@@ -25,12 +25,25 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 
 from .friction import FrictionModel, SoftCoulomb, stick_correction
 from .params import check_finite
 
-__all__ = ["Observer", "SlipObserver"]
+__all__ = ["Observer", "SlipObserver", "slip_estimate", "slip_rate"]
+
+
+@register_jitable
+def slip_estimate(K1, K2, x, v, w):
+    """Eq. (24): v̂_s = K1 x + K2 v + w [m/s]."""
+    return K1 * x + K2 * v + w
+
+
+@register_jitable
+def slip_rate(c, K1, K2, v, u, a_hat):
+    """Eq. (25): dw/dt = −(c + K2)·â − K1 v + u [m/s²]."""
+    return -(c + K2) * a_hat - K1 * v + u
 
 
 @dataclass(frozen=True)
@@ -58,6 +71,11 @@ class Observer:
         from Python; v_s_hat is this sample's estimate (the caller has it). Default:
         :meth:`update`; override to precompute what does not change."""
         return lambda x, v, w, u, v_s_hat: self.update(x, v, w, u, dt)
+
+    def kernel(self) -> Any:
+        """The scalar kernels that alone define this observer, for the compiled MuJoCo loop
+        (:mod:`mjtraction.engines.compiled`); None (the default) where there are none."""
+        return None
 
 
 @dataclass(frozen=True)
@@ -93,7 +111,7 @@ class SlipObserver(Observer):
 
         Plain arithmetic: floats in, a float out; arrays in, an array out.
         """
-        return self.K1 * x + self.K2 * v + w
+        return slip_estimate(self.K1, self.K2, x, v, w)
 
     def w0(self, x: ArrayLike, v: ArrayLike, v_s_hat: ArrayLike = 0.0) -> NDArray:
         """The state w that makes the initial estimate ``v_s_hat`` (default: no slip)."""
@@ -105,7 +123,7 @@ class SlipObserver(Observer):
         The one definition of eq. (25): :meth:`dw` (continuous time) and :meth:`update`
         (sampled) both call it.
         """
-        return -(self.c + self.K2) * a_hat - self.K1 * v + u
+        return slip_rate(self.c, self.K1, self.K2, v, u, a_hat)
 
     def dw(self, x: ArrayLike, v: ArrayLike, w: ArrayLike, u: ArrayLike) -> NDArray:
         """dw/dt [m/s²], eq. (25), in continuous time (â from the observer's own model)."""
@@ -132,9 +150,22 @@ class SlipObserver(Observer):
 
     def scalar_update(self, dt: float) -> Callable[[float, float, float, float, float], float]:
         """:meth:`update` on floats with the friction's scalar kernel, constants bound."""
-        force, dk, c, rate = self.friction.scalar_force(), self._dk(dt), self.c, self.rate
+        force, dk, c, K1, K2 = self.friction.scalar_force(), self._dk(dt), self.c, self.K1, self.K2
 
         def update(x: float, v: float, w: float, u: float, vh: float) -> float:
-            return w + dt * rate(v, u, force(vh, 0.0, v, u / c + dk * vh))
+            return w + dt * slip_rate(c, K1, K2, v, u, force(vh, 0.0, v, u / c + dk * vh))
 
         return update
+
+    def kernel(self) -> Any:
+        """(K1, K2, c, the friction's force kernel and parameters) when eqs. (24)-(25) and
+        the friction's kernel alone define this observer (no method overridden)."""
+        cls = type(self)
+        if any(
+            getattr(cls, m) is not getattr(SlipObserver, m)
+            for m in ("estimate", "rate", "update", "scalar_update")
+        ):
+            return None
+        if not self.friction._kernel_path():
+            return None
+        return self.K1, self.K2, self.c, self.friction.force_kernel.py, self.friction.params()

@@ -3,8 +3,10 @@
     PYTHONPATH=. python scripts/bench_mujoco.py [--duration 10] [--repeat 7]
 
 Prints per-step times (min and median of --repeat interleaved rounds), the closed-loop/bare
-ratio and the real-time factors, plus a breakdown (bare, + an empty Python passive callback,
-+ the friction callback, full loop) that shows where the time goes.
+ratios and the real-time factors, plus a breakdown (bare, + an empty Python passive callback,
++ the friction callback, the closed loop stepped from Python, the same loop compiled by
+numba: mjtraction.engines.compiled) that shows where the time goes, and whether the two
+closed loops' trajectories are bit-identical.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import statistics
 import time
 
 import mujoco
+import numpy as np
 
 from mjtraction import Case
 from mjtraction.engines import callback
@@ -48,7 +51,11 @@ def main() -> None:
         duration=args.duration,
         output_dt=args.dt,
     )
-    sim = Cart(case, contact="injected", physics_dt=args.dt)
+    sim = Cart(case, contact="injected", physics_dt=args.dt, compiled=False)
+    fast = Cart(case, contact="injected", physics_dt=args.dt, compiled=True)
+    t0 = time.perf_counter()
+    compiled_run = fast.run()  # compiles once
+    t_compile = time.perf_counter() - t0
     m, d = sim.model, sim.data
     n = case.n_samples
 
@@ -80,15 +87,21 @@ def main() -> None:
         sim.reset()
         sim.run()
 
+    def closed_loop_compiled() -> None:
+        fast.reset()
+        fast.run()
+
     names = [
         "bare mj_step loop",
         "+ empty Python passive callback",
         "+ injected LuGre friction callback",
         "closed loop (friction + control + observer + logging)",
+        "the same closed loop, compiled (compiled=True)",
     ]
-    times = interleaved([bare, empty_callback, friction_callback, closed_loop], args.repeat)
+    fns = [bare, empty_callback, friction_callback, closed_loop, closed_loop_compiled]
+    times = interleaved(fns, args.repeat)
     rows = list(zip(names, times, strict=True))
-    (b_min, b_med), (l_min, l_med) = rows[0][1], rows[-1][1]
+    (b_min, b_med), (l_min, l_med), (c_min, c_med) = rows[0][1], rows[-2][1], rows[-1][1]
     print(
         f"model: models/scene.xml, injected LuGre, slip law + observer; {n} steps of {args.dt:g} s;"
         f" min / median of {args.repeat} interleaved rounds"
@@ -99,6 +112,17 @@ def main() -> None:
             f"x{t_min / b_min:4.2f}  real-time factor {case.duration / t_min:7.1f}"
         )
     print(f"closed loop / bare = {l_min / b_min:.2f} (min), {l_med / b_med:.2f} (median)")
+    print(
+        f"compiled closed loop / bare = {c_min / b_min:.2f} (min), {c_med / b_med:.2f} (median);"
+        f" first run incl. compiling {t_compile:.2f} s"
+    )
+    sim.reset()
+    py_run = sim.run()
+    same = all(
+        np.array_equal(getattr(py_run, f), getattr(compiled_run, f))
+        for f in ("x", "v", "v_s", "u", "f", "v_s_hat")
+    )
+    print(f"compiled and Python trajectories bit-identical: {same}")
 
 
 if __name__ == "__main__":

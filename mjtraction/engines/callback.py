@@ -28,7 +28,7 @@ from typing import Any
 
 import mujoco
 
-__all__ = ["exclusive", "register", "shared", "unregister"]
+__all__ = ["exclusive", "foreign", "register", "shared", "silenced", "unregister"]
 
 _cond = threading.Condition(threading.Lock())
 _readers = 0  # threads inside shared()
@@ -78,6 +78,34 @@ def unregister(key: int) -> None:
     """Forget the cart whose MjData had id ``key``."""
     with _cond:
         _registry.pop(key, None)
+
+
+def _nothing() -> None:
+    pass
+
+
+@contextlib.contextmanager
+def silenced(data: Any) -> Iterator[None]:
+    """The dispatcher does nothing for ``data`` in the block (its forces come another way:
+    the compiled loop's qfrc_applied), even if another thread's cart installs it meanwhile."""
+    key = id(data)
+    with _cond:
+        passive = _registry.get(key)
+        if passive is not None:
+            _registry[key] = _nothing
+    try:
+        yield
+    finally:
+        with _cond:
+            if passive is not None and key in _registry:
+                _registry[key] = passive
+
+
+def foreign() -> bool:
+    """True when a passive callback other than mjtraction's is installed (it would act on
+    every data, a cart's too, unless the dispatcher stands in front of it)."""
+    current = mujoco.get_mjcb_passive()
+    return current is not None and current is not _dispatch
 
 
 @contextlib.contextmanager

@@ -47,13 +47,14 @@ from ..closedloop import RUNAWAY, ClosedLoop
 from ..errors import Diverged, SimulationError
 from ..params import PhysicalParams, check_positive
 from . import callback
+from . import compiled as _compiled
 from .cartmodel import CONTACTS, SENSORS, NativeContact, build_model, physical_params
 
 __all__ = ["Cart", "simulate_mujoco"]
 
 SETTLE_TIME = 0.3  # [s] the cart sinks into its soft contacts before t = 0
-WARNINGS_EVERY = 64  # physics steps between checks of MuJoCo's warning counters
-OPTIONS = ("contact", "physics_dt", "physical", "integrator", "native", "control_dt")
+WARNINGS_EVERY = _compiled.CHUNK  # physics steps between checks of MuJoCo's warning counters
+OPTIONS = ("contact", "physics_dt", "physical", "integrator", "native", "control_dt", "compiled")
 
 _BAD_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
@@ -92,6 +93,10 @@ class Cart:
         explicit in every integrator, google-deepmind/mujoco #2433; under RK4 the friction
         state is frozen over the four stages and the logged f is the last stage's)
     native: contact settings for 'native' (default :class:`NativeContact`)
+    compiled: how :meth:`run` steps the closed loop: True compiles it
+        (:mod:`mjtraction.engines.compiled`, a ValueError says why where it cannot), False
+        steps it from Python, None (default) compiles once this structure has run
+        ``compiled.AUTO_STEPS`` physics steps in the process. The results are bit-identical.
     """
 
     def __init__(
@@ -103,6 +108,7 @@ class Cart:
         physical: PhysicalParams | None = None,
         integrator: str = "Euler",
         native: NativeContact | None = None,
+        compiled: bool | None = None,
     ) -> None:
         if not isinstance(case, Case):
             raise TypeError(f"case must be a Case, got {type(case).__name__}")
@@ -139,7 +145,8 @@ class Cart:
             else (-math.inf, math.inf)
         )
         # The masses MuJoCo integrates with, read back from its mass matrix.
-        mujoco.mj_forward(m, self.data)  # not registered yet: no traction
+        with callback.exclusive():  # no passive callback at all, a foreign one included
+            mujoco.mj_forward(m, self.data)
         full = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, self.data, full)
         self.mass = float(full[self._iv, self._iv])  # m [kg]
@@ -158,6 +165,13 @@ class Cart:
                 "take a smaller physics_dt"
             )
         self.loop = ClosedLoop.of_cases([case], c=self.c, physics_dt=dt, lanes=False)
+        if compiled not in (None, True, False):
+            raise ValueError(f"compiled must be True, False or None, got {compiled!r}")
+        why = _compiled.why_not(self)
+        if compiled and why is not None:
+            raise ValueError(f"compiled=True, but this cart's loop cannot be compiled: {why}")
+        self._compiled = False if why is not None else compiled
+        self._compiled_key = None if why is not None else _compiled.key(self)
         self._s = _LoopState()
         self._busy = threading.Lock()
         self._injected = contact == "injected"
@@ -172,8 +186,9 @@ class Cart:
         """Let the cart sink into its soft contacts (no torque, no traction): the keyframe."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        for _ in range(max(1, round(SETTLE_TIME / m.opt.timestep))):
-            mujoco.mj_step(m, d)  # not registered yet: the dispatcher skips this data
+        with callback.exclusive():  # no passive callback at all, a foreign one included
+            for _ in range(max(1, round(SETTLE_TIME / m.opt.timestep))):
+                mujoco.mj_step(m, d)
         home = d.qpos.copy()
         home[self._ix] = 0.0
         home[self._iq_axle] = 0.0
@@ -193,9 +208,10 @@ class Cart:
         initial states (the observer believes there is no slip). Returns the observations."""
         m, d = self.model, self.data
         mujoco.mj_resetDataKeyframe(m, d, self._key)
-        mujoco.mj_forward(m, d)
         loop = self.loop
         _assign(self._s, _LoopState(z=loop.z0(), q=loop.q0(), w=loop.w0(), calls=self._s.calls))
+        with callback.shared():  # a foreign callback must not see this data
+            mujoco.mj_forward(m, d)
         return self.observe()
 
     def get_state(self) -> tuple[np.ndarray, _LoopState]:
@@ -212,7 +228,8 @@ class Cart:
         calls = self._s.calls
         _assign(self._s, _copy(s))
         self._s.calls = calls
-        mujoco.mj_forward(self.model, self.data)
+        with callback.shared():
+            mujoco.mj_forward(self.model, self.data)
 
     @property
     def time(self) -> float:
@@ -315,10 +332,7 @@ class Cart:
                     v_s = r * qvel[iw] - v
                     if torque is None:
                         if not (abs(x) < RUNAWAY and abs(v) < RUNAWAY and abs(v_s) < RUNAWAY):
-                            self._diverged(
-                                k,
-                                f"state ran away or is not finite (x={x:g}, v={v:g}, v_s={v_s:g})",
-                            )
+                            self._runaway(k)
                         if phase == 0:
                             u, q, w, vh = sample(k * dt, x, v, v_s, q, w)
                             req = tq * u
@@ -363,17 +377,21 @@ class Cart:
         """
         case, s = self.case, self._s
         n = case.n_samples
+        steps = (n - 1) * self.output_every + 1
         s.phase = 0
         k0 = s.k
         s.k = 0  # output samples are every output_every steps from this run's start
-        log: tuple[list[float], ...] = ([], [], [], [], [], [])
         try:
-            with self._using():
-                self._steps((n - 1) * self.output_every + 1, None, log)
-                self._check_warnings(self._warn, s.k)
+            if self._use_compiled(steps):
+                cols = self._run_compiled(steps, n)
+            else:
+                log: tuple[list[float], ...] = ([], [], [], [], [], [])
+                with self._using():
+                    self._steps(steps, None, log)
+                    self._check_warnings(self._warn, s.k)
+                cols = np.array(log)
         finally:
             s.k += k0
-        cols = np.array(log)
         if not np.all(np.isfinite(cols[:5])):
             self._diverged(s.k, "the trajectory has NaN or inf")
         return Trajectory(
@@ -387,6 +405,33 @@ class Cart:
             case=case,
             engine=f"mujoco-{self.contact}",
         )
+
+    def _use_compiled(self, steps: int) -> bool:
+        """Whether this run steps the compiled loop (see the ``compiled`` option)."""
+        if self._compiled is False or callback.foreign():
+            return False
+        key = self._compiled_key
+        return bool(
+            self._compiled
+            or _compiled.is_built(key)
+            or _compiled.tally(key, steps) >= _compiled.AUTO_STEPS
+        )
+
+    def _run_compiled(self, steps: int, n: int) -> np.ndarray:
+        """``steps`` closed-loop physics steps in the compiled loop; the log (6, n)."""
+        if not self._busy.acquire(blocking=False):
+            raise RuntimeError("this Cart is being stepped from another thread; use one Cart each")
+        try:
+            return _compiled.run(self, steps, n)
+        finally:
+            self._busy.release()
+
+    def _runaway(self, k: int) -> None:
+        """Raise Diverged if the state is beyond RUNAWAY or not finite (at step k)."""
+        x, v = self.data.qpos[self._ix], self.data.qvel[self._iv]
+        v_s = self.r * self.data.qvel[self._iw] - v
+        if not (abs(x) < RUNAWAY and abs(v) < RUNAWAY and abs(v_s) < RUNAWAY):
+            self._diverged(k, f"state ran away or is not finite (x={x:g}, v={v:g}, v_s={v_s:g})")
 
     def _check_warnings(self, warn: list, k: int) -> None:
         bad = [
