@@ -16,9 +16,10 @@ from .friction import (
     ResetIntegrator,
     SoftCoulomb,
 )
-from .laws import Controller, PDController, SlipController, TorqueController
+from .laws import BrakeController, Controller, PDController, SlipController, TorqueController
 from .observer import SlipObserver
 from .params import PhysicalParams, PlantParams
+from .road import Road
 
 __version__ = "0.2.0"
 
@@ -26,6 +27,7 @@ __all__ = [
     "ENGINES",
     "Adhesion",
     "BatchResult",
+    "BrakeController",
     "Case",
     "ClosedLoop",
     "Controller",
@@ -39,6 +41,7 @@ __all__ = [
     "PhysicalParams",
     "PlantParams",
     "ResetIntegrator",
+    "Road",
     "SimulationError",
     "SlipController",
     "SlipObserver",

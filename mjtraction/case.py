@@ -23,7 +23,8 @@ from .friction import Coulomb, FrictionModel
 from .laws import Controller, PDController
 from .observer import Observer, SlipObserver
 from .params import PlantParams, check_finite, check_positive
-from .specstrings import make_controller, make_friction, make_observer
+from .road import Road
+from .specstrings import make_controller, make_friction, make_observer, make_road
 
 __all__ = ["Case", "Trajectory", "whole_multiple"]
 
@@ -31,6 +32,7 @@ MAX_SAMPLES = 10_000_000
 MAX_STEP = 1e6  # [m] the largest step command: beyond it the physics is not a cart's
 MIN_STEP = 1e-9  # [m] the smallest nonzero step (below it the solvers work in subnormals)
 MAX_DURATION = 1e6  # [s]
+MAX_SPEED = 1e3  # [m/s] an initial speed beyond any road vehicle's
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,8 @@ class Case:
         the analytic solver steps adaptively, MuJoCo's physics step is ``physics_dt``)
     control_dt: the law's sample period [s] with zero-order hold; None (default): the law
         acts in continuous time (analytic engines) or every physics step (MuJoCo)
+    road: the road (friction profile, grade, resistance; default the paper's: uniform, flat)
+    v0: initial speed [m/s], wheels rolling with it (no slip); default 0 (at rest)
     """
 
     plant: PlantParams = field(default_factory=PlantParams)
@@ -58,6 +62,8 @@ class Case:
     duration: float = 30.0
     output_dt: float = 0.01
     control_dt: float | None = None
+    road: Road = field(default_factory=Road)
+    v0: float = 0.0
 
     def __post_init__(self) -> None:
         if self.friction is None and isinstance(self.plant, PlantParams):
@@ -66,6 +72,7 @@ class Case:
             ("plant", PlantParams),
             ("friction", FrictionModel),
             ("controller", Controller),
+            ("road", Road),
         ):
             if not isinstance(getattr(self, name), typ):
                 raise ValueError(f"{name} must be a {typ.__name__}, got {getattr(self, name)!r}")
@@ -76,6 +83,11 @@ class Case:
             raise ValueError(
                 f"x_r (step command) must be 0 or {MIN_STEP:g} to {MAX_STEP:g} m in size, "
                 f"got {self.x_r:g}"
+            )
+        object.__setattr__(self, "v0", check_finite("v0 (initial speed)", self.v0))
+        if abs(self.v0) > MAX_SPEED:
+            raise ValueError(
+                f"v0 (initial speed) must be within ±{MAX_SPEED:g} m/s, got {self.v0:g}"
             )
         object.__setattr__(self, "duration", check_positive("duration", self.duration))
         if self.duration > MAX_DURATION:
@@ -122,10 +134,17 @@ class Case:
         duration: float = 30.0,
         output_dt: float = 0.01,
         control_dt: float | None = None,
+        road: str | Road = "uniform",
+        grade: float = 0.0,
+        rolling: float = 0.0,
+        drag: float = 0.0,
+        v0: float = 0.0,
         dt: float | None = None,
     ) -> Case:
         """A case from the CLI's SPEC strings (see :mod:`mjtraction.specstrings`).
 
+        road: a road SPEC (uniform, patch:..., step:..., table:file=...) or a Road; grade
+        [%], rolling (C_rr) [-] and drag [1/m] are set on it (see :class:`~.road.Road`).
         dt: deprecated alias of output_dt.
         """
         if dt is not None:
@@ -141,6 +160,8 @@ class Case:
             duration=duration,
             output_dt=output_dt,
             control_dt=control_dt,
+            road=make_road(road, grade=grade, rolling=rolling, drag=drag),
+            v0=v0,
         )
 
     def replace(self, **changes: Any) -> Case:

@@ -42,8 +42,10 @@ from numpy.typing import NDArray
 from .friction import FrictionModel, stick_correction
 from .laws import Controller, saturate
 from .observer import Observer
+from .road import Road
 
 __all__ = [
+    "BRAKE_RATE",
     "RUNAWAY",
     "ClosedLoop",
     "saturate",
@@ -53,6 +55,11 @@ __all__ = [
 
 RUNAWAY = 1e8
 """|x| [m], |v|, |v_s| [m/s] (or any state) beyond this: the closed loop diverged."""
+
+BRAKE_RATE = 1000.0
+"""k_b [1/s] of the regularised dry-friction brake b = clip(k_b·rω, −B, B): a locked wheel
+creeps at rω = (what holding needs)/k_b, about 1 mm/s at 1 g (fixed-step engines use
+min(k_b, 1/dt), the fastest stable discrete decay, as for the tyre's stick term)."""
 
 
 # --------------------------------------------------------------------------- lanes
@@ -80,6 +87,7 @@ def structure_key(case: Any) -> tuple:
         case.duration,
         case.output_dt,
         case.control_dt,
+        case.road,
     )
 
 
@@ -124,6 +132,8 @@ class ClosedLoop:
     physics_dt: a fixed-step engine's time step [s] (stick correction, and the sample
         period when control_dt is None); None for the analytic engines
     lanes: True when the models are lane models and the signals (N,) arrays
+    road: the road (:class:`~mjtraction.road.Road`; None: the paper's, uniform and flat)
+    v0: initial speed [m/s], wheels rolling (float or (N,))
 
     The pieces every engine calls, bound at construction (they run every step):
 
@@ -142,6 +152,8 @@ class ClosedLoop:
     control_dt: float | None = None
     physics_dt: float | None = None
     lanes: bool = False
+    road: Road | None = None
+    v0: Any = 0.0
 
     def __post_init__(self) -> None:
         if self.controller.sampled and self.control_dt is None:
@@ -171,6 +183,23 @@ class ClosedLoop:
 
         advance = None if self.physics_dt is None else adv
         set_ = object.__setattr__
+        road = self.road if self.road is not None else Road()
+        braking = self.controller.actuator == "brake"
+        set_(self, "road", road)
+        set_(self, "braking", braking)
+        set_(self, "extended", braking or not road.trivial)
+        rate = BRAKE_RATE if self.physics_dt is None else min(BRAKE_RATE, 1.0 / self.physics_dt)
+        set_(self, "brake_rate", rate)
+        if not self.lanes:
+            fs = fr.scalar_scaled_force()
+            if np.ndim(dk) == 0 and dk == 0.0:
+                scaled = fs
+            else:
+
+                def scaled(s, v_s, z, v, hold):
+                    return fs(s, v_s, z, v, hold + dk * v_s)
+
+            set_(self, "scaled_traction", scaled)
         set_(self, "dk", dk)
         set_(self, "traction", traction)
         set_(self, "advance", advance)
@@ -205,6 +234,8 @@ class ClosedLoop:
                 k.control_dt,
                 physics_dt,
                 lanes=False,
+                road=k.road,
+                v0=float(k.v0),
             )
         obs = [k.observer for k in cases]
         return cls(
@@ -216,6 +247,8 @@ class ClosedLoop:
             cases[0].control_dt,
             physics_dt,
             lanes=True,
+            road=cases[0].road,
+            v0=_scalar_or_array(np.array([k.v0 for k in cases], dtype=float)),
         )
 
     # -- sizes and initial states -----------------------------------------------------
@@ -243,10 +276,13 @@ class ClosedLoop:
         """The law's initial state ((n_states,) or (n, n_states))."""
         return self.controller.initial_state(() if n is None else (n,))
 
-    def w0(self, x: Any = 0.0, v: Any = 0.0) -> Any:
-        """The observer state that believes there is no slip (NaN without an observer)."""
+    def w0(self, x: Any = 0.0, v: Any = None) -> Any:
+        """The observer state that believes there is no slip (NaN without an observer), at
+        position x [m] and speed v [m/s] (default: the initial speed v0, shaped like x)."""
         if self.observer is None:
             return math.nan
+        if v is None:
+            v = self.v0 + np.zeros(np.shape(x)) if np.ndim(x) else self.v0
         w = self.observer.w0(x, v)
         return float(w) if np.ndim(w) == 0 else w
 
@@ -320,6 +356,7 @@ class ClosedLoop:
     def y0(self, n: int = 1) -> NDArray:
         """Analytic state at rest, (n, n_y): unloaded friction, the observer seeing no slip."""
         y = np.zeros((n, self.n_y))
+        y[:, 1] = self.v0
         if self.n_z:
             y[:, 3 : 3 + self.n_z] = self.friction.z0((n,))
         if self.n_y > 3 + self.n_z:
@@ -342,19 +379,45 @@ class ClosedLoop:
         """dy/dt at states y (N, n_y); u: the held drive (sampled), None: continuous."""
         if u is None:
             u, _ = self.drive(t, y)
-        v, vs = y[:, 1], y[:, 2]
-        hold = u / self.c
-        z = y[:, 3 : 3 + self.n_z] if self.n_z else None
-        a = self.friction.force(vs, z, v=v, hold=hold)  # continuous time: no stick correction
+        v = y[:, 1]
+        a, e, hold = self.forces(y, u)
         dy = np.empty_like(y)
         dy[:, 0] = v
-        dy[:, 1] = a
+        dy[:, 1] = a if e is None else a - e
         dy[:, 2] = self.c * (hold - a)
         if self.n_z:
-            dy[:, 3 : 3 + self.n_z] = self.friction.dz(vs, z)
+            dy[:, 3 : 3 + self.n_z] = self.friction.dz(y[:, 2], y[:, 3 : 3 + self.n_z])
         if self.n_y > 3 + self.n_z:
             dy[:, -1] = self.observer.dw(y[:, 0], v, y[:, -1], u)
         return dy
+
+    def forces(self, y: NDArray, u: Any) -> tuple[Any, Any, Any]:
+        """(a, e, hold) at states y (N, n_y) under the held command u [m/s²]: the traction,
+        the road's resistance e (None on the paper's road: v̇ = a exactly as before) and
+        hold = (u − b + e)/c (the traction that keeps v_s constant; u/c on the paper's road
+        without a brake). Continuous time: no stick correction. See mjtraction.road."""
+        x, v, vs = y[:, 0], y[:, 1], y[:, 2]
+        z = y[:, 3 : 3 + self.n_z] if self.n_z else None
+        if not self.extended:
+            hold = u / self.c
+            return self.friction.force(vs, z, v=v, hold=hold), None, hold
+        drive, b = self.actuation(u, v + vs)
+        road = self.road
+        e = road.resistance(v) if road.resists else 0.0 * v
+        hold = (drive - b + e) / self.c
+        fr = self.friction
+        if not (road.uniform and road.flat):
+            fr = fr.scaled(road.level_scale(x))
+        return fr.force(vs, z, v=v, hold=hold), e, hold
+
+    def actuation(self, u: Any, w_r: Any) -> tuple[Any, Any]:
+        """(drive, b) [m/s²] from the command u: the drive, or (a brake's controller) 0 and
+        the brake's torque b = clip(k_b·rω, −B, B) [as u = rτ/J], B = max(u, 0) its
+        capacity, w_r = rω [m/s] (a regularised dry-friction brake: :data:`BRAKE_RATE`)."""
+        if not self.braking:
+            return u, 0.0 * u
+        cap = np.maximum(u, 0.0)
+        return 0.0 * u, np.clip(self.brake_rate * w_r, -cap, cap)
 
     def stiff_columns(self) -> list[int]:
         """States whose own rates can be stiff: v_s, the friction state, the observer's w."""

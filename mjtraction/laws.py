@@ -36,6 +36,7 @@ from .params import check_finite, check_positive
 
 __all__ = [
     "CONTROLLERS",
+    "BrakeController",
     "Controller",
     "PDController",
     "SlipController",
@@ -82,6 +83,9 @@ class Controller:
     name: ClassVar[str] = ""
     uses_slip: ClassVar[bool] = False
     n_states: ClassVar[int] = 0
+    # What the output commands: 'drive' (u = r τ/J on the motor) or 'brake' (the capacity
+    # B >= 0 [m/s², same units] of a dry-friction brake on the wheel: mjtraction.road).
+    actuator: ClassVar[str] = "drive"
     # Built-in memoryless laws: the law as one scalar function of (*params, x_r, x, v, v_s)
     # that also broadcasts, and its parameters in order; ``law`` calls it, and the compiled
     # MuJoCo loop (mjtraction.engines.compiled) compiles the same function.
@@ -226,6 +230,33 @@ class TorqueController(Controller):
         return (float(u) if np.ndim(u) == 0 else u) + 0.0 * x, q
 
 
+@dataclass(frozen=True)
+class BrakeController(Controller):
+    """An open-loop brake: capacity B = ``u`` [m/s², as u = r τ_b / J] of a dry-friction
+    brake on the wheel, applied from t = 0 (the drive is off).
+
+    The brake opposes the wheel's rotation with up to B and holds it locked at ω = 0 while
+    holding needs less (a dry-friction brake: MuJoCo's joint ``frictionloss`` on native
+    contact, a stiff regularised one elsewhere, see :mod:`mjtraction.closedloop`). Closed-
+    loop brakes (ABS) are controllers with ``actuator = "brake"`` too.
+    """
+
+    u: float = 1.0
+    u_max: float | None = None
+
+    name: ClassVar[str] = "brake"
+    actuator: ClassVar[str] = "brake"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._finite("u")
+        if self.u < 0:
+            raise ValueError(f"brake.u (the brake's capacity) must be >= 0, got {self.u:g}")
+
+    def law(self, x_r, x, v, v_s):
+        return self.u + 0.0 * x
+
+
 CONTROLLERS: dict[str, type[Controller]] = {
-    c.name: c for c in (PDController, SlipController, TorqueController)
+    c.name: c for c in (PDController, SlipController, TorqueController, BrakeController)
 }

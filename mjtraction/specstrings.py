@@ -3,7 +3,10 @@
 Friction names are those of :data:`mjtraction.friction.FRICTION_MODELS`; every friction SPEC
 also takes ``scale``, which multiplies the plant's g·μmax to give the model's level.
 Controller names are ``pd`` (G1, G2) and ``slip`` (G1, G2, G3). An observer SPEC is a
-friction SPEC plus the gains K1 and K2.
+friction SPEC plus the gains K1 and K2. A road SPEC is ``uniform``,
+``patch:start=X0,length=L,scale=S``, ``step:at=X0,scale=S`` or ``table:file=road.csv``
+(columns x [m], scale [-]; see :class:`mjtraction.road.Road`). The controller ``brake:u=U``
+is an open-loop dry-friction brake of capacity U [m/s²].
 """
 
 from __future__ import annotations
@@ -15,8 +18,16 @@ from .friction import FRICTION_MODELS, FrictionModel
 from .laws import CONTROLLERS, Controller
 from .observer import SlipObserver
 from .params import PlantParams
+from .road import KINDS, Road
 
-__all__ = ["SpecError", "make_controller", "make_friction", "make_observer", "parse_spec"]
+__all__ = [
+    "SpecError",
+    "make_controller",
+    "make_friction",
+    "make_observer",
+    "make_road",
+    "parse_spec",
+]
 
 
 class SpecError(ValueError):
@@ -106,3 +117,41 @@ def make_observer(spec: str | SlipObserver | None, plant: PlantParams) -> SlipOb
         return SlipObserver(friction=friction, c=plant.c, **gains)
     except ValueError as e:
         raise SpecError(f"observer: {e}") from None
+
+
+_ROAD_KEYS = {"uniform": (), "patch": ("start", "length", "scale"), "step": ("at", "scale")}
+
+
+def make_road(spec: str | Road, **extra: float) -> Road:
+    """A road from a SPEC (see the module doc); ``extra`` (grade, rolling, drag) are set on
+    it. A Road passes through, with ``extra`` applied where given non-zero."""
+    if isinstance(spec, Road):
+        changes = {k: v for k, v in extra.items() if v}
+        return dataclasses.replace(spec, **changes) if changes else spec
+    if not isinstance(spec, str) or not spec.strip():
+        raise SpecError("road must be a non-empty string like 'uniform' or 'patch:start=10'")
+    name, _, rest = spec.strip().partition(":")
+    name = name.strip()
+    if name not in KINDS:
+        raise SpecError(f"unknown road '{name}'; allowed: {', '.join(KINDS)}")
+    try:
+        if name == "table":
+            key, eq, path = rest.partition("=")
+            if key.strip() != "file" or not eq or not path.strip():
+                raise SpecError(f"road {spec!r}: a table road is 'table:file=PATH.csv'")
+            return Road.from_csv(path.strip(), **extra)
+        _, keys = parse_spec(spec, "road")
+        allowed = _ROAD_KEYS[name]
+        unknown = sorted(set(keys) - set(allowed))
+        if unknown:
+            raise SpecError(
+                f"unknown key(s) {', '.join(unknown)} for road {name}; allowed: "
+                f"{', '.join(allowed) or '(none)'}"
+            )
+        if "at" in keys:
+            keys["start"] = keys.pop("at")
+        return Road(kind=name, **keys, **extra)
+    except SpecError:
+        raise
+    except ValueError as e:
+        raise SpecError(f"road {name}: {e}") from None

@@ -153,9 +153,7 @@ def simulate_analytic(
         u = np.asarray(u, dtype=float)
     else:
         y, u, vh = _sampled(loop, case, t, y0, opts)
-    hold = u / loop.c
-    z = y[3 : 3 + loop.n_z].T if loop.n_z else None
-    f = loop.friction.force(y[2], z, v=y[1], hold=hold)
+    f = loop.forces(y.T, np.broadcast_to(u, y.shape[1:]))[0]
     return Trajectory(
         t=t,
         x=y[0],
@@ -182,7 +180,7 @@ def _sampled(
     y = np.empty((loop.n_y, n))
     u_out = np.empty(n)
     vh_out = np.full(n, np.nan)
-    q, w = loop.q0(1), loop.w0(np.zeros(1), np.zeros(1))
+    q, w = loop.q0(1), loop.w0(np.zeros(1))
     yk, i = y0, 0
 
     def record(j: int, state: NDArray, u: float, vh: Any) -> None:

@@ -129,7 +129,7 @@ def _simulate_group(cases: Sequence[Case], max_step: float, bound: float) -> dic
     runaway = np.full(n_lanes, np.nan)
     alive = np.ones(n_lanes, dtype=bool)
     y = loop.y0(n_lanes)
-    q, w = loop.q0(n_lanes), loop.w0(np.zeros(n_lanes), np.zeros(n_lanes))
+    q, w = loop.q0(n_lanes), loop.w0(np.zeros(n_lanes))
     u = vh = None
 
     def record(i: int) -> None:
@@ -137,8 +137,7 @@ def _simulate_group(cases: Sequence[Case], max_step: float, bound: float) -> dic
             uu, vv = loop.drive(t[i], y)
         else:
             uu, vv = u, vh
-        z = y[:, 3 : 3 + loop.n_z] if loop.n_z else None
-        f = loop.friction.force(y[:, 2], z, v=y[:, 1], hold=uu / loop.c)
+        f = loop.forces(y, uu)[0]
         for k, val in (
             ("x", y[:, 0]),
             ("v", y[:, 1]),

@@ -96,7 +96,7 @@ def _simulate_group(
         loop = ClosedLoop.of_cases(cases, c=c_lane, physics_dt=physics_dt)
         z = loop.z0(n) if loop.n_z else None
         q = loop.q0(n)
-        w = loop.w0(np.zeros(n), np.zeros(n))
+        w = loop.w0(np.zeros(n))
         t = case0.t
         n_t = len(t)
         out = {k: np.full((n, n_t), np.nan) for k in SIGNALS}

@@ -68,6 +68,15 @@ class FrictionModel:
         """The same model at another level (e.g. an observer's under- or over-estimate)."""
         return dataclasses.replace(self, level=level)
 
+    def scaled(self, scale: Any) -> FrictionModel:
+        """The same model with its level × ``scale`` (a float or an (N,) array: a road's
+        friction profile), built without validation (the factor is checked by the road)."""
+        out = object.__new__(type(self))
+        for f in dataclasses.fields(self):
+            object.__setattr__(out, f.name, getattr(self, f.name))
+        object.__setattr__(out, "level", self.level * scale)
+        return out
+
     def params(self) -> tuple:
         """The kernel parameters (floats, or (N,) arrays in a lane model)."""
         return tuple(getattr(self, f) for f in self.kernel_fields)
@@ -172,6 +181,23 @@ class FrictionModel:
             return float(model.force(v_s, zz, v=v, hold=hold))
 
         return force
+
+    def scalar_scaled_force(self) -> Callable[..., float]:
+        """force(scale, v_s, z, v, hold) -> a on floats, the level × scale (a road)."""
+        if self._kernel_path() and self.kernel_fields[0] == "level":
+            py, level, rest = self.force_kernel.py, self.level, self.params()[1:]
+
+            def force(s: float, v_s: float, z: Any, v: float, hold: float) -> float:
+                return py(level * s, *rest, v_s, z, v, hold)
+
+            return force
+        model = self
+
+        def force_any(s: float, v_s: float, z: Any, v: float, hold: float) -> float:
+            zz = np.reshape(z, (model.n_states,)) if model.n_states else None
+            return float(model.scaled(s).force(v_s, zz, v=v, hold=hold))
+
+        return force_any
 
     def scalar_advance(self) -> ScalarAdvance | None:
         """advance(v_s, z, dt) -> z on floats (None for a static model)."""

@@ -1,0 +1,223 @@
+"""The road under the cart: friction that changes along it, a grade, and what resists motion.
+
+The paper's road is flat and uniform and nothing but the tyre acts on the cart. A
+:class:`Road` adds, each off by default:
+
+- a **friction profile** s(x) [-] that multiplies the friction model's level at the wheel's
+  contact point x (the cart's position on the paper cart): ``uniform`` (s = 1), ``patch``
+  (s = ``scale`` on [start, start + length), an ice patch), ``step`` (s = ``scale`` from
+  ``start`` on, a μ jump), ``table`` (s linear between (x, s) rows of a CSV file, held
+  constant beyond its ends);
+- a **grade** θ = atan(grade/100), positive uphill in +x: gravity's component g sin θ acts
+  along the road and the normal force is m g cos θ, so the friction level is × cos θ;
+- **rolling resistance** C_rr m g cos θ opposing the motion (its sign smoothed as
+  tanh(v / v_roll): a rolling wheel's resistance has no stiction worth modelling) and
+  **aerodynamic drag** ½ ρ C_d A v|v| = m·drag·v|v|.
+
+Derivation of the reduced model with them (docs/roads.md has it with the brake). Per unit
+mass, with e(v) = g sin θ + C_rr g cos θ tanh(v/v_roll) + drag·v|v| acting on the body and
+a brake b [m/s², like u = rτ/J] on the wheel:
+
+    v̇ = a − e,    r ω̇ = u − b − (c − 1) a     (J ω̇ = τ − τ_b − r m a, (c − 1) = m r²/J)
+    v̇_s = r ω̇ − v̇ = u − b + e − c a = c (hold − a),    hold = (u − b + e) / c,
+
+so the paper's hold = u/c (the traction that keeps v_s constant) becomes (u − b + e)/c, and a
+stick-slip model resolves sticking on a grade or under a brake with no change of its own.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .params import check_finite, check_positive
+
+__all__ = ["KINDS", "MAX_GRADE", "Road"]
+
+KINDS = ("uniform", "patch", "step", "table")
+MAX_GRADE = 100.0  # [%] 45°: steeper is a wall, not a road
+MAX_SCALE = 100.0  # a friction profile's largest factor [-]
+MAX_TABLE_ROWS = 1_000_000
+
+
+@dataclass(frozen=True)
+class Road:
+    """The road and what resists motion on it (see the module doc); default: the paper's.
+
+    kind: 'uniform', 'patch', 'step' or 'table' (the friction profile s(x))
+    start: where the patch or step begins [m]
+    length: the patch's length [m] (patch only)
+    scale: the friction level's factor on the patch / after the step [-], in (0, 100]
+    table: ((x [m], ...), (s [-], ...)) for 'table' (see :meth:`from_csv`)
+    grade: slope [%], positive uphill in +x, within ±100
+    rolling: rolling-resistance coefficient C_rr [-], >= 0
+    drag: aerodynamic drag per unit mass ρ C_d A / (2 m) [1/m], >= 0
+    g: gravitational acceleration [m/s²] (grade and rolling resistance)
+    v_roll: the speed over which rolling resistance changes sign, tanh(v / v_roll) [m/s]
+    """
+
+    kind: str = "uniform"
+    start: float = 0.0
+    length: float = math.inf
+    scale: float = 1.0
+    table: tuple[tuple[float, ...], tuple[float, ...]] = field(default=((), ()))
+    grade: float = 0.0
+    rolling: float = 0.0
+    drag: float = 0.0
+    g: float = 9.81
+    v_roll: float = 0.01
+
+    name: ClassVar[str] = "road"
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"road kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
+        set_ = object.__setattr__
+        set_(self, "start", check_finite("road.start", self.start))
+        length = float(self.length)
+        if not length > 0:
+            raise ValueError(f"road.length must be > 0, got {self.length!r}")
+        set_(self, "length", length)
+        set_(self, "scale", _scale("road.scale", self.scale))
+        grade = check_finite("grade", self.grade)
+        if abs(grade) > MAX_GRADE:
+            raise ValueError(f"grade must be within ±{MAX_GRADE:g} %, got {grade:g}")
+        set_(self, "grade", grade)
+        set_(self, "rolling", check_positive("road.rolling", self.rolling, allow_zero=True))
+        if self.rolling > 1:
+            raise ValueError(f"road.rolling (C_rr) must be <= 1, got {self.rolling:g}")
+        set_(self, "drag", check_positive("road.drag", self.drag, allow_zero=True))
+        set_(self, "g", check_positive("road.g", self.g))
+        set_(self, "v_roll", check_positive("road.v_roll", self.v_roll))
+        xs, ss = (tuple(float(v) for v in col) for col in self.table)
+        if self.kind == "table":
+            _check_table(xs, ss)
+        elif xs or ss:
+            raise ValueError(f"road.table is for kind 'table', not {self.kind!r}")
+        set_(self, "table", (xs, ss))
+        if self.kind == "step" and not math.isinf(self.length):
+            raise ValueError("a road step has no length (it holds from start on): use a patch")
+
+    # -- construction -------------------------------------------------------------------
+    @classmethod
+    def from_csv(cls, path: str | os.PathLike, **kw: Any) -> Road:
+        """A 'table' road from a CSV with a header row and columns x [m], scale [-]."""
+        path = Path(path)
+        try:
+            with open(path, newline="") as fh:
+                rows = list(csv.reader(fh))
+        except OSError as e:
+            raise ValueError(f"road file {str(path)!r} cannot be read: {e.strerror}") from None
+        except UnicodeDecodeError:
+            raise ValueError(f"road file {str(path)!r} is not a text CSV") from None
+        if not rows or [c.strip() for c in rows[0][:2]] != ["x", "scale"]:
+            raise ValueError(f"road file {str(path)!r} must start with the header row 'x,scale'")
+        body = [r for r in rows[1:] if any(c.strip() for c in r)]
+        if len(body) > MAX_TABLE_ROWS:
+            raise ValueError(f"road file {str(path)!r} has over {MAX_TABLE_ROWS} rows")
+        xs, ss = [], []
+        for i, row in enumerate(body, start=2):
+            if len(row) != 2:
+                raise ValueError(f"road file {str(path)!r}, line {i}: expected 2 columns")
+            try:
+                xs.append(float(row[0]))
+                ss.append(float(row[1]))
+            except ValueError:
+                raise ValueError(f"road file {str(path)!r}, line {i}: not numbers: {row}") from None
+        return cls(kind="table", table=(tuple(xs), tuple(ss)), **kw)
+
+    # -- what the engines ask -------------------------------------------------------------
+    @property
+    def uniform(self) -> bool:
+        """True when the friction level is the same everywhere (s = 1)."""
+        return self.kind == "uniform"
+
+    @property
+    def flat(self) -> bool:
+        return self.grade == 0.0
+
+    @property
+    def resists(self) -> bool:
+        """True when something besides the tyre acts along the road (grade, rolling, drag)."""
+        return self.grade != 0.0 or self.rolling > 0.0 or self.drag > 0.0
+
+    @property
+    def trivial(self) -> bool:
+        """The paper's road: uniform, flat, nothing resists."""
+        return self.uniform and not self.resists
+
+    @property
+    def theta(self) -> float:
+        """The grade's angle θ = atan(grade / 100) [rad]."""
+        return math.atan(self.grade / 100.0)
+
+    def profile(self, x: Any) -> Any:
+        """s(x) [-], the friction profile alone (floats stay floats, arrays broadcast)."""
+        if self.kind == "uniform":
+            return 1.0 if np.ndim(x) == 0 else np.ones(np.shape(x))
+        if self.kind == "table":
+            s = np.interp(x, self.table[0], self.table[1])
+            return float(s) if np.ndim(s) == 0 else s
+        inside = (x >= self.start) & (x < self.start + self.length)
+        if np.ndim(inside) == 0:
+            return self.scale if inside else 1.0
+        return np.where(inside, self.scale, 1.0)
+
+    def level_scale(self, x: Any) -> Any:
+        """The friction level's factor at contact point x [m]: s(x)·cos θ [-]."""
+        s = self.profile(x)
+        return s if self.grade == 0.0 else s * math.cos(self.theta)
+
+    def resistance(self, v: Any) -> Any:
+        """e(v) [m/s²]: what decelerates the body besides the tyre (gravity along the
+        grade, rolling resistance, drag), positive against +x motion."""
+        th = self.theta
+        e = self.g * math.sin(th) if self.grade else 0.0
+        if self.rolling:
+            e = e + self.rolling * self.g * math.cos(th) * np.tanh(v / self.v_roll)
+        if self.drag:
+            e = e + self.drag * v * np.abs(v)
+        return float(e) if np.ndim(e) == 0 else e
+
+    def describe(self) -> str:
+        """One line for reports and logs."""
+        parts = {
+            "uniform": "uniform",
+            "patch": f"patch ×{self.scale:g} on [{self.start:g}, {self.start + self.length:g}) m",
+            "step": f"×{self.scale:g} from {self.start:g} m on",
+            "table": f"table of {len(self.table[0])} points",
+        }
+        out = [parts[self.kind]]
+        if self.grade:
+            out.append(f"grade {self.grade:g} %")
+        if self.rolling:
+            out.append(f"C_rr {self.rolling:g}")
+        if self.drag:
+            out.append(f"drag {self.drag:g} 1/m")
+        return ", ".join(out)
+
+
+def _scale(name: str, value: float) -> float:
+    s = check_positive(name, value)
+    if s > MAX_SCALE:
+        raise ValueError(f"{name} must be in (0, {MAX_SCALE:g}], got {s:g}")
+    return s
+
+
+def _check_table(xs: tuple[float, ...], ss: tuple[float, ...]) -> None:
+    if len(xs) != len(ss):
+        raise ValueError(f"road table columns differ in length: {len(xs)} x vs {len(ss)} scale")
+    if len(xs) < 2:
+        raise ValueError("a road table needs at least 2 rows (x [m], scale [-])")
+    for x in xs:
+        check_finite("road table x", x)
+    for s in ss:
+        _scale("road table scale", s)
+    if any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
+        raise ValueError("road table x must be strictly increasing")
