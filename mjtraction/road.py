@@ -28,6 +28,7 @@ stick-slip model resolves sticking on a grade or under a brake with no change of
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import os
 from dataclasses import dataclass, field
@@ -219,5 +220,5 @@ def _check_table(xs: tuple[float, ...], ss: tuple[float, ...]) -> None:
         check_finite("road table x", x)
     for s in ss:
         _scale("road table scale", s)
-    if any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
+    if any(b <= a for a, b in itertools.pairwise(xs)):
         raise ValueError("road table x must be strictly increasing")
