@@ -185,6 +185,11 @@ class ClosedLoop:
         set_ = object.__setattr__
         road = self.road if self.road is not None else Road()
         braking = self.controller.actuator == "brake"
+        if braking and self.observer is not None:
+            raise ValueError(
+                "a slip observer with a brake controller is not supported: eq. (25) assumes "
+                "the drive u is the wheel's only input"
+            )
         set_(self, "road", road)
         set_(self, "braking", braking)
         set_(self, "extended", braking or not road.trivial)

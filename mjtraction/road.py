@@ -175,11 +175,12 @@ class Road:
         s = self.profile(x)
         return s if self.grade == 0.0 else s * math.cos(self.theta)
 
-    def resistance(self, v: Any) -> Any:
+    def resistance(self, v: Any, *, gravity: bool = True) -> Any:
         """e(v) [m/s²]: what decelerates the body besides the tyre (gravity along the
-        grade, rolling resistance, drag), positive against +x motion."""
+        grade, rolling resistance, drag), positive against +x motion. ``gravity=False``:
+        without the grade's g sin θ (MuJoCo applies gravity itself)."""
         th = self.theta
-        e = self.g * math.sin(th) if self.grade else 0.0
+        e = self.g * math.sin(th) if self.grade and gravity else 0.0
         if self.rolling:
             e = e + self.rolling * self.g * math.cos(th) * np.tanh(v / self.v_roll)
         if self.drag:

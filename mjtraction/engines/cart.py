@@ -49,6 +49,7 @@ from ..params import PhysicalParams, check_positive
 from . import callback
 from . import compiled as _compiled
 from .cartmodel import CONTACTS, SENSORS, NativeContact, build_model, physical_params
+from .roadforces import road_passive
 
 __all__ = ["Cart", "simulate_mujoco"]
 
@@ -78,6 +79,8 @@ class _LoopState:
     w: float = math.nan  # the observer's state [m/s]
     v_s_hat: float = math.nan  # the observer's last estimate [m/s]
     phase: int = 0  # physics steps since the last control sample
+    tau: float = 0.0  # drive torque applied [N m]
+    brake: float = 0.0  # a brake's capacity B [m/s²] (as u = r τ/J)
     calls: int = 0  # passive-callback calls (a check that the callback ran)
 
 
@@ -130,6 +133,7 @@ class Cart:
             integrator=integrator,
             native=native,
             u_max=case.controller.u_max,
+            grade=case.road.grade,
         )
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -139,6 +143,7 @@ class Cart:
         self._iw = int(m.jnt_dofadr[m.joint("axle").id])
         self._iq_axle = int(m.jnt_qposadr[m.joint("axle").id])
         self._act = int(m.actuator("drive").id)
+        self._wheels = [int(m.geom(f"wheel_{side}").id) for side in ("left", "right")]
         self._ctrl_lo, self._ctrl_hi = (
             (float(m.actuator_ctrlrange[self._act, 0]), float(m.actuator_ctrlrange[self._act, 1]))
             if m.actuator_ctrllimited[self._act]
@@ -198,6 +203,11 @@ class Cart:
         m.key_ctrl[key] = 0.0
         self._key = key
 
+    def _native_brake(self) -> None:
+        """MuJoCo's friction loss on the axle as the loop state's brake says (native)."""
+        if self.loop.braking and not self._injected:
+            self.model.dof_frictionloss[self._iw] = self.inertia / self.r * self._s.brake
+
     @property
     def home(self) -> np.ndarray:
         """The settled rest pose (the ``home`` keyframe's qpos)."""
@@ -209,7 +219,11 @@ class Cart:
         m, d = self.model, self.data
         mujoco.mj_resetDataKeyframe(m, d, self._key)
         loop = self.loop
+        if loop.v0:  # rolling at v0, no slip
+            d.qvel[self._iv] = loop.v0
+            d.qvel[self._iw] = loop.v0 / self.r
         _assign(self._s, _LoopState(z=loop.z0(), q=loop.q0(), w=loop.w0(), calls=self._s.calls))
+        self._native_brake()
         with callback.shared():  # a foreign callback must not see this data
             mujoco.mj_forward(m, d)
         return self.observe()
@@ -228,6 +242,7 @@ class Cart:
         calls = self._s.calls
         _assign(self._s, _copy(s))
         self._s.calls = calls
+        self._native_brake()
         with callback.shared():
             mujoco.mj_forward(self.model, self.data)
 
@@ -261,6 +276,8 @@ class Cart:
         the physics here); it reads the state, hold and z, writes only forces and the
         traction, so calling it more than once per step changes nothing.
         """
+        if self.loop.extended:
+            return road_passive(self)
         qvel, qfrc = memoryview(self.data.qvel), memoryview(self.data.qfrc_passive)
         iv, iw, r, mass = self._iv, self._iw, self.r, self.mass
         traction, s, injected = self.loop.traction, self._s, self._injected
@@ -294,11 +311,12 @@ class Cart:
             self._steps(int(n))
 
     @contextlib.contextmanager
-    def _using(self):
+    def _using(self, dispatcher: bool = True):
+        """This thread owns the cart for the block (and the callback is installed)."""
         if not self._busy.acquire(blocking=False):
             raise RuntimeError("this Cart is being stepped from another thread; use one Cart each")
         try:
-            with callback.shared():
+            with callback.shared() if dispatcher else contextlib.nullcontext():
                 yield
         finally:
             self._busy.release()
@@ -323,9 +341,16 @@ class Cart:
         advance, sample, injected = loop.advance, loop.sample, self._injected
         mj_step = mujoco.mj_step
         warn = self._warn = [d.warning[int(w)] for w in _BAD_WARNINGS]
+        extended, braking = loop.extended, loop.braking
+        native_brake = braking and not injected
+        frictionloss, j_over_r = memoryview(m.dof_frictionloss), self.inertia / self.r
+        native_road = not injected and not loop.road.uniform
+        profile, mu = loop.road.profile, self.physical.mu_max
+        geom_friction, wheels = m.geom_friction, self._wheels
 
         def steps(n: int, torque: float | None = None, log: tuple | None = None) -> None:
             k, z, u, q, w, vh, phase = s.k, s.z, s.u, s.q, s.w, s.v_s_hat, s.phase
+            cap = s.brake
             try:
                 for _i in range(n):
                     x, v = qpos[ix], qvel[iv]
@@ -335,7 +360,10 @@ class Cart:
                             self._runaway(k)
                         if phase == 0:
                             u, q, w, vh = sample(k * dt, x, v, v_s, q, w)
-                            req = tq * u
+                            if braking:
+                                cap, req = (u if u > 0.0 else 0.0), 0.0
+                            else:
+                                req = tq * u
                         phase = phase + 1 if phase + 1 < every else 0
                     else:
                         req = torque
@@ -343,6 +371,14 @@ class Cart:
                         tau = lo if req < lo else (hi if req > hi else req)
                         ctrl[iact] = tau
                         s.hold = tau * inv_tc
+                        if extended:
+                            s.tau = tau
+                            if braking and torque is None:
+                                s.brake = cap
+                                if native_brake:  # MuJoCo's dry friction on the axle
+                                    frictionloss[iw] = j_over_r * cap
+                    if native_road:  # the wheels' μ from the road under them, this step
+                        geom_friction[wheels, 0] = mu * profile(x)
                     calls = s.calls
                     mj_step(m, d)
                     if s.calls == calls and injected:
@@ -382,8 +418,9 @@ class Cart:
         k0 = s.k
         s.k = 0  # output samples are every output_every steps from this run's start
         try:
-            if self._use_compiled(steps):
-                cols = self._run_compiled(steps, n)
+            if _compiled.wanted(self, steps):
+                with self._using(dispatcher=False):
+                    cols = _compiled.run(self, steps, n)
             else:
                 log: tuple[list[float], ...] = ([], [], [], [], [], [])
                 with self._using():
@@ -405,26 +442,6 @@ class Cart:
             case=case,
             engine=f"mujoco-{self.contact}",
         )
-
-    def _use_compiled(self, steps: int) -> bool:
-        """Whether this run steps the compiled loop (see the ``compiled`` option)."""
-        if self._compiled is False or callback.foreign():
-            return False
-        key = self._compiled_key
-        return bool(
-            self._compiled
-            or _compiled.is_built(key)
-            or _compiled.tally(key, steps) >= _compiled.AUTO_STEPS
-        )
-
-    def _run_compiled(self, steps: int, n: int) -> np.ndarray:
-        """``steps`` closed-loop physics steps in the compiled loop; the log (6, n)."""
-        if not self._busy.acquire(blocking=False):
-            raise RuntimeError("this Cart is being stepped from another thread; use one Cart each")
-        try:
-            return _compiled.run(self, steps, n)
-        finally:
-            self._busy.release()
 
     def _runaway(self, k: int) -> None:
         """Raise Diverged if the state is beyond RUNAWAY or not finite (at step k)."""

@@ -56,6 +56,15 @@ def _templates(
 def _simulate_group(
     cases: Sequence[Case], *, nthread: int, physics_dt: float, integrator: str, bound: float
 ) -> dict[str, NDArray]:
+    if (
+        not cases[0].road.trivial
+        or cases[0].controller.actuator != "drive"
+        or any(k.v0 for k in cases)
+    ):
+        raise ValueError(
+            "the batched MuJoCo engine runs the paper's road and a drive only: for a road, "
+            "grade, resistance, brake or v0 run the cases one by one (engine 'mujoco')"
+        )
     carts, which = _templates(cases, physics_dt, integrator)
     ref = carts[0]
     model = ref.model

@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import assets
 from ..case import Case
-from ..params import PhysicalParams, check_positive
+from ..params import PhysicalParams, check_finite, check_positive
 from . import callback
 
 __all__ = [
@@ -109,7 +109,7 @@ def physical_params(case: Case, physical: PhysicalParams | None = None) -> Physi
     c, gmu = case.plant.c, case.plant.g_mu_max
     if physical is None:
         c_sim = C_ONE if c == 1.0 else c
-        m, r, g = DEFAULT_M, DEFAULT_R, DEFAULT_G
+        m, r, g = DEFAULT_M, DEFAULT_R, case.road.g
         return PhysicalParams(m=m, J=m * r * r / (c_sim - 1.0), r=r, g=g, mu_max=gmu / g)
     if not isinstance(physical, PhysicalParams):
         raise ValueError(f"physical must be a PhysicalParams, got {physical!r}")
@@ -125,6 +125,11 @@ def physical_params(case: Case, physical: PhysicalParams | None = None) -> Physi
         raise ValueError(
             f"physical g·mu_max = {physical.g_mu_max:.12g} does not match the case's "
             f"g_mu_max = {gmu:g}"
+        )
+    if case.road.resists and abs(physical.g - case.road.g) > 1e-12 * case.road.g:
+        raise ValueError(
+            f"physical g = {physical.g:g} differs from the road's g = {case.road.g:g}, which "
+            "its grade and rolling resistance use: make them equal"
         )
     return physical
 
@@ -157,6 +162,7 @@ def build_model(
     integrator: str = "Euler",
     native: NativeContact | None = None,
     u_max: float | None = None,
+    grade: float = 0.0,
 ) -> mujoco.MjModel:
     """Compile models/scene.xml with the cart's parameters set through mujoco.MjSpec.
 
@@ -165,6 +171,9 @@ def build_model(
     dt: physics time step [s]; integrator: 'Euler', 'implicitfast' or 'RK4'
     u_max: drive limit [m/s²]: the motor's ctrlrange and forcerange ±J u_max / r [N m]
         (None: unlimited)
+    grade: the road's slope [%], positive uphill in +x: gravity tilts to
+        g (−sin θ, 0, −cos θ), θ = atan(grade/100), so the road stays the x axis and the
+        contacts carry m g cos θ
     """
     _check_physical(physical)
     if contact not in CONTACTS:
@@ -179,7 +188,8 @@ def build_model(
     opt = spec.option
     opt.timestep = dt
     opt.integrator = INTEGRATORS[integrator]
-    opt.gravity = [0.0, 0.0, -physical.g]
+    theta = math.atan(check_finite("grade", grade) / 100.0)
+    opt.gravity = [-physical.g * math.sin(theta), 0.0, -physical.g * math.cos(theta)]
 
     # Masses: the axle (with wheels) is a share of m; its inertia about the axle, a solid
     # sphere pair's 0.4 m_w r² or J/2 if that is smaller, plus armature (the motor rotor,

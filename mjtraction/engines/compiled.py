@@ -47,7 +47,7 @@ from ..closedloop import RUNAWAY
 from ..observer import slip_estimate, slip_rate
 from . import callback
 
-__all__ = ["AUTO_STEPS", "CHUNK", "build", "is_built", "key", "run", "tally", "why_not"]
+__all__ = ["AUTO_STEPS", "CHUNK", "build", "is_built", "key", "run", "tally", "wanted", "why_not"]
 
 AUTO_STEPS = 200_000
 """Physics steps of one structure after which ``compiled=None`` compiles its loop: at about
@@ -97,6 +97,8 @@ def _mj_step(typingctx, m, d):
 def why_not(cart: Any) -> str | None:
     """Why ``cart``'s closed loop cannot run compiled (None: it can)."""
     loop = cart.loop
+    if loop.extended:
+        return "the road, grade, resistance or brake is not in the compiled loop yet"
     if cart.model.opt.integrator not in (
         mujoco.mjtIntegrator.mjINT_EULER,
         mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
@@ -208,6 +210,16 @@ def build(cart: Any) -> tuple[Callable[..., int], tuple]:
         tuple(float(p) for p in o_params),
     )
     return run, args
+
+
+def wanted(cart: Any, steps: int) -> bool:
+    """Whether ``cart.run()`` of ``steps`` physics steps goes compiled (its ``compiled``
+    option; never while a foreign passive callback is installed: it would act on the cart,
+    which only the Python path's dispatcher prevents)."""
+    if cart._compiled is False or callback.foreign():
+        return False
+    k = cart._compiled_key
+    return bool(cart._compiled or is_built(k) or tally(k, steps) >= AUTO_STEPS)
 
 
 def run(cart: Any, steps: int, n: int) -> np.ndarray:
