@@ -1,0 +1,241 @@
+"""Roads, grades, resistance and brakes (mjtraction.road) on both engines, against closed forms.
+
+Coulomb friction throughout (level K = g·μ): its sliding force is constant, so each case has
+an exact answer. Tolerances: the analytic engine is an ODE solver (rtol 1e-6 by default, the
+answers here are linear or quadratic in t, so it is far closer); MuJoCo injected is Euler at
+dt = 1 ms, exact in v for a constant acceleration and ½·a·dt·t behind in x (its position
+update uses the new velocity); MuJoCo native adds its soft contact (regularised friction, a
+0.1-0.2 % effect measured here) on top.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from mjtraction import Case, Road, simulate
+from mjtraction.engines.cart import Cart
+from mjtraction.engines.cartmodel import C_ONE
+from mjtraction.specstrings import SpecError, make_road
+
+G = 9.81
+DT = 1e-3
+
+
+def coulomb_case(**kw):
+    kw.setdefault("friction", "coulomb")
+    kw.setdefault("x_r", 0.0)
+    kw.setdefault("output_dt", DT)
+    return Case.from_specs(**kw)
+
+
+# --------------------------------------------------------------------------- the grade
+@pytest.mark.parametrize(
+    "engine, options", [("analytic", {}), ("mujoco", {}), ("mujoco", {"contact": "native"})]
+)
+def test_grade_above_mu_slides_at_g_sin_minus_mu_cos(engine, options):
+    mu, grade, T = 0.3, 50.0, 2.0
+    case = coulomb_case(controller="torque:u=0", g_mu_max=G * mu, grade=grade, duration=T)
+    th = math.atan(grade / 100)
+    a = -G * (math.sin(th) - mu * math.cos(th))  # [m/s²], down the slope
+    t = simulate(case, engine=engine, **options)
+    if engine == "analytic":
+        assert t.v[-1] == pytest.approx(a * T, rel=1e-9)
+        assert t.x[-1] == pytest.approx(0.5 * a * T * T, rel=1e-9)
+    elif not options:
+        assert t.v[-1] == pytest.approx(a * T, rel=1e-9)  # Euler: v exact
+        assert abs(t.x[-1] - 0.5 * a * T * T) <= 0.5 * abs(a) * DT * T * 1.01
+    else:
+        assert t.v[-1] == pytest.approx(a * T, rel=2e-3)  # measured 1.3e-3 (soft cone)
+
+
+@pytest.mark.parametrize(
+    "engine, options", [("analytic", {}), ("mujoco", {}), ("mujoco", {"contact": "native"})]
+)
+def test_grade_below_mu_holds(engine, options):
+    """c = 1: the wheel cannot turn (J → ∞), so a stuck tyre holds the cart. MuJoCo simulates
+    c = 1 as C_ONE = 1 + m r²/J slightly above 1: the cart then rolls down without slipping at
+    g sin θ (1 − 1/C_ONE), the free-rolling acceleration of eqs. (15)-(17) on a slope."""
+    mu, grade, T = 0.3, 20.0, 2.0
+    case = coulomb_case(controller="torque:u=0", g_mu_max=G * mu, grade=grade, duration=T)
+    t = simulate(case, engine=engine, **options)
+    if engine == "analytic":
+        assert np.max(np.abs(t.x)) == 0.0  # held exactly: the stick force is the grade's
+        return
+    a = -G * math.sin(math.atan(grade / 100)) * (1 - 1 / C_ONE)
+    rel = 1e-9 if not options else 1e-3  # native: the soft contact's creep on top
+    assert t.v[-1] == pytest.approx(a * T, rel=rel)
+    assert np.max(np.abs(t.v_s)) < 1e-5  # no slip: rolling
+
+
+def test_grade_on_the_mujoco_cart_is_tilted_gravity():
+    case = coulomb_case(controller="pd", grade=10.0, duration=0.1)
+    g = Cart(case).model.opt.gravity
+    th = math.atan(0.1)
+    assert g == pytest.approx([-G * math.sin(th), 0.0, -G * math.cos(th)], rel=1e-12)
+
+
+# --------------------------------------------------------------------------- the road
+def test_ice_patch_bounds_the_traction_on_both_engines():
+    """u = 3 spins the wheel: the traction is the level K = 1 off the patch and 0.2 on it."""
+    case = coulomb_case(
+        controller="torque:u=3", c=2.0, road="patch:start=0.5,length=1.5,scale=0.2", duration=3.0
+    )
+    for engine in ("analytic", "mujoco"):
+        t = simulate(case, engine=engine)
+        on = (t.x >= 0.5) & (t.x < 2.0)
+        assert on.sum() > 100 and (t.x >= 2.0).any()  # crossed the whole patch
+        assert np.max(np.abs(t.f[on])) <= 0.2 + 1e-12
+        assert np.max(np.abs(t.f)) <= 1.0 + 1e-12
+        assert np.min(t.f[on & (t.v_s > 1e-3)]) >= 0.2 - 1e-12  # sliding: exactly the level
+
+
+def test_mu_jump_at_the_wheel_position_injected():
+    x0 = 1.0
+    case = coulomb_case(
+        controller="torque:u=3", c=2.0, road=f"step:at={x0},scale=0.3", duration=2.0
+    )
+    for engine in ("analytic", "mujoco"):
+        t = simulate(case, engine=engine)
+        i = int(np.argmax(t.x >= x0))
+        assert 0 < i and np.all(t.f[:i] == 1.0) and np.all(t.f[i:] == pytest.approx(0.3))
+
+
+def test_mu_jump_takes_effect_in_the_same_step_native():
+    """Native contact: the wheel geoms' μ is set from the road under the cart before each
+    step; the contacts MuJoCo builds in that step carry it, and their force is in its cone."""
+    x0, mu = 0.2, 1.0 / G
+    case = coulomb_case(
+        controller="torque:u=1.5", c=2.0, road=f"step:at={x0},scale=0.3", duration=1.0
+    )
+    cart = Cart(case, contact="native")
+    m, d = cart.model, cart.data
+    crossed = 0
+    force = np.zeros(6)
+    for _ in range(1000):
+        x = float(d.qpos[cart._ix])
+        cart.closed_loop_step()
+        expect = mu * (0.3 if x >= x0 else 1.0)
+        for i in range(d.ncon):
+            assert d.contact[i].friction[0] == pytest.approx(expect, rel=1e-12)
+            mujoco.mj_contactForce(m, d, i, force)
+            assert math.hypot(force[1], force[2]) <= expect * force[0] * (1 + 1e-6) + 1e-12
+        crossed += x >= x0
+    assert crossed > 100
+
+
+def test_table_road_interpolates(tmp_path):
+    p = tmp_path / "road.csv"
+    p.write_text("x,scale\n0,1\n10,0.5\n20,0.5\n")
+    road = make_road(f"table:file={p}")
+    assert road.profile(5.0) == pytest.approx(0.75)
+    assert road.profile(-3.0) == 1.0 and road.profile(50.0) == 0.5
+    assert np.allclose(road.profile(np.array([0.0, 10.0, 15.0])), [1.0, 0.5, 0.5])
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("ice", "unknown road 'ice'; allowed: uniform, patch, step, table"),
+        ("patch:start=1,width=2", "unknown key.*width.*allowed: start, length, scale"),
+        ("patch:scale=0", "scale must be > 0"),
+        ("patch:scale=200", r"scale must be in \(0, 100\]"),
+        ("table:path=x.csv", "table:file=PATH.csv"),
+        ("table:file=/nonexistent/road.csv", "cannot be read"),
+    ],
+)
+def test_bad_road_specs(spec, match):
+    with pytest.raises(SpecError, match=match):
+        make_road(spec)
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("x,mu\n0,1\n1,1\n", "header row 'x,scale'"),
+        ("x,scale\n0,1\n", "at least 2 rows"),
+        ("x,scale\n0,1\n0,1\n", "strictly increasing"),
+        ("x,scale\n0,1\n1,abc\n", "line 3: not numbers"),
+        ("x,scale\n0,1\n1,-1\n", "scale must be > 0"),
+    ],
+)
+def test_bad_road_files(tmp_path, text, match):
+    p = tmp_path / "road.csv"
+    p.write_text(text)
+    with pytest.raises(SpecError, match=match):
+        make_road(f"table:file={p}")
+
+
+def test_bad_grade_and_resistance():
+    with pytest.raises(ValueError, match="grade must be within ±100 %"):
+        Road(grade=150.0)
+    with pytest.raises(ValueError, match="road.rolling must be >= 0"):
+        Road(rolling=-0.01)
+    with pytest.raises(ValueError, match=r"v0 \(initial speed\) must be within"):
+        coulomb_case(controller="pd", v0=1e4)
+
+
+# --------------------------------------------------------------------------- resistance
+def test_rolling_resistance_and_drag_coast_down():
+    """Coasting (no drive, c = 2, tyre rolling): v̇ = a − e and v̇_s = c(hold − a) = 0 give
+    a = e/c, so v̇ = −e (1 − 1/c): with drag alone, v(t) = v0 / (1 + k v0 t), k = drag/2."""
+    v0, drag, T = 10.0, 0.02, 3.0
+    case = coulomb_case(controller="torque:u=0", c=2.0, g_mu_max=5.0, v0=v0, drag=drag, duration=T)
+    k = drag * (1 - 1 / 2.0)
+    exact = v0 / (1 + k * v0 * case.t)
+    for engine, rel in (("analytic", 1e-6), ("mujoco", 2e-4)):  # Euler: O(dt) ≈ k v0 dt
+        t = simulate(case, engine=engine)
+        assert np.max(np.abs(t.v - exact) / exact) < rel, engine
+    rolling = coulomb_case(
+        controller="torque:u=0", c=2.0, g_mu_max=5.0, v0=v0, rolling=0.015, duration=T
+    )
+    t = simulate(rolling)
+    dec = 0.015 * G * (1 - 1 / 2.0)  # tanh(v/v_roll) = 1 at v >> 0.01 m/s
+    assert t.v[-1] == pytest.approx(v0 - dec * T, rel=1e-6)
+
+
+# --------------------------------------------------------------------------- the brake
+@pytest.mark.parametrize(
+    "engine, options, tol",
+    [
+        ("analytic", {}, 1e-5),  # the regularised brake's creep, (c−1)gμ/k_b ≈ 5 mm/s
+        ("mujoco", {}, None),  # Euler: ½·gμ·dt·t_stop behind
+        ("mujoco", {"contact": "native"}, 2e-3),  # measured 5e-4 (soft contact)
+    ],
+)
+def test_locked_wheel_stops_in_v0_squared_over_2_g_mu(engine, options, tol):
+    mu, v0 = 0.5, 10.0
+    case = coulomb_case(controller="brake:u=100", c=2.0, g_mu_max=G * mu, v0=v0, duration=3.0)
+    t = simulate(case, engine=engine, **options)
+    distance = v0**2 / (2 * G * mu)
+    assert abs(t.v[-1]) < 1e-6  # stopped
+    if tol is None:
+        t_stop = v0 / (G * mu)
+        assert abs(t.x[-1] - distance) <= 0.5 * G * mu * DT * t_stop * 1.05
+    else:
+        assert t.x[-1] == pytest.approx(distance, rel=tol)
+
+
+@pytest.mark.parametrize(
+    "engine, options", [("analytic", {}), ("mujoco", {}), ("mujoco", {"contact": "native"})]
+)
+def test_brake_below_locking_decelerates_at_the_rolling_rate(engine, options):
+    """B = 1 < the locking torque: the brake slips at B, the tyre sticks, and the cart
+    decelerates at B/c (v̇_s = 0 with hold = −B/c)."""
+    v0, B, c, T = 10.0, 1.0, 2.0, 3.0
+    case = coulomb_case(controller=f"brake:u={B}", c=c, g_mu_max=5.0, v0=v0, duration=T)
+    t = simulate(case, engine=engine, **options)
+    rel = 2e-5 if options else 1e-9  # native: measured 1e-5 (frictionloss is a soft constraint)
+    assert t.v[-1] == pytest.approx(v0 - B / c * T, rel=rel)
+    assert np.max(np.abs(t.v_s)) < 1e-3
+
+
+def test_the_batched_mujoco_engine_refuses_roads():
+    from mjtraction import simulate_batch
+
+    case = coulomb_case(controller="pd", grade=5.0, duration=0.1)
+    with pytest.raises(ValueError, match="paper's road and a drive only"):
+        simulate_batch([case], "mujoco")
