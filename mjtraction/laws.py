@@ -86,6 +86,7 @@ class Controller:
     # What the output commands: 'drive' (u = r τ/J on the motor) or 'brake' (the capacity
     # B >= 0 [m/s², same units] of a dry-friction brake on the wheel: mjtraction.road).
     actuator: ClassVar[str] = "drive"
+    tracks: ClassVar[bool] = True  # it drives x to x_r (False: open loop, x_r unused)
     # Built-in memoryless laws: the law as one scalar function of (*params, x_r, x, v, v_s)
     # that also broadcasts, and its parameters in order; ``law`` calls it, and the compiled
     # MuJoCo loop (mjtraction.engines.compiled) compiles the same function.
@@ -210,6 +211,7 @@ class TorqueController(Controller):
     u_max: float | None = None
 
     name: ClassVar[str] = "torque"
+    tracks: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -246,6 +248,7 @@ class BrakeController(Controller):
 
     name: ClassVar[str] = "brake"
     actuator: ClassVar[str] = "brake"
+    tracks: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()

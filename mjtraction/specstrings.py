@@ -154,4 +154,4 @@ def make_road(spec: str | Road, **extra: float) -> Road:
     except SpecError:
         raise
     except ValueError as e:
-        raise SpecError(f"road {name}: {e}") from None
+        raise SpecError(str(e) if str(e).startswith(("road", "grade")) else f"road: {e}") from None

@@ -172,7 +172,7 @@ def test_bad_road_files(tmp_path, text, match):
 def test_bad_grade_and_resistance():
     with pytest.raises(ValueError, match="grade must be within ±100 %"):
         Road(grade=150.0)
-    with pytest.raises(ValueError, match="road.rolling must be >= 0"):
+    with pytest.raises(ValueError, match=r"road\.rolling must be >= 0"):
         Road(rolling=-0.01)
     with pytest.raises(ValueError, match=r"v0 \(initial speed\) must be within"):
         coulomb_case(controller="pd", v0=1e4)
@@ -239,3 +239,40 @@ def test_the_batched_mujoco_engine_refuses_roads():
     case = coulomb_case(controller="pd", grade=5.0, duration=0.1)
     with pytest.raises(ValueError, match="paper's road and a drive only"):
         simulate_batch([case], "mujoco")
+
+
+# --------------------------------------------------------------------------- the CLI
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (["--grade", "150"], "grade must be within ±100 %"),
+        (["--road", "ice"], "unknown road 'ice'"),
+        (["--road", "table:file=/nonexistent.csv"], "cannot be read"),
+        (["--controller", "brake:u=-1"], "brake.u"),
+        (["--v0", "1e9"], "v0 (initial speed)"),
+        (["--rolling", "-1"], "road.rolling"),
+    ],
+)
+def test_cli_bad_road_input_exits_2_and_writes_nothing(argv, msg, tmp_path, capsys):
+    from mjtraction.cli import main
+
+    out = tmp_path / "o.csv"
+    assert main(["simulate", *argv, "--out", str(out)]) == 2
+    assert msg in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_cli_brake_from_v0_reports_the_run_not_a_verdict(tmp_path, capsys):
+    from mjtraction.case import Trajectory
+    from mjtraction.cli import main
+
+    out = tmp_path / "b.csv"
+    argv = ["simulate", "--controller", "brake:u=100", "--c", "2", "--g-mu-max", "4.905"]
+    assert (
+        main([*argv, "--v0", "10", "--duration", "3", "--output-dt", "0.001", "--out", str(out)])
+        == 0
+    )
+    said = capsys.readouterr().out
+    assert said.startswith("ran: x(3 s) = 10.19") and "diverged" not in said
+    cols = Trajectory.load_columns(out)
+    assert cols["v"][0] == 10.0 and abs(cols["v"][-1]) < 1e-6

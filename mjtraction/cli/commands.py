@@ -46,10 +46,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 fig.savefig(tmp_plot, dpi=110)
         finally:
             plt.close(fig)
-    print(
-        f"{outcome(traj)}: x({traj.t[-1]:g} s) = {traj.x[-1]:.6g} m for step {case.x_r:g} m; "
-        f"wrote {out}"
-    )
+    if case.controller.tracks:
+        verdict = (
+            f"{outcome(traj)}: x({traj.t[-1]:g} s) = {traj.x[-1]:.6g} m for step {case.x_r:g} m"
+        )
+    else:  # open loop: nothing to converge to
+        verdict = f"ran: x({traj.t[-1]:g} s) = {traj.x[-1]:.6g} m, v = {traj.v[-1]:.6g} m/s"
+    print(f"{verdict}; wrote {out}")
     return 0
 
 

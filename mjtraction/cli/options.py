@@ -66,8 +66,9 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         "--controller",
         default="pd",
         metavar="SPEC",
-        help="pd (G1, G2; eq. 18), slip (G1, G2, G3; eq. 22) or torque (u: an open-loop "
-        "drive [m/s²]) (default: pd with G1=1, G2=1.414; slip defaults G1=1, G2=4, G3=25)",
+        help="pd (G1, G2; eq. 18), slip (G1, G2, G3; eq. 22), torque (u: an open-loop "
+        "drive [m/s²]) or brake (u: an open-loop dry-friction brake's capacity [m/s²]) "
+        "(default: pd with G1=1, G2=1.414; slip defaults G1=1, G2=4, G3=25)",
     )
     g.add_argument(
         "--observer",
@@ -75,6 +76,42 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         metavar="SPEC",
         help="slip observer (24)-(25): a static friction SPEC plus K1, K2, e.g. "
         "soft-coulomb:scale=0.8,K2=1; the controller then uses the estimate",
+    )
+    g = p.add_argument_group("road and vehicle (default: the paper's flat, uniform road)")
+    g.add_argument(
+        "--road",
+        default="uniform",
+        metavar="SPEC",
+        help="friction along the road: uniform, patch:start=X0,length=L,scale=S (an ice "
+        "patch), step:at=X0,scale=S (a mu jump), table:file=road.csv (columns x [m], scale)",
+    )
+    g.add_argument(
+        "--grade",
+        type=float,
+        default=0.0,
+        metavar="PERCENT",
+        help="road slope [%%], positive uphill in +x, within ±100 (default: 0)",
+    )
+    g.add_argument(
+        "--rolling",
+        type=float,
+        default=0.0,
+        metavar="CRR",
+        help="rolling-resistance coefficient C_rr [-] (default: 0)",
+    )
+    g.add_argument(
+        "--drag",
+        type=float,
+        default=0.0,
+        metavar="K",
+        help="aerodynamic drag per unit mass ρ C_d A/(2m) [1/m]: F/m = K v|v| (default: 0)",
+    )
+    g.add_argument(
+        "--v0",
+        type=float,
+        default=0.0,
+        metavar="V",
+        help="initial speed [m/s], wheels rolling (default: 0, at rest)",
     )
     g = p.add_argument_group("run")
     g.add_argument(
@@ -162,6 +199,11 @@ def case_and_options(args: argparse.Namespace) -> tuple[Case, dict]:
         duration=args.duration,
         output_dt=engine.output_dt if output_dt is None else output_dt,
         control_dt=args.control_dt,
+        road=args.road,
+        grade=args.grade,
+        rolling=args.rolling,
+        drag=args.drag,
+        v0=args.v0,
     )
     return case, options
 
