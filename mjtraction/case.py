@@ -18,13 +18,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .atomic import atomic_path
+from .devices import Actuator, Sensors
 from .errors import SimulationError
 from .friction import Coulomb, FrictionModel
 from .laws import Controller, PDController
 from .observer import Observer, SlipObserver
 from .params import PlantParams, check_finite, check_positive
 from .road import Road
-from .specstrings import make_controller, make_friction, make_observer, make_road
+from .specstrings import (
+    make_actuator,
+    make_controller,
+    make_friction,
+    make_observer,
+    make_road,
+    make_sensors,
+)
 
 __all__ = ["Case", "Trajectory", "whole_multiple"]
 
@@ -52,6 +60,9 @@ class Case:
         acts in continuous time (analytic engines) or every physics step (MuJoCo)
     road: the road (friction profile, grade, resistance; default the paper's: uniform, flat)
     v0: initial speed [m/s], wheels rolling with it (no slip); default 0 (at rest)
+    sensors, actuator: what the law reads and drives through (:mod:`mjtraction.devices`;
+        default ideal); other than ideal they need a sampled law (control_dt, or MuJoCo's
+        physics step)
     """
 
     plant: PlantParams = field(default_factory=PlantParams)
@@ -64,6 +75,8 @@ class Case:
     control_dt: float | None = None
     road: Road = field(default_factory=Road)
     v0: float = 0.0
+    sensors: Sensors = field(default_factory=Sensors)
+    actuator: Actuator = field(default_factory=Actuator)
 
     def __post_init__(self) -> None:
         if self.friction is None and isinstance(self.plant, PlantParams):
@@ -73,6 +86,8 @@ class Case:
             ("friction", FrictionModel),
             ("controller", Controller),
             ("road", Road),
+            ("sensors", Sensors),
+            ("actuator", Actuator),
         ):
             if not isinstance(getattr(self, name), typ):
                 raise ValueError(f"{name} must be a {typ.__name__}, got {getattr(self, name)!r}")
@@ -139,12 +154,16 @@ class Case:
         rolling: float = 0.0,
         drag: float = 0.0,
         v0: float = 0.0,
+        sensors: str | Sensors | None = None,
+        actuator: str | Actuator | None = None,
         dt: float | None = None,
     ) -> Case:
         """A case from the CLI's SPEC strings (see :mod:`mjtraction.specstrings`).
 
         road: a road SPEC (uniform, patch:..., step:..., table:file=...) or a Road; grade
         [%], rolling (C_rr) [-] and drag [1/m] are set on it (see :class:`~.road.Road`).
+        sensors, actuator: SPECs ``noise_v=0.01,delay=0.002,seed=1`` / ``lag=0.02,rate=500``
+        or the objects (:mod:`mjtraction.devices`); None: ideal.
         dt: deprecated alias of output_dt.
         """
         if dt is not None:
@@ -162,6 +181,8 @@ class Case:
             control_dt=control_dt,
             road=make_road(road, grade=grade, rolling=rolling, drag=drag),
             v0=v0,
+            sensors=make_sensors(sensors),
+            actuator=make_actuator(actuator),
         )
 
     def replace(self, **changes: Any) -> Case:

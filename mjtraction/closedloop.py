@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .devices import Actuator, Sensors, initial_state, wrap_sample
 from .friction import FrictionModel, stick_correction
 from .laws import Controller, saturate
 from .observer import Observer
@@ -88,6 +89,8 @@ def structure_key(case: Any) -> tuple:
         case.output_dt,
         case.control_dt,
         case.road,
+        case.sensors,
+        case.actuator,
     )
 
 
@@ -134,6 +137,8 @@ class ClosedLoop:
     lanes: True when the models are lane models and the signals (N,) arrays
     road: the road (:class:`~mjtraction.road.Road`; None: the paper's, uniform and flat)
     v0: initial speed [m/s], wheels rolling (float or (N,))
+    sensors, actuator: what the law reads and drives through (:mod:`mjtraction.devices`;
+        None: ideal); their state is appended to the law's q
 
     The pieces every engine calls, bound at construction (they run every step):
 
@@ -154,6 +159,8 @@ class ClosedLoop:
     lanes: bool = False
     road: Road | None = None
     v0: Any = 0.0
+    sensors: Sensors | None = None
+    actuator: Actuator | None = None
 
     def __post_init__(self) -> None:
         if self.controller.sampled and self.control_dt is None:
@@ -208,7 +215,22 @@ class ClosedLoop:
         set_(self, "dk", dk)
         set_(self, "traction", traction)
         set_(self, "advance", advance)
-        set_(self, "sample", self._make_sample())  # shadows the method: one call less
+        sensors = self.sensors if self.sensors is not None else Sensors()
+        actuator = self.actuator if self.actuator is not None else Actuator()
+        set_(self, "sensors", sensors)
+        set_(self, "actuator", actuator)
+        set_(self, "devices", not (sensors.ideal and actuator.ideal))
+        sample = self._make_sample()
+        if self.devices:
+            if self.sample_dt is None:
+                raise ValueError(
+                    "sensors and an actuator other than ideal need a sampled law: set the "
+                    "case's control_dt [s] (noise and delay have no meaning in continuous time)"
+                )
+            sample = wrap_sample(
+                sample, sensors, actuator, self.sample_dt, self.controller.n_states
+            )
+        set_(self, "sample", sample)  # shadows the method: one call less
 
     @classmethod
     def of_cases(
@@ -241,6 +263,8 @@ class ClosedLoop:
                 lanes=False,
                 road=k.road,
                 v0=float(k.v0),
+                sensors=k.sensors,
+                actuator=k.actuator,
             )
         obs = [k.observer for k in cases]
         return cls(
@@ -254,6 +278,8 @@ class ClosedLoop:
             lanes=True,
             road=cases[0].road,
             v0=_scalar_or_array(np.array([k.v0 for k in cases], dtype=float)),
+            sensors=cases[0].sensors,
+            actuator=cases[0].actuator,
         )
 
     # -- sizes and initial states -----------------------------------------------------
@@ -278,8 +304,15 @@ class ClosedLoop:
         return self.friction.z0((n,))
 
     def q0(self, n: int | None = None) -> Any:
-        """The law's initial state ((n_states,) or (n, n_states))."""
-        return self.controller.initial_state(() if n is None else (n,))
+        """The law's initial state ((n_states,) or (n, n_states)), the sensors' and the
+        actuator's appended (:mod:`mjtraction.devices`)."""
+        shape = () if n is None else (n,)
+        q = self.controller.initial_state(shape)
+        if not self.devices:
+            return q
+        v0 = self.v0 if n is None else np.broadcast_to(self.v0, shape)
+        extra = initial_state(self.sensors, self.actuator, self.sample_dt, v0, shape)
+        return np.concatenate([q, extra], axis=-1)
 
     def w0(self, x: Any = 0.0, v: Any = None) -> Any:
         """The observer state that believes there is no slip (NaN without an observer), at

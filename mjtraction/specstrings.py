@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
+from .devices import Actuator, Sensors
 from .friction import FRICTION_MODELS, FrictionModel
 from .laws import CONTROLLERS, Controller
 from .observer import SlipObserver
@@ -22,10 +24,12 @@ from .road import KINDS, Road
 
 __all__ = [
     "SpecError",
+    "make_actuator",
     "make_controller",
     "make_friction",
     "make_observer",
     "make_road",
+    "make_sensors",
     "parse_spec",
 ]
 
@@ -155,3 +159,26 @@ def make_road(spec: str | Road, **extra: float) -> Road:
         raise
     except ValueError as e:
         raise SpecError(str(e) if str(e).startswith(("road", "grade")) else f"road: {e}") from None
+
+
+def _device(cls: type, spec: str | Any, label: str):
+    if spec is None:
+        return cls()
+    if isinstance(spec, cls):
+        return spec
+    text = spec if ":" in str(spec) else f"{label}:{spec}"
+    name, keys = parse_spec(text, label)
+    if name != label:
+        raise SpecError(f"{label} SPEC must be '{label}:key=value,...', got {spec!r}")
+    return _build(cls, keys, _fields(cls, ()), label)
+
+
+def make_sensors(spec: str | Sensors | None) -> Sensors:
+    """Sensors from ``sensors:noise_x=..,noise_v=..,noise_wheel=..,counts=..,radius=..,
+    delay=..,seed=..`` (or just the key=value list); None: ideal."""
+    return _device(Sensors, spec, "sensors")
+
+
+def make_actuator(spec: str | Actuator | None) -> Actuator:
+    """An actuator from ``actuator:lag=..,rate=..`` (or just the list); None: ideal."""
+    return _device(Actuator, spec, "actuator")

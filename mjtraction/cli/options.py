@@ -113,6 +113,21 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         metavar="V",
         help="initial speed [m/s], wheels rolling (default: 0, at rest)",
     )
+    g.add_argument(
+        "--sensors",
+        default=None,
+        metavar="SPEC",
+        help="what the law reads: noise_x, noise_v, noise_wheel (std [m], [m/s]), counts "
+        "(encoder counts/rev), radius [m], delay [s], seed; e.g. noise_v=0.01,seed=1 "
+        "(needs --control-dt on the analytic engine; default: ideal)",
+    )
+    g.add_argument(
+        "--actuator",
+        default=None,
+        metavar="SPEC",
+        help="what the law drives through: lag (first-order time constant [s]), rate "
+        "(rate limit [m/s³]); e.g. lag=0.02 (default: ideal)",
+    )
     g = p.add_argument_group("run")
     g.add_argument(
         "--step",
@@ -204,6 +219,8 @@ def case_and_options(args: argparse.Namespace) -> tuple[Case, dict]:
         rolling=args.rolling,
         drag=args.drag,
         v0=args.v0,
+        sensors=args.sensors,
+        actuator=args.actuator,
     )
     return case, options
 

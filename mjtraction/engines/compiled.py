@@ -97,8 +97,8 @@ def _mj_step(typingctx, m, d):
 def why_not(cart: Any) -> str | None:
     """Why ``cart``'s closed loop cannot run compiled (None: it can)."""
     loop = cart.loop
-    if loop.extended:
-        return "the road, grade, resistance or brake is not in the compiled loop yet"
+    if loop.extended or loop.devices:
+        return "the road, grade, resistance, brake, sensors or actuator are not compiled yet"
     if cart.model.opt.integrator not in (
         mujoco.mjtIntegrator.mjINT_EULER,
         mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
