@@ -1,0 +1,349 @@
+"""Proved stability regions of the slip loop: a Lyapunov function found by an LMI, checked
+numerically, whose level set bounds the steps for which convergence is *proved*.
+
+Lur'e form (:class:`mjtraction.absolute.LureLoop`), ξ = (e, v, v_s), e = x − x_r:
+ξ' = A0 ξ + B_a a + B_u u with a = φ(v_s) (friction, sector [k1, k2] on |v_s| <= V) and
+u = sat(y_u), y_u = C_u ξ = −G1 e − G2 v − G3 v_s (saturation, sector [u_max/U, 1] on
+|y_u| <= U, U >= u_max; U = u_max: the torque limit is never reached). With each channel
+written p_i = l_i y_i + ψ_i(y_i), ψ_i in [0, δ_i], the loop closed with the lower bounds is
+A_T = A0 + Σ l_i B_i C_i and, with the Lur'e-Postnikov function
+
+    W(ξ) = ξᵀPξ + 2 q ∫_0^{v_s} ψ_a(σ) dσ      (q = 0: the circle criterion),
+
+W' = [ξ; ψ]ᵀ N [ξ; ψ] along the loop, N = [[A_Tᵀ P + P A_T, P B + A_Tᵀ Cᵀ Q],
+[·ᵀ, Q C B + Bᵀ Cᵀ Q]], Q = diag(q, 0). The sector conditions ψ_i (ψ_i − δ_i y_i) <= 0
+enter by the S-procedure with τ_i >= 0:
+
+    M = N + [[0, Cᵀ T], [T C, −2 T Δ⁻¹]] ≺ 0,   T = diag(τ), Δ⁻¹ = diag(1/δ_i) (0 for δ = ∞),
+
+so that W' <= λmax(M) |(ξ, ψ)|² < 0 for ξ ≠ 0 while both sectors hold. P ≻ 0 and q >= 0
+give W >= ξᵀPξ, so the level set {W <= ρ} lies in {ξᵀPξ <= ρ}, which lies in the slabs
+|v_s| <= V and |y_u| <= U when ρ <= min(V²/(C_a P⁻¹ C_aᵀ), U²/(C_u P⁻¹ C_uᵀ)). Inside, both
+sectors hold, W decreases, the set is invariant and ξ → 0. A step from rest, ξ0 = (−x_r, 0, 0),
+has W(ξ0) = P11 x_r² (v_s = 0: no integral term), so every |x_r| <= √(ρ/P11) is proved.
+
+The saturation gets no Popov term (its y_u(0) = G1 x_r ≠ 0 would add to W(ξ0)); the
+friction's is valid for the ideal Coulomb law too (set-valued at v_s = 0: there v_s' = 0
+almost everywhere, so W stays absolutely continuous with the same derivative). The LMI is
+solved by cvxpy (Clarabel) only to *find* (P, q, τ); :func:`verify` rechecks it in NumPy.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import warnings
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .absolute import LureLoop, Sector, friction_sector, lure_loop
+
+__all__ = [
+    "LyapunovCertificate",
+    "lmi_matrix",
+    "prove_step",
+    "require_cvxpy",
+    "solve_lmi",
+    "verify",
+]
+
+_HINT = 'proved regions need cvxpy (with Clarabel): pip install "mjtraction[analysis]"'
+MIN_MARGIN = 1e-12  # −λmax(M)/‖M‖ a certificate must exceed (rounding M costs ~1e-15 ‖M‖)
+
+
+def require_cvxpy():
+    """The imported cvxpy module, or an ImportError naming the ``analysis`` extra."""
+    try:
+        import cvxpy as cp
+    except ImportError as e:
+        raise ImportError(_HINT) from e
+    return cp
+
+
+@dataclass(frozen=True)
+class LyapunovCertificate:
+    """W(ξ) = ξᵀPξ + 2q∫ψ_a, decreasing while |v_s| <= V and |y_u| <= U (module doc).
+
+    loop: the Lur'e loop; sector: the friction's sector on |v_s| <= sector.v_max = V;
+    u_range: U [m/s²] (inf without a torque limit); P: (3, 3) [s⁻⁴·…, ξ-weighted];
+    q: Popov multiplier [s] (0: circle); tau: S-procedure multipliers (friction, saturation);
+    level: ρ, the largest level set inside both slabs; margin: −λmax(M)/‖M‖₂ [-] (> 1e-12);
+    x_r_max: the largest proved step √(ρ/P11) [m]; criterion: 'circle' or 'popov'.
+    """
+
+    loop: LureLoop
+    sector: Sector
+    u_range: float
+    P: NDArray
+    q: float
+    tau: tuple[float, ...]
+    level: float
+    margin: float
+    x_r_max: float
+    criterion: str
+
+    def proves(self, x_r: ArrayLike) -> NDArray[np.bool_]:
+        """True where the step from rest |x_r| [m] is inside the certified level set."""
+        return np.abs(np.asarray(x_r, dtype=float)) <= self.x_r_max
+
+    def value(self, e: ArrayLike, v: ArrayLike, v_s: ArrayLike, friction=None) -> NDArray:
+        """W at states (e = x − x_r [m], v [m/s], v_s [m/s]); ``friction`` (the model the
+        sector is of) is needed when q > 0, for ∫_0^{v_s} ψ_a = ∫φ − k1 v_s²/2."""
+        xi = np.stack(np.broadcast_arrays(*(np.asarray(a, float) for a in (e, v, v_s))), -1)
+        w = np.einsum("...i,ij,...j->...", xi, self.P, xi)
+        if self.q > 0:
+            if friction is None:
+                raise ValueError("value: pass the friction model (q > 0 adds its integral)")
+            w = w + 2 * self.q * (
+                _phi_integral(friction, xi[..., 2]) - 0.5 * self.sector.lower * xi[..., 2] ** 2
+            )
+        return w
+
+
+def _phi_integral(model, v_s: NDArray) -> NDArray:
+    """∫_0^{v_s} φ [m²/s³] in closed form for the memoryless models of friction_sector."""
+    from .friction import Coulomb, SoftCoulomb
+
+    K = model.level
+    if type(model) is Coulomb:
+        return K * np.abs(v_s)
+    if type(model) is SoftCoulomb:
+        s = model.sharpness
+        return K / s * np.logaddexp(s * v_s, -s * v_s) - K / s * math.log(2.0)
+    raise ValueError(f"no friction integral for {model.name}")
+
+
+def _channels(loop: LureLoop, sector: Sector, u_range: float):
+    """[(B_i, C_i, l_i, 1/δ_i)] of the friction and (if U > u_max) the saturation."""
+    inv = 0.0 if math.isinf(sector.upper) else 1.0 / sector.width
+    ch = [(loop.B_a, loop.C_a, sector.lower, inv)]
+    u_lower = 1.0
+    if u_range > loop.u_max:
+        u_lower = loop.u_max / u_range
+        ch.append((loop.B_u, loop.C_u, u_lower, 1.0 / (1.0 - u_lower)))
+    return ch, loop.transformed(sector.lower, u_lower)
+
+
+def lmi_matrix(loop: LureLoop, sector: Sector, u_range: float, P, q: float, tau) -> NDArray:
+    """M of the module doc (NumPy), symmetric, (3 + channels) square."""
+    ch, AT = _channels(loop, sector, u_range)
+    B = np.stack([c[0] for c in ch], 1)
+    C = np.stack([c[1] for c in ch], 0)
+    Q = np.diag([q] + [0.0] * (len(ch) - 1))
+    T = np.diag(np.asarray(tau, float))
+    Dinv = np.diag([c[3] for c in ch])
+    m12 = P @ B + AT.T @ C.T @ Q + C.T @ T
+    m22 = Q @ C @ B + B.T @ C.T @ Q - 2 * T @ Dinv
+    M = np.block([[AT.T @ P + P @ AT, m12], [m12.T, m22]])
+    return 0.5 * (M + M.T)
+
+
+def _slabs(loop: LureLoop, sector: Sector, u_range: float) -> list[tuple[NDArray, float]]:
+    slabs = [(loop.C_a, sector.v_max)]
+    if math.isfinite(u_range):
+        slabs.append((loop.C_u, u_range))
+    return slabs
+
+
+def verify(cert: LyapunovCertificate) -> LyapunovCertificate | None:
+    """The certificate recomputed from its (P, q, τ) in NumPy, or None if it fails.
+
+    Checks P ≻ 0, q >= 0, τ >= 0, λmax(M) < −MIN_MARGIN·‖M‖₂; then recomputes the level
+    ρ = min over the slabs of bound²/(h P⁻¹ hᵀ) and x_r_max = √(ρ/P11) from P itself.
+    """
+    P = 0.5 * (cert.P + cert.P.T)
+    lam_p = np.linalg.eigvalsh(P)
+    if not (lam_p[0] > 0 and cert.q >= 0 and min(cert.tau) >= 0):
+        return None
+    M = lmi_matrix(cert.loop, cert.sector, cert.u_range, P, cert.q, cert.tau)
+    lam_m = np.linalg.eigvalsh(M)
+    margin = -float(lam_m[-1]) / float(np.max(np.abs(lam_m)))
+    if not margin > MIN_MARGIN:
+        return None
+    Pinv = np.linalg.inv(P)
+    level = min(
+        b * b / float(h @ Pinv @ h) for h, b in _slabs(cert.loop, cert.sector, cert.u_range)
+    )
+    x_r_max = math.sqrt(level / P[0, 0]) if math.isfinite(level) else math.inf
+    return replace(cert, P=P, level=level, margin=margin, x_r_max=x_r_max)
+
+
+@functools.lru_cache(maxsize=16)
+def _problem(n_ch: int, u_slab: bool, popov: bool, polish: bool):
+    """A parametrised cvxpy problem, compiled once per structure: minimise P11 (the largest
+    step), or with ``polish`` maximise the margin t of M ≼ −t I with P11 capped."""
+    cp = require_cvxpy()
+    P = cp.Variable((3, 3), symmetric=True)
+    tau = cp.Variable(n_ch, nonneg=True)
+    q = cp.Variable(nonneg=True) if popov else None
+    AT = cp.Parameter((3, 3))
+    B = cp.Parameter((3, n_ch))
+    C = cp.Parameter((n_ch, 3))
+    ATCtQ = cp.Parameter((3, n_ch))  # A_Tᵀ Cᵀ e1 e1ᵀ (the friction column), times q
+    QCB = cp.Parameter((n_ch, n_ch))  # e1 e1ᵀ C B + its transpose, times q
+    Dinv2 = cp.Parameter(n_ch, nonneg=True)
+    bounds2 = cp.Parameter(1 + u_slab, pos=True)
+    rows = cp.Parameter((1 + u_slab, 3))
+    cap = cp.Parameter(pos=True)
+    m12 = P @ B + C.T @ cp.diag(tau)
+    m22 = -cp.diag(cp.multiply(Dinv2, tau))
+    if popov:
+        m12 = m12 + q * ATCtQ
+        m22 = m22 + q * QCB
+    M = cp.bmat([[AT.T @ P + P @ AT, m12], [m12.T, m22]])
+    n = 3 + n_ch
+    t = cp.Variable() if polish else 1e-7
+    cons = [0.5 * (M + M.T) << -t * np.eye(n), P >> 1e-7 * np.eye(3)]
+    for i in range(1 + u_slab):
+        row = cp.reshape(rows[i], (1, 3), order="C")
+        cons.append(cp.bmat([[cp.reshape(bounds2[i], (1, 1), order="C"), row], [row.T, P]]) >> 0)
+    if polish:
+        cons += [P[0, 0] <= cap, t <= 1.0]
+    prob = cp.Problem(cp.Maximize(t) if polish else cp.Minimize(P[0, 0]), cons)
+    params = dict(AT=AT, B=B, C=C, ATCtQ=ATCtQ, QCB=QCB, Dinv2=Dinv2, bounds2=bounds2, rows=rows)
+    params["cap"] = cap
+    return prob, P, q, tau, params
+
+
+def solve_lmi(
+    loop: LureLoop,
+    sector: Sector,
+    u_range: float | None = None,
+    criterion: str = "popov",
+    *,
+    polish: float | None = None,
+) -> LyapunovCertificate | None:
+    """The verified certificate with the largest step for this sector and U, or None.
+
+    u_range: U [m/s²] >= u_max (default u_max: no saturation inside the region);
+    polish: with a P11 cap (the best P11 times 1 + 1e-3, say), maximise the margin of
+    M ≺ 0 instead, for a certificate that rounding cannot break.
+    The circle criterion with an unbounded sector (coulomb, hysteresis) has no strictly
+    feasible LMI (its ψ-block of M is 0; frequency domain: Re G_T(jω) → 0 as ω → ∞): None.
+    """
+    if criterion not in ("circle", "popov"):
+        raise ValueError(f"criterion must be 'circle' or 'popov', got {criterion!r}")
+    if criterion == "popov" and not sector.memoryless:
+        raise ValueError("the Popov criterion needs a memoryless friction; use 'circle'")
+    U = loop.u_max if u_range is None else float(u_range)
+    if not U >= loop.u_max:
+        raise ValueError(f"u_range must be >= u_max = {loop.u_max:g} [m/s²], got {u_range!r}")
+    if math.isinf(sector.v_max):
+        raise ValueError("the sector must hold on a finite slip range v_max")
+    if criterion == "circle" and math.isinf(sector.upper):
+        return None
+    cp = require_cvxpy()
+    ch, AT = _channels(loop, sector, U)
+    n_ch = len(ch)
+    slabs = _slabs(loop, sector, U)
+    prob, P, q, tau, par = _problem(n_ch, len(slabs) == 2, criterion == "popov", polish is not None)
+    B = np.stack([c[0] for c in ch], 1)
+    C = np.stack([c[1] for c in ch], 0)
+    E1 = np.zeros((n_ch, n_ch))
+    E1[0, 0] = 1.0
+    par["AT"].value = AT
+    par["B"].value = B
+    par["C"].value = C
+    par["ATCtQ"].value = AT.T @ C.T @ E1
+    par["QCB"].value = E1 @ C @ B + (E1 @ C @ B).T
+    par["Dinv2"].value = np.array([2 * c[3] for c in ch])
+    par["bounds2"].value = np.array([b * b for _, b in slabs])
+    par["rows"].value = np.stack([h for h, _ in slabs], 0)
+    par["cap"].value = 1.0 if polish is None else float(polish)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": verify decides
+            prob.solve(solver="CLARABEL")
+    except cp.SolverError:
+        return None
+    if prob.status not in ("optimal", "optimal_inaccurate") or P.value is None:
+        return None
+    cert = LyapunovCertificate(
+        loop=loop,
+        sector=sector,
+        u_range=U,
+        P=np.array(P.value),
+        q=max(float(q.value), 0.0) if q is not None else 0.0,
+        tau=tuple(max(float(t), 0.0) for t in tau.value),
+        level=math.nan,
+        margin=math.nan,
+        x_r_max=math.nan,
+        criterion=criterion,
+    )
+    return verify(cert)
+
+
+def _u_ranges(u_max: float) -> tuple[float, ...]:
+    if math.isinf(u_max):
+        return (math.inf,)
+    return tuple(u_max * f for f in (1.0, 1.25, 1.6, 2.0, 2.5, 3.2, 4.0))
+
+
+def _golden(attempt, centre: float, ratio: float, best, n: int = 12):
+    """Golden-section search of log(argument) in centre·[1/ratio, ratio] for the largest
+    x_r_max; returns the best certificate seen (``best`` if none beats it)."""
+    lo, hi = math.log(centre / ratio), math.log(centre * ratio)
+    g = (math.sqrt(5) - 1) / 2
+    for _ in range(n):
+        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+        ca, cb = attempt(math.exp(a)), attempt(math.exp(b))
+        for c in (ca, cb):
+            if c is not None and c.x_r_max > best.x_r_max:
+                best = c
+        if (ca.x_r_max if ca else -1.0) >= (cb.x_r_max if cb else -1.0):
+            hi = b
+        else:
+            lo = a
+    return best
+
+
+def prove_step(
+    plant,
+    friction,
+    controller,
+    *,
+    criterion: str = "popov",
+    slip_ranges: ArrayLike | None = None,
+    u_ranges: ArrayLike | None = None,
+) -> LyapunovCertificate | None:
+    """The certificate proving the largest step from rest for this plant, friction and law.
+
+    Searches the slip range V (default 25 values log-spaced over v_ref·[0.02, 50],
+    v_ref = c K G2/G1, the describing function's amplitude scale) and the drive range U
+    (default u_max·[1, 1.25, 1.6, 2, 2.5, 3.2, 4]); each (V, U) is one LMI (:func:`solve_lmi`),
+    and the best is refined by a golden-section search on log V at its U. None: nothing proved.
+    """
+    loop = lure_loop(plant, controller)
+    if slip_ranges is None:
+        v_ref = plant.c * friction.level * max(controller.G2, 1e-3) / max(controller.G1, 1e-9)
+        slip_ranges = v_ref * np.geomspace(0.02, 50.0, 25)
+    vs = np.asarray(slip_ranges, dtype=float)
+    us = np.asarray(_u_ranges(loop.u_max) if u_ranges is None else u_ranges, dtype=float)
+    if vs.ndim != 1 or vs.size < 1 or not np.all(vs > 0):
+        raise ValueError("slip_ranges must be a 1-D array of slip speeds > 0 [m/s]")
+    if us.ndim != 1 or us.size < 1 or not np.all(us >= loop.u_max):
+        raise ValueError(f"u_ranges must be a 1-D array of drives >= u_max = {loop.u_max:g}")
+    friction_sector(friction, float(vs[0]))  # refuse unsupported models before any solve
+
+    def attempt(v: float, u: float) -> LyapunovCertificate | None:
+        return solve_lmi(loop, friction_sector(friction, v), u, criterion)
+
+    best: LyapunovCertificate | None = None
+    for u in us:
+        for v in vs:
+            c = attempt(float(v), float(u))
+            if c is not None and (best is None or c.x_r_max > best.x_r_max):
+                best = c
+    if best is None:
+        return None
+    # golden-section refinement of log V around the best grid point at its U, then of U
+    ratio = float(vs[1] / vs[0]) if vs.size > 1 else 2.0
+    best = _golden(lambda v: attempt(v, best.u_range), best.sector.v_max, ratio, best)
+    if math.isfinite(best.u_range) and us.size > 1:
+        v_best = best.sector.v_max
+        best = _golden(lambda u: attempt(v_best, max(u, loop.u_max)), best.u_range, 1.25, best)
+    cap = (1.0 + 1e-2) * float(best.P[0, 0])  # give up 0.5 % of the step for a robust margin
+    polished = solve_lmi(loop, best.sector, best.u_range, criterion, polish=cap)
+    return polished if polished is not None else best
