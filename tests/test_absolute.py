@@ -291,3 +291,20 @@ def test_plot_proved_region_labels():
     assert "simulated boundary" in labels
     with pytest.raises(ValueError, match="observer"):
         proved_steps(Case.from_specs(controller="slip", observer="coulomb"), "controller.G3", [1])
+
+
+def test_missing_cvxpy_names_the_extra(monkeypatch):
+    import builtins
+
+    from mjtraction.regions import require_cvxpy
+
+    real = builtins.__import__
+
+    def fake(name, *args, **kwargs):
+        if name == "cvxpy":
+            raise ImportError("no cvxpy")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", fake)
+    with pytest.raises(ImportError, match=r"mjtraction\[analysis\]"):
+        require_cvxpy()
