@@ -12,11 +12,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["cart_path", "model_dir", "scene_path"]
+__all__ = ["cart4_path", "cart_path", "model_dir", "scene4_path", "scene_path"]
 
 
 def model_dir() -> Path:
-    """The folder holding ``cart.xml`` and ``scene.xml``."""
+    """The folder holding ``cart.xml`` and ``scene.xml`` (and the four-wheel cart's
+    ``cart4.xml``, ``scene4.xml``)."""
     here = Path(__file__).resolve().parent
     candidates = (here / "models", here.parent / "models")  # installed, then source checkout
     for root in candidates:
@@ -37,3 +38,22 @@ def scene_path() -> Path:
 def cart_path() -> Path:
     """The cart alone (bodies, joints, actuator, sensors), for embedding in other scenes."""
     return model_dir() / "cart.xml"
+
+
+def scene4_path() -> Path:
+    """The four-wheel cart's scene (floor, light, cameras; includes ``cart4.xml``)."""
+    return _existing(model_dir() / "scene4.xml")
+
+
+def cart4_path() -> Path:
+    """The four-wheel cart alone (mjtraction.vehicles builds it from its scene)."""
+    return _existing(model_dir() / "cart4.xml")
+
+
+def _existing(path: Path) -> Path:
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"MuJoCo model {path.name} not found in {path.parent}: reinstall mjtraction "
+            "(the wheel must ship mjtraction/models/*.xml)"
+        )
+    return path
