@@ -103,8 +103,8 @@ def test_mujoco_cart4_and_the_reduced_model_agree_on_laws_18_and_22(law, x_r, dr
     # (Σ I_w / (m r h) = 5.3 % of the transfer with the default wheels), the pitch rate in
     # the contact-point slip, one Euler step. Tolerances, about 2-3x the measured values:
     # Δx < 2e-3 x_r (measured <= 4.9e-4), Δv_s < 10 % of max |v_s| (measured 2-7 %),
-    # after 1 s ΔN_r < 8 % of the largest transfer (5.3 % spin term + 3 % for the rest;
-    # measured 2.5-5.4 %), and the same end point to 1e-3 x_r.
+    # after 1 s ΔN_r < 8 % of the run's largest transfer (5.3 % spin term + 3 % for the
+    # rest; measured 0.7-3.5 %), and the same end point to 1e-3 x_r (measured <= 1.4e-4 m).
     case = Case.from_specs(
         friction="soft-coulomb:sharpness=20",
         controller=law,
@@ -283,3 +283,42 @@ def test_unstable_injected_step_and_stick_models_in_the_reduced_model_are_refuse
     cart = Cart4(_torque_case(0.0, "soft-coulomb:sharpness=20", 2.0, 0.3))
     with pytest.raises(ValueError, match="one per actuator drive_rear"):
         cart.step([1.0, 2.0, 3.0])
+
+
+@pytest.mark.slow
+def test_installed_copy_finds_the_four_wheel_models(tmp_path):
+    # A plain (non-editable) install ships models/cart4.xml and scene4.xml as package data
+    # and mjtraction.assets finds them there, not in the checkout.
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(root / name, src / name)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for name in ("mjtraction", "models"):
+        shutil.copytree(root / name, src / name, ignore=ignore)
+    target = tmp_path / "site"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target",
+         str(target), str(src)],
+        check=True, cwd=tmp_path, timeout=300,
+    )  # fmt: skip
+    code = (
+        f"import sys; sys.path.insert(0, {str(target)!r})\n"
+        "import mjtraction.assets as a\n"
+        "from mjtraction.vehicles import build_cart4\n"
+        "m = build_cart4()\n"
+        "print(a.scene4_path().resolve()); print(a.cart4_path().resolve()); print(m.nu)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-I", "-c", code],
+        check=True, capture_output=True, text=True, cwd=tmp_path, timeout=120,
+    ).stdout.split()  # fmt: skip
+    assert Path(out[0]) == (target / "mjtraction" / "models" / "scene4.xml").resolve()
+    assert Path(out[1]).parent == Path(out[0]).parent
+    assert out[2] == "1"  # the rear axle's differential
