@@ -322,3 +322,39 @@ def test_installed_copy_finds_the_four_wheel_models(tmp_path):
     assert Path(out[0]) == (target / "mjtraction" / "models" / "scene4.xml").resolve()
     assert Path(out[1]).parent == Path(out[0]).parent
     assert out[2] == "1"  # the rear axle's differential
+
+
+# --------------------------------------------------------------------------- the CLI
+def test_cli_vehicle_cart4_writes_the_axle_loads(tmp_path, capsys):
+    from mjtraction.case import Trajectory
+    from mjtraction.cli import main
+
+    out = tmp_path / "c4.csv"
+    argv = ["simulate", "--vehicle", "cart4", "--controller", "torque:u=0", "--step", "0"]
+    argv += ["--friction", "soft-coulomb", "--duration", "0.5", "--out", str(out)]
+    assert main(argv) == 0
+    cols = Trajectory.load_columns(out)
+    p = Cart4Params()
+    # at rest: the static split N_f = m g l_r / L, N_r = m g l_f / L (closed form)
+    assert cols["n_front"][-1] == pytest.approx(p.mass * p.g * p.cg_rear / p.wheelbase, rel=1e-9)
+    assert cols["n_rear"][-1] == pytest.approx(p.mass * p.g * p.cg_front / p.wheelbase, rel=1e-9)
+    assert "ran cart4 (rear drive)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (["--vehicle", "cart4:wheelbase=-1"], "wheelbase"),
+        (["--vehicle", "bus"], "unknown vehicle 'bus'"),
+        (["--drive", "all"], "--drive applies only to --vehicle cart4"),
+        (["--road", "split:left=1,right=0.2"], "add --vehicle cart4"),
+        (["--vehicle", "cart4", "--grade", "5"], "--grade is not supported on --vehicle cart4"),
+    ],
+)
+def test_cli_vehicle_bad_input_exits_2(argv, msg, tmp_path, capsys):
+    from mjtraction.cli import main
+
+    out = tmp_path / "x.csv"
+    assert main(["simulate", *argv, "--out", str(out)]) == 2
+    assert msg in capsys.readouterr().err
+    assert not out.exists()

@@ -11,7 +11,7 @@ from pathlib import Path
 from ..atomic import atomic_paths, check_output_path
 from ..case import SUFFIXES
 from ..engines import simulate
-from .options import UsageError, case_and_options
+from .options import UsageError, case_and_options, vehicle_options
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -28,7 +28,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     check_output_path(out, "--out")  # before the work, not after it
     if args.plot is not None:
         check_output_path(args.plot, "--plot")
+    vehicle, vehicle_opts = vehicle_options(args)
     case, options = case_and_options(args)
+    if vehicle is not None:
+        return _simulate_cart4(args, out, case, options, vehicle, vehicle_opts)
     traj = simulate(case, args.engine, **options)
     from ..analysis import outcome
 
@@ -53,6 +56,41 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:  # open loop: nothing to converge to
         verdict = f"ran: x({traj.t[-1]:g} s) = {traj.x[-1]:.6g} m, v = {traj.v[-1]:.6g} m/s"
     print(f"{verdict}; wrote {out}")
+    return 0
+
+
+def _simulate_cart4(args, out: Path, case, options: dict, vehicle, vehicle_opts: dict) -> int:
+    """simulate --vehicle cart4: the four-wheel cart (MuJoCo) or its reduced model
+    (analytic); the file adds n_front, n_rear [N], per-wheel slip [m/s] and yaw [rad]."""
+    import numpy as np
+
+    from ..atomic import atomic_path
+
+    if out.suffix.lower() not in (".csv", ".npz"):
+        raise UsageError("--vehicle cart4 writes .csv or .npz")
+    if args.plot is not None:
+        raise UsageError("--plot is not available for --vehicle cart4 yet")
+    from ..vehicles import simulate_cart4, simulate_reduced4
+
+    if args.engine == "mujoco":
+        res = simulate_cart4(case, vehicle, v0=case.v0, **vehicle_opts, **options)
+    else:
+        if "split" in vehicle_opts:
+            raise UsageError("the split road needs the MuJoCo engine (--engine mujoco)")
+        res = simulate_reduced4(case, vehicle, v0=case.v0, **vehicle_opts)
+    cols = res.columns()
+    with atomic_path(out) as tmp:
+        if out.suffix.lower() == ".npz":
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **cols)
+        else:
+            data = np.column_stack(list(cols.values()))
+            np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+    traj = res.trajectory
+    print(
+        f"ran cart4 ({vehicle_opts['drive']} drive): x({traj.t[-1]:g} s) = {traj.x[-1]:.6g} m, "
+        f"yaw {cols['yaw'][-1]:.3g} rad; wrote {out}"
+    )
     return 0
 
 

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from ..case import Case
 from ..engines import ENGINES
 from ..friction import FRICTION_MODELS
 
-__all__ = ["UsageError", "add_case_options", "case_and_options"]
+__all__ = ["UsageError", "add_case_options", "case_and_options", "vehicle_options"]
 
 
 class UsageError(Exception):
@@ -114,6 +115,20 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         help="initial speed [m/s], wheels rolling (default: 0, at rest)",
     )
     g.add_argument(
+        "--vehicle",
+        default="cart",
+        metavar="SPEC",
+        help="cart (the paper's, default) or cart4[:key=value,...], the four-wheel cart with "
+        "load transfer (keys: see docs/vehicles.md); --road split:left=SL,right=SR is its "
+        "split-mu road",
+    )
+    g.add_argument(
+        "--drive",
+        choices=("front", "rear", "all"),
+        default=None,
+        help="cart4 only: the driven axle(s), an open differential each (default: rear)",
+    )
+    g.add_argument(
         "--sensors",
         default=None,
         metavar="SPEC",
@@ -175,6 +190,42 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         metavar="DT",
         help="deprecated: --output-dt, and on mujoco --physics-dt too (the old meaning)",
     )
+
+
+def vehicle_options(args: argparse.Namespace) -> tuple[Any, dict]:
+    """(Cart4Params or None, the four-wheel engine's options) from --vehicle, --drive and a
+    split road; UsageError for what the four-wheel cart does not run."""
+    from ..specstrings import parse_spec
+    from ..vehicles import parse_vehicle
+
+    params = parse_vehicle(args.vehicle)
+    split = str(args.road).strip().startswith("split")
+    if params is None:
+        if split:
+            raise UsageError("--road split:... is for the four-wheel cart: add --vehicle cart4")
+        if args.drive is not None:
+            raise UsageError("--drive applies only to --vehicle cart4")
+        return None, {}
+    options: dict = {"drive": args.drive or "rear"}
+    if split:
+        name, keys = parse_spec(args.road, "road")
+        if name != "split" or set(keys) != {"left", "right"}:
+            raise UsageError(f"a split road is split:left=SL,right=SR, got {args.road!r}")
+        options["split"] = (keys["left"], keys["right"])
+        args.road = "uniform"
+    for flag, value, default in (
+        ("--grade", args.grade, 0.0),
+        ("--rolling", args.rolling, 0.0),
+        ("--drag", args.drag, 0.0),
+        ("--sensors", args.sensors, None),
+        ("--actuator", args.actuator, None),
+        ("--road", args.road, "uniform"),
+    ):
+        if value != default:
+            raise UsageError(f"{flag} is not supported on --vehicle cart4 yet")
+    if args.controller.startswith("brake"):
+        raise UsageError("the brake controller is not supported on --vehicle cart4 yet")
+    return params, options
 
 
 def case_and_options(args: argparse.Namespace) -> tuple[Case, dict]:
