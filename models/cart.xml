@@ -55,7 +55,9 @@
       <joint name="lift" type="slide" axis="0 0 1"/>
       <!-- chassis mass m - (axle mass); the compiler takes these, not the geoms -->
       <inertial pos="0 0 0" mass="0.9" diaginertia="0.01 0.01 0.01"/>
-      <camera name="track" mode="trackcom" pos="0 -1.5 0.35" xyaxes="1 0 0 0 0.22 0.98"/>
+      <!-- track: follows the centre of mass from 1 m, near enough that a wheel's spoke shows
+           its spin against the ground (mjtraction.render, the viewer, the env) -->
+      <camera name="track" mode="trackcom" pos="0 -0.97 0.23" xyaxes="1 0 0 0 0.22 0.98"/>
       <geom name="chassis" class="visual" type="box" pos="0 0 0.06" size="0.25 0.09 0.025"
             material="body"/>
       <geom name="idler" class="visual" type="sphere" pos="-0.18 0 -0.05" size="0.05"

@@ -22,14 +22,16 @@ pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'no
 
 ROOT = Path(__file__).resolve().parent.parent
 W, H, FPS, DURATION = 160, 96, 10, 3.0
+VIEW_W = VideoSettings(width=W, height=H).view_width  # then the charts, to the right
 
 
-def _video(tmp_path: Path, name: str, step: float, gl_env: str = "egl"):
+def _video(tmp_path: Path, name: str, step: float, gl_env: str = "egl", extra=(), size=(W, H)):
     out = tmp_path / name
     env = {**os.environ, "MUJOCO_GL": gl_env, "PYTHONPATH": str(ROOT)}
     cmd = [sys.executable, "-m", "mjtraction.cli", "video", "--controller", "slip"]
     cmd += ["--u-max", "10", "--step", str(step), "--duration", str(DURATION)]
-    cmd += ["--fps", str(FPS), "--width", str(W), "--height", str(H), "--out", str(out)]
+    cmd += ["--fps", str(FPS), "--width", str(size[0]), "--height", str(size[1])]
+    cmd += ["--out", str(out), *extra]
     return out, subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
 
 
@@ -68,9 +70,10 @@ def test_video_decodes_to_the_expected_frames(videos):
 def test_frames_change_as_the_cart_moves(videos):
     moving, still = videos
 
-    # Bottom two thirds (below the text line): floor and cart only.
+    # The 3-D view's bottom two thirds (below the text line): floor and cart only (the
+    # charts beside it change even for a cart at rest: the cursor moves).
     def change(v):
-        a, b = v[0, H // 3 :].astype(float), v[-1, H // 3 :].astype(float)
+        a, b = v[0, H // 3 :, :VIEW_W].astype(float), v[-1, H // 3 :, :VIEW_W].astype(float)
         return float(np.mean(np.abs(a - b)))
 
     # A cart at rest (step 0) gives codec noise only; the moving one shifts the floor
@@ -139,3 +142,107 @@ def test_each_gl_backend_renders_for_real(backend, tmp_path):
     assert frames.shape[1:] == (H, W, 3)
     assert len({f.tobytes() for f in frames}) > len(frames) // 2  # the scene changes
     assert frames.std() > 5  # not a blank image
+
+
+# --------------------------------------------------------------------------- charts, compare
+CW, CH = 320, 192  # big enough for the charts' colours to survive H.264
+
+
+def _cursor_col(frame: np.ndarray, c0: int, c1: int, rows: slice) -> float:
+    """The cursor: the darkest column of the charts' band (white background, dark line)."""
+    band = frame[rows, c0:c1].astype(float).mean(axis=(0, 2))
+    return float(np.argmin(band)) + c0
+
+
+def test_video_frames_show_the_charts_and_their_cursor_moves(tmp_path):
+    out, res = _video(tmp_path, "charts.mp4", 2.0, size=(CW, CH))
+    if res.returncode == 1 and "OpenGL backend" in res.stderr:
+        pytest.skip(f"no working GL backend on this machine: {res.stderr.strip()[:200]}")
+    assert res.returncode == 0, res.stderr
+    v = _decode(out)
+    view_w = VideoSettings(width=CW, height=CH).view_width
+    charts = v[:, :, view_w:].astype(float)
+    # Chart area: mostly the white figure (the 3-D view has no white region that large).
+    assert np.mean(charts[0] > 235) > 0.5
+    assert np.mean(v[0, :, :view_w].astype(float) > 235) < 0.1
+    # Coloured traces appear as time goes on: the green of u (saturated at 10 at first).
+    green = (charts[..., 1] - charts[..., 0] > 60) & (charts[..., 1] - charts[..., 2] > 60)
+    assert green[-1].sum() > green[0].sum() + 20
+    # The cursor moves right between frames, in step with time (the axes span the run).
+    rows = slice(CH // 3 + 6, CH // 3 + 14)  # near the top of the middle panel
+    cols = [_cursor_col(v[k], view_w + 30, CW - 5, rows) for k in (5, 15, 25)]
+    assert cols[0] < cols[1] < cols[2]
+    assert abs((cols[2] - cols[1]) - (cols[1] - cols[0])) <= 3
+
+
+def test_compare_puts_two_cases_side_by_side(tmp_path):
+    out, res = _video(tmp_path, "cmp.mp4", 3.0, extra=["--compare", "controller=pd"], size=(CW, CH))
+    if res.returncode == 1 and "OpenGL backend" in res.stderr:
+        pytest.skip(f"no working GL backend on this machine: {res.stderr.strip()[:200]}")
+    assert res.returncode == 0, res.stderr
+    assert "controller=slip" in res.stdout and "controller=pd" in res.stdout
+    v = _decode(out)
+    assert v.shape[1:] == (CH, 2 * CW, 3)
+    left, right = v[-1, :, :CW].astype(float), v[-1, :, CW:].astype(float)
+    # Law (22) and law (18) from the same start: by 3 s their carts and traces differ.
+    assert np.mean(np.abs(left - right)) > 3.0
+    # Same chart axes on both halves (shared ranges): the cursor at the same column.
+    view_w = VideoSettings(width=CW, height=CH).view_width
+    rows = slice(CH // 3 + 6, CH // 3 + 14)
+    a = _cursor_col(v[15], view_w + 30, CW - 5, rows)
+    b = _cursor_col(v[15], CW + view_w + 30, 2 * CW - 5, rows) - CW
+    assert abs(a - b) <= 1
+
+
+def test_compare_bad_input_exits_2_before_any_work(tmp_path):
+    # --duration 1e5 would take minutes to simulate: exit 2 within the timeout shows the
+    # options were refused before any simulation.
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    base = [sys.executable, "-m", "mjtraction.cli", "video", "--duration", "1e5"]
+    for extra, says in (
+        (["--out", str(tmp_path / "no" / "x.mp4"), "--compare", "controller=slip"], "--out"),
+        (["--out", str(tmp_path / "x.mp4"), "--compare", "colour=red"], "not a case option"),
+        (["--out", str(tmp_path / "x.mp4"), "--compare", "step=abc"], "--step"),
+        (["--out", str(tmp_path / "x.mp4"), "--compare", "controller=bogus"], "bogus"),
+        (["--out", str(tmp_path / "x.mp4"), "--compare", "controller=pd"], "as it was"),
+        (["--out", str(tmp_path / "x.mp4"), "--compare", "step=2", "step=3"], "twice"),
+    ):
+        res = subprocess.run(base + extra, env=env, capture_output=True, text=True, timeout=60)
+        assert res.returncode == 2, (extra, res.stderr)
+        assert says in res.stderr, (extra, res.stderr)
+        assert "Traceback" not in res.stderr
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_scene_gate_arrow_camera_and_legend(tmp_path):
+    import json
+
+    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": str(ROOT)}
+    res = subprocess.run(
+        [sys.executable, str(ROOT / "tests" / "render_probe.py"), "egl"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    if res.returncode != 0 and "OpenGL" in res.stderr:
+        pytest.skip(f"no working GL backend on this machine: {res.stderr.strip()[-200:]}")
+    assert res.returncode == 0, res.stderr
+    p = json.loads(res.stdout.strip().splitlines()[-1])
+    # Our pinhole projection of the gate's foot lands on MuJoCo's rendered red stripe,
+    # within 1.5 px of its middle (stripe 0.05 m wide: about 14 px at 1 m, 320 × 240).
+    g = p["gate"]
+    assert g["red_cols"], g
+    assert min(g["red_cols"]) <= g["col"] <= max(g["red_cols"])
+    assert abs(0.5 * (min(g["red_cols"]) + max(g["red_cols"])) - g["col"]) <= 1.5
+    # Off-screen gate: an arrow at the edge on its side, none on the other, none without
+    # the overlay.
+    a = p["arrow"]
+    assert a["ahead_right"] > 3 and a["ahead_left"] == 0
+    assert a["behind_left"] > 3 and a["behind_right"] == 0
+    assert a["plain_edges"] == 0
+    # VideoSettings.distance moves the camera: the chassis covers (1.6/0.6)² ≈ 7× the
+    # pixels nearer (perspective: area ∝ 1/depth²); at least 4× allows for the clipping
+    # of the near view.
+    assert p["distance"]["near"] > 4 * p["distance"]["far"] > 0
+    assert p["legend_red_pixels"] > 10  # the slip legend's red end is drawn

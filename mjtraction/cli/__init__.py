@@ -150,15 +150,40 @@ def build_parser() -> argparse.ArgumentParser:
         "video",
         help="render an MP4 of one step response off-screen",
         description="Simulate a case (same options as simulate) and replay it in MuJoCo's "
-        "off-screen renderer: the camera follows the cart, a red gate marks x_r, the "
-        "wheels turn red with slip, and a text line shows t, x and v_s.",
+        "off-screen renderer: the camera follows the cart, a red gate marks x_r (an arrow "
+        "at the frame's edge points to it while it is out of the picture), tick marks on "
+        "the floor every 0.1 m show the wheel's spin against the ground, the wheels turn "
+        "red with slip; beside the view, strip charts of x and x_r, v_s (and the "
+        "observer's estimate), u up to the current time. With --compare, a second case "
+        "plays beside the first: the same options with KEY=VALUE replacing some, e.g. "
+        "'--controller pd --u-max 10 --step 50 --compare controller=slip' shows law (18) "
+        "left and law (22) right, their charts on the same scales.",
     )
     add_case_options(p, duration=30.0)
     p.add_argument("--out", required=True, metavar="FILE.mp4", help="output video")
+    p.add_argument(
+        "--compare",
+        nargs="+",
+        default=None,
+        metavar="KEY=VALUE",
+        help="render a second case beside the first: the case options above with these "
+        "replaced (KEY is an option's name without the dashes: controller=slip, "
+        "step=3.5, engine=mujoco, observer=soft-coulomb:scale=0.8,K2=1, ...); the video "
+        "is then twice --width",
+    )
     p.add_argument("--fps", type=int, default=30, help="frames per second (default: 30)")
-    p.add_argument("--width", type=int, default=640, help="frame width [px], even")
-    p.add_argument("--height", type=int, default=360, help="frame height [px], even")
+    p.add_argument(
+        "--width",
+        type=int,
+        default=960,
+        help="one case's frame width [px], even: the 3-D view, then 40%% for the charts "
+        "(default: %(default)s)",
+    )
+    p.add_argument(
+        "--height", type=int, default=432, help="frame height [px], even (default: %(default)s)"
+    )
     p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per video second")
+    p.add_argument("--no-charts", action="store_true", help="the 3-D view alone, no charts")
     p.add_argument(
         "--gl",
         choices=("egl", "osmesa"),

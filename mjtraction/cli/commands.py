@@ -203,32 +203,86 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_video(args: argparse.Namespace) -> int:
-    from ..render import RenderError, VideoSettings, use_gl, write_video
+    from ..render import RenderError, VideoSettings, use_gl, write_comparison, write_video
 
     out = Path(args.out)
     if out.suffix.lower() != ".mp4":
         raise UsageError(f"--out must end in .mp4, got {args.out!r}")
     check_output_path(out, "--out")
-    settings = VideoSettings(width=args.width, height=args.height, fps=args.fps, speed=args.speed)
+    settings = VideoSettings(
+        width=args.width,
+        height=args.height,
+        fps=args.fps,
+        speed=args.speed,
+        charts=not args.no_charts,
+    )
+    case, options = case_and_options(args)
+    second = _compare_case(args, case, options) if args.compare is not None else None
     try:
         use_gl(args.gl)  # before anything imports mujoco: it reads MUJOCO_GL at import
     except RenderError as e:
         print(f"mjtraction video: {e}", file=sys.stderr)
         return 1
-    case, options = case_and_options(args)
     traj = simulate(case, args.engine, **options)
+    from ..analysis import outcome
+
+    size = f"{settings.width}×{settings.height}, {settings.fps} fps"
     try:
-        write_video(traj, out, settings)
+        if second is None:
+            write_video(traj, out, settings)
+            said = f"{outcome(traj)}: wrote {out} ({size}"
+        else:
+            (case2, options2, engine2, labels) = second
+            traj2 = simulate(case2, engine2, **options2)
+            write_comparison([traj, traj2], out, settings, labels)
+            said = (
+                f"{labels[0]}: {outcome(traj)}; {labels[1]}: {outcome(traj2)}; wrote {out} "
+                f"(two cases side by side, each {size}"
+            )
     except RenderError as e:
         print(f"mjtraction video: {e}", file=sys.stderr)
         return 1
-    from ..analysis import outcome
-
-    print(
-        f"{outcome(traj)}: wrote {out} ({settings.width}×{settings.height}, {settings.fps} fps, "
-        f"{traj.t[-1]:g} s at {settings.speed:g}× speed)"
-    )
+    print(f"{said}, {traj.t[-1]:g} s at {settings.speed:g}× speed)")
     return 0
+
+
+class _CompareParser(argparse.ArgumentParser):
+    def error(self, message: str):  # argparse would exit; report it as bad input instead
+        raise UsageError(f"--compare: {message}")
+
+
+def _compare_case(args: argparse.Namespace, case, options: dict):
+    """The second case of ``video --compare KEY=VALUE ...``: the first one's options with
+    those replaced. Returns (case, engine options, engine, (label 1, label 2))."""
+    import copy
+
+    from .options import add_case_options
+
+    parser = _CompareParser(prog="mjtraction video --compare", add_help=False)
+    add_case_options(parser, duration=args.duration)
+    actions = {s[2:]: a for a in parser._actions for s in a.option_strings if s.startswith("--")}
+    tokens, keys = [], []
+    for item in args.compare:
+        key, eq, value = item.partition("=")
+        key = key.strip().lstrip("-").replace("_", "-")
+        if key not in actions:
+            raise UsageError(
+                f"--compare: {key!r} is not a case option; KEY=VALUE takes one of "
+                f"{', '.join(sorted(actions))}"
+            )
+        if key in keys:
+            raise UsageError(f"--compare: {key} is given twice")
+        keys.append(key)
+        tokens.append(f"--{key}={value}" if eq else f"--{key}")
+    args2 = parser.parse_args(tokens, namespace=copy.copy(args))
+    case2, options2 = case_and_options(args2)
+    if case2 == case and options2 == options and args2.engine == args.engine:
+        raise UsageError(f"--compare {' '.join(args.compare)} leaves the case as it was")
+
+    def label(ns: argparse.Namespace) -> str:
+        return "  ".join(f"{k}={getattr(ns, actions[k].dest)}" for k in keys)
+
+    return case2, options2, args2.engine, (label(args), label(args2))
 
 
 # --------------------------------------------------------------------------- parser

@@ -99,7 +99,7 @@ class Settings:
     gl: str | None = None
     map_steps: tuple[float, ...] = (2, 5, 10, 20, 35, 50, 75, 100)
     map_scales: tuple[float, ...] = (0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.25, 1.5, 1.75, 2, 2.5, 3)
-    video_size: tuple[int, int] = (640, 360)
+    video_size: tuple[int, int] = (960, 432)  # one case: 3-D view 576 px, charts 384 px
     fps: int = 30
     df_frictions: tuple[str, ...] = ("coulomb", "soft-coulomb")
     pd_map_steps: tuple[float, ...] = tuple(np.linspace(0.5, 8.0, 16).round(4))
