@@ -5,11 +5,17 @@ Functions take plain data (Trajectory objects), accept ``ax=``/``axes=``, return
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Sequence
 
 import matplotlib
 
-matplotlib.use("Agg", force=False)
+# Headless by default (scripts, the CLI, workers) -- but not where a backend was chosen:
+# MPLBACKEND, or a Jupyter kernel (ipykernel selects its inline backend, and switching to
+# Agg would keep every figure out of the notebook).
+if not os.environ.get("MPLBACKEND") and "ipykernel" not in sys.modules:
+    matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
