@@ -68,8 +68,9 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         default="pd",
         metavar="SPEC",
         help="pd (G1, G2; eq. 18), slip (G1, G2, G3; eq. 22), torque (u: an open-loop "
-        "drive [m/s²]) or brake (u: an open-loop dry-friction brake's capacity [m/s²]) "
-        "(default: pd with G1=1, G2=1.414; slip defaults G1=1, G2=4, G3=25)",
+        "drive [m/s²]), brake (u: an open-loop dry-friction brake's capacity [m/s²]), and, "
+        "sampled (need --control-dt): tcs, abs, abs-rules, smc, es (see "
+        "docs/controllers.md) (default: pd with G1=1, G2=1.414; slip G1=1, G2=4, G3=25)",
     )
     g.add_argument(
         "--observer",

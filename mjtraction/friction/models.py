@@ -90,6 +90,22 @@ class Adhesion(FrictionModel):
         if self.E > 1:
             raise ValueError(f"adhesion.E must be <= 1 for a monotone argument, got {self.E!r}")
 
+    @property
+    def peak_ratio(self) -> float:
+        """ρ* [-], the slip ratio of the peak: C·atan(y − E(y − atan y)) = π/2 at y = Bρ*,
+        i.e. (1 − E) y + E atan y = tan(π/(2C)), solved by bisection (monotone in y)."""
+        target = math.tan(math.pi / (2.0 * self.C))
+        lo, hi = 0.0, 1.0
+        while (1 - self.E) * hi + self.E * math.atan(hi) < target:
+            hi *= 2.0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if (1 - self.E) * mid + self.E * math.atan(mid) < target:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi) / self.B
+
     def of_ratio(self, rho: ArrayLike) -> Array:
         """φ(ρ) [m/s²] at slip ratio ``rho`` [-]: the force at v = v_min, v_s = ρ·v_min."""
         rho = np.asarray(rho, dtype=float)
