@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import SimulationError
-from . import commands
+from . import bench, commands
 from .options import UsageError, add_case_options
 
 __all__ = ["UsageError", "build_parser", "main"]
@@ -191,6 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="MuJoCo GL backend (default: $MUJOCO_GL, else egl); set before mujoco loads",
     )
     p.set_defaults(func=commands.cmd_video)
+
+    bench.add_parsers(sub)
 
     p = sub.add_parser(
         "view",

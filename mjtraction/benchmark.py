@@ -1,0 +1,216 @@
+"""The controller benchmark: every controller on every scenario it applies to, on each engine.
+
+:func:`bench` runs the grid (in parallel over processes, with a progress bar) and returns
+one plain row per (controller, scenario, engine): the scenario's metrics
+(:func:`mjtraction.scenarios.metrics`) and the run's wall time. :func:`markdown_table`
+and :func:`plot_benchmark` turn those rows into the table and the figure; nothing in them
+is typed in by hand. Drive controllers run the ``accelerate`` scenarios, brake controllers
+the ``brake`` ones (the paper's laws (18) and (22) are baselines on the former, tracking a
+step far ahead, 1 km, so that they drive all the way).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Iterable, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import scenarios
+from .errors import SimulationError
+
+__all__ = [
+    "CONTROLLERS",
+    "HEADLINE",
+    "Entry",
+    "bench",
+    "markdown_table",
+    "plot_benchmark",
+    "rows_to_columns",
+]
+
+CONTROLLERS: dict[str, str] = {
+    "pd (18)": "pd:G1=1,G2=1.414",
+    "slip (22)": "slip",
+    "torque (no TCS)": "torque:u=8",
+    "tcs": "tcs:request=8",
+    "smc": "smc:request=8,level=1.962,c=2",
+    "es": "es:request=8",
+    "brake (locked)": "brake:u=30",
+    "abs": "abs:capacity=30",
+    "abs-rules": "abs-rules:capacity=30",
+}
+"""Label -> controller SPEC of the default benchmark (u_max 8 m/s² on the laws)."""
+
+HEADLINE = {"accelerate": "time_to", "brake": "stop_ratio"}
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One run of the benchmark: a controller (label, SPEC) on a scenario and engine."""
+
+    label: str
+    spec: str
+    scenario: str
+    engine: str
+
+
+def _applies(spec: str, kind: str) -> bool:
+    from .specstrings import make_controller
+
+    brakes = make_controller(spec).actuator == "brake"
+    return brakes == (kind == "brake")
+
+
+def entries(
+    controllers: dict[str, str], names: Sequence[str], engines: Sequence[str]
+) -> list[Entry]:
+    """The grid: each controller on each scenario of its kind, on each engine."""
+    out = []
+    for name in names:
+        kind = scenarios.load(name).kind
+        for label, spec in controllers.items():
+            if _applies(spec, kind):
+                out.extend(Entry(label, spec, name, e) for e in engines)
+    return out
+
+
+def run_entry(entry: Entry) -> dict[str, Any]:
+    """One run's row: the entry, its metrics, wall time [s], and 'ok' or why it failed."""
+    sc = scenarios.load(entry.scenario)
+    spec = entry.spec
+    tracking = spec.split(":")[0] in ("pd", "slip")
+    case = sc.make_case(spec)
+    if tracking:  # the paper's laws: a step 1 km ahead, saturated at the driver's 8 m/s²
+        case = case.replace(x_r=1000.0, controller=_with_u_max(case.controller, 8.0))
+    from .engines import simulate
+
+    t0 = time.perf_counter()
+    try:
+        traj = simulate(case, entry.engine)
+        status, m = "ok", scenarios.metrics(sc, traj)
+    except SimulationError as e:
+        status, m = f"failed: {e}", {}
+    return {
+        "controller": entry.label,
+        "spec": spec,
+        "scenario": entry.scenario,
+        "kind": sc.kind,
+        "engine": entry.engine,
+        "status": status,
+        "wall_s": time.perf_counter() - t0,
+        **m,
+    }
+
+
+def _with_u_max(controller, u_max: float):
+    import dataclasses
+
+    return dataclasses.replace(controller, u_max=u_max)
+
+
+def bench(
+    controllers: dict[str, str] | None = None,
+    names: Sequence[str] | None = None,
+    engines: Sequence[str] = ("analytic", "mujoco"),
+    *,
+    executor: Executor | None = None,
+    jobs: int | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Run the benchmark; rows in the grid's order (see :func:`run_entry`).
+
+    executor: where to run (default: a process pool of ``jobs`` workers, os.cpu_count())
+    """
+    grid = entries(controllers or CONTROLLERS, names or scenarios.names(), engines)
+    if not grid:
+        raise ValueError("the benchmark grid is empty: no controller applies to the scenarios")
+    own = executor is None
+    if own:
+        executor = ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1)
+    try:
+        futures = [executor.submit(run_entry, e) for e in grid]
+        rows = []
+        from tqdm.auto import tqdm
+
+        for f in tqdm(futures, desc="bench-control", unit="run", disable=not progress):
+            rows.append(f.result())
+    finally:
+        if own:
+            executor.shutdown()
+    return rows
+
+
+def rows_to_columns(rows: Iterable[dict[str, Any]]) -> dict[str, list[Any]]:
+    """Rows as columns (every key of any row; missing values NaN), for a DataFrame/CSV."""
+    rows = list(rows)
+    keys: list[str] = []
+    for r in rows:
+        keys.extend(k for k in r if k not in keys)
+    return {k: [r.get(k, math.nan) for r in rows] for k in keys}
+
+
+def markdown_table(rows: Sequence[dict[str, Any]], engine: str) -> str:
+    """Controllers × scenarios of one engine: the headline metric (time to the scenario's
+    distance [s], or stopping distance / ideal) with the adhesion utilisation."""
+    names = sorted({r["scenario"] for r in rows})
+    labels = list(dict.fromkeys(r["controller"] for r in rows))
+    cell = {(r["controller"], r["scenario"]): r for r in rows if r["engine"] == engine}
+    head = "| controller | " + " | ".join(names) + " |"
+    lines = [head, "|" + "---|" * (len(names) + 1)]
+    for label in labels:
+        out = []
+        for n in names:
+            r = cell.get((label, n))
+            if r is None:
+                out.append("—")
+            elif r["status"] != "ok":
+                out.append("failed")
+            else:
+                key = HEADLINE[r["kind"]]
+                val = r.get(key, math.nan)
+                unit = " s" if key == "time_to" else "×"
+                txt = "never" if not np.isfinite(val) else f"{val:.3g}{unit}"
+                out.append(f"{txt} (util {r['utilisation']:.2f})")
+        lines.append(f"| {label} | " + " | ".join(out) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_benchmark(rows: Sequence[dict[str, Any]], engine: str, ax=None):
+    """Heat map of the headline metric per controller × scenario of one engine, normalised
+    per scenario by its best run (1 = the best; grey: not applicable or failed)."""
+    import matplotlib.pyplot as plt
+
+    names = sorted({r["scenario"] for r in rows})
+    labels = list(dict.fromkeys(r["controller"] for r in rows))
+    grid = np.full((len(labels), len(names)), np.nan)
+    for r in rows:
+        if r["engine"] != engine or r["status"] != "ok":
+            continue
+        grid[labels.index(r["controller"]), names.index(r["scenario"])] = r.get(
+            HEADLINE[r["kind"]], math.nan
+        )
+    best = np.nanmin(np.where(np.isfinite(grid), grid, np.nan), axis=0)
+    rel = grid / best
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(1.3 * len(names) + 3, 0.45 * len(labels) + 1.5))
+    else:
+        fig = ax.figure
+    im = ax.imshow(np.ma.masked_invalid(rel), cmap="YlOrRd", vmin=1.0, aspect="auto")
+    ax.set_xticks(range(len(names)), names, rotation=30, ha="right")
+    ax.set_yticks(range(len(labels)), labels)
+    for i in range(len(labels)):
+        for j in range(len(names)):
+            if np.isfinite(rel[i, j]):
+                ax.text(j, i, f"{rel[i, j]:.3g}", ha="center", va="center", fontsize=8)
+    fig.colorbar(im, ax=ax, label="× the best in its scenario")
+    ax.set_title(
+        f"{engine}: time to distance / stopping distance, × the scenario's best", fontsize=9
+    )
+    fig.tight_layout()
+    return fig

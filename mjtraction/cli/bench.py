@@ -1,0 +1,179 @@
+"""The scenario and bench-control commands (the scenario library and the controller
+benchmark: :mod:`mjtraction.scenarios`, :mod:`mjtraction.benchmark`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from ..atomic import atomic_paths, check_output_path
+from .options import UsageError
+
+__all__ = ["add_parsers", "cmd_bench_control", "cmd_scenario"]
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser(
+        "scenario",
+        help="list or run the named scenarios (hill start, ice patch, braking, ...)",
+        description="The scenario library: 'list' names them, 'run NAME' runs one and prints "
+        "its metrics (time to distance or stopping distance vs the ideal, peak slip, "
+        "adhesion utilisation, peak jerk, effort).",
+    )
+    p.add_argument("action", choices=("list", "run"))
+    p.add_argument("name", nargs="?", default=None, help="the scenario (for run)")
+    p.add_argument("--controller", default=None, metavar="SPEC", help="default: the scenario's")
+    p.add_argument("--engine", choices=("analytic", "mujoco"), default="analytic")
+    p.add_argument("--out", default=None, metavar="FILE.json", help="write the metrics")
+    p.add_argument(
+        "--trajectory", default=None, metavar="FILE", help="also write the run (.csv .npz ...)"
+    )
+    p.set_defaults(func=cmd_scenario)
+
+    p = sub.add_parser(
+        "bench-control",
+        help="every controller on every scenario, both engines: a table and a figure",
+        description="The controller benchmark (mjtraction.benchmark): drive controllers on the "
+        "accelerate scenarios, brake controllers on the braking ones, the paper's laws as "
+        "baselines; writes every metric per run (CSV), a Markdown table per engine and a "
+        "heat map, all or none.",
+    )
+    p.add_argument("--out", required=True, metavar="FILE.csv", help="one row per run")
+    p.add_argument("--markdown", default=None, metavar="FILE.md", help="the table per engine")
+    p.add_argument("--figure", default=None, metavar="FILE.png", help="the heat map (mujoco)")
+    p.add_argument(
+        "--engines", default="analytic,mujoco", help="comma-separated (default: %(default)s)"
+    )
+    p.add_argument("--scenarios", default=None, help="comma-separated names (default: all)")
+    p.add_argument(
+        "--controllers", default=None, help="comma-separated labels of the default set (all)"
+    )
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench_control)
+
+
+def cmd_scenario(args: argparse.Namespace) -> int:
+    from .. import scenarios
+
+    if args.action == "list":
+        if args.name is not None:
+            raise UsageError("scenario list takes no name")
+        for name in scenarios.names():
+            sc = scenarios.load(name)
+            print(f"{name:12s} {sc.kind:10s} {sc.description}")
+        return 0
+    if args.name is None:
+        raise UsageError(f"scenario run needs a NAME: one of {', '.join(scenarios.names())}")
+    sc = scenarios.load(args.name)
+    outs = [Path(p) for p in (args.out, args.trajectory) if p is not None]
+    if args.out is not None and Path(args.out).suffix.lower() != ".json":
+        raise UsageError(f"--out must end in .json, got {args.out!r}")
+    for p in outs:
+        check_output_path(p, "--out" if str(p) == args.out else "--trajectory")
+    case = sc.make_case(args.controller)  # a bad --controller fails here, before the run
+    from ..engines import simulate
+
+    traj = simulate(case, args.engine)
+    m = scenarios.metrics(sc, traj)
+    for key, val in m.items():
+        print(f"{key:15s} {val:.6g}")
+    if outs:
+        with atomic_paths(*outs) as temps:
+            i = 0
+            if args.out is not None:
+                Path(temps[0]).write_text(json.dumps(_jsonable(m), indent=1) + "\n")
+                i = 1
+            if args.trajectory is not None:
+                traj.write(temps[i], Path(args.trajectory).suffix)
+    return 0
+
+
+def _jsonable(m: dict) -> dict:
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}
+
+
+def cmd_bench_control(args: argparse.Namespace) -> int:
+    from .. import benchmark, scenarios
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".csv":
+        raise UsageError(f"--out must end in .csv, got {args.out!r}")
+    if args.markdown is not None and Path(args.markdown).suffix.lower() != ".md":
+        raise UsageError(f"--markdown must end in .md, got {args.markdown!r}")
+    if args.figure is not None and Path(args.figure).suffix.lower() != ".png":
+        raise UsageError(f"--figure must end in .png, got {args.figure!r}")
+    if args.jobs is not None and not 1 <= args.jobs <= 256:
+        raise UsageError(f"--jobs must be in 1..256, got {args.jobs}")
+    engines = [e.strip() for e in args.engines.split(",") if e.strip()]
+    bad = [e for e in engines if e not in ("analytic", "mujoco")]
+    if bad or not engines:
+        raise UsageError(f"--engines must name analytic and/or mujoco, got {args.engines!r}")
+    names = None
+    if args.scenarios is not None:
+        names = [n.strip() for n in args.scenarios.split(",") if n.strip()]
+        for n in names:
+            scenarios.load(n)  # names the allowed ones
+    controllers = benchmark.CONTROLLERS
+    if args.controllers is not None:
+        want = [c.strip() for c in args.controllers.split(",") if c.strip()]
+        unknown = [c for c in want if c not in controllers]
+        if unknown:
+            raise UsageError(
+                f"unknown controller label(s) {', '.join(unknown)}; allowed: "
+                + ", ".join(controllers)
+            )
+        controllers = {c: controllers[c] for c in want}
+    paths = [out] + [Path(p) for p in (args.markdown, args.figure) if p is not None]
+    for p in paths:
+        check_output_path(p, str(p))
+    rows = benchmark.bench(
+        controllers, names, engines, jobs=args.jobs, progress=not args.no_progress
+    )
+    import numpy as np
+
+    cols = benchmark.rows_to_columns(rows)
+    fig = None
+    if args.figure is not None:
+        fig = benchmark.plot_benchmark(rows, engines[-1])
+    try:
+        with atomic_paths(*paths) as temps:
+            _write_csv(temps[0], cols, np)
+            i = 1
+            if args.markdown is not None:
+                text = "".join(
+                    f"### {e}\n\n" + benchmark.markdown_table(rows, e) + "\n" for e in engines
+                )
+                Path(temps[i]).write_text(text)
+                i += 1
+            if fig is not None:
+                fig.savefig(temps[i], dpi=110)
+    finally:
+        if fig is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
+    failed = sum(r["status"] != "ok" for r in rows)
+    print(f"bench-control: {len(rows)} runs ({failed} failed); wrote {', '.join(map(str, paths))}")
+    for e in engines:
+        print(f"\n{e}:\n" + benchmark.markdown_table(rows, e))
+    return 0
+
+
+def _write_csv(path, cols: dict, np) -> None:
+    import csv
+
+    keys = list(cols)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(keys)
+        for i in range(len(cols[keys[0]])):
+            w.writerow([_cell(cols[k][i]) for k in keys])
+
+
+def _cell(v):
+    if isinstance(v, float):
+        return repr(v)
+    return v
