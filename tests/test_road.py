@@ -276,3 +276,45 @@ def test_cli_brake_from_v0_reports_the_run_not_a_verdict(tmp_path, capsys):
     assert said.startswith("ran: x(3 s) = 10.19") and "diverged" not in said
     cols = Trajectory.load_columns(out)
     assert cols["v"][0] == 10.0 and abs(cols["v"][-1]) < 1e-6
+
+
+# --------------------------------------------------------------------------- reversing
+@pytest.mark.parametrize("name", sorted(__import__("mjtraction").friction.FRICTION_MODELS))
+def test_reversing_crosses_zero_both_ways_on_every_model(name):
+    """From v0 = 3 m/s a reverse drive −U stops the cart and backs it up, +U brings it
+    forward again, −U once more: v and v_s cross zero in both directions (with U above
+    c·level the wheel slips both ways; the hysteresis model's traction dies at large slip,
+    so it gets a U that keeps the slip moderate). MuJoCo converges to the analytic engine
+    at first order in its step: halving dt halves the largest position difference."""
+    from mjtraction import PlantParams, TorqueController
+    from mjtraction.specstrings import make_friction
+
+    U = 3.5 if name == "hysteresis" else 4.5
+    table = TorqueController(
+        times=(0.0, 2.5, 2.51, 6.0, 6.01, 7.0, 7.01), values=(-U, -U, U, U, -U, -U, 0.0)
+    )
+    case = Case(
+        plant=PlantParams(c=2.0, g_mu_max=2.0),
+        friction=make_friction(name, 2.0),
+        controller=table,
+        x_r=0.0,
+        v0=3.0,
+        duration=9.0,
+        output_dt=DT,
+    )
+    a = simulate(case, "analytic")
+    m1 = simulate(case, "mujoco")
+    m2 = simulate(case, "mujoco", physics_dt=DT / 2)
+
+    def crossings(s):
+        sign = np.sign(s[np.abs(s) > 1e-3])
+        return int((np.diff(sign) > 0).sum()), int((np.diff(sign) < 0).sum())
+
+    for t in (a, m1):
+        up, down = crossings(t.v)
+        assert up >= 1 and down >= 1, "v"
+        up, down = crossings(t.v_s)
+        assert up >= 1 and down >= 1, "v_s"
+    e1, e2 = np.max(np.abs(a.x - m1.x)), np.max(np.abs(a.x - m2.x))
+    assert e1 < 0.03  # measured 0.008-0.022 m over 9 s and ~25 m of travel
+    assert e2 < 0.6 * e1  # measured 0.47-0.50: first order
