@@ -73,9 +73,11 @@ def entries(
     """The grid: each controller on each scenario of its kind, on each engine."""
     out = []
     for name in names:
-        kind = scenarios.load(name).kind
+        sc = scenarios.load(name)
+        if sc.vehicle is not None:  # the four-wheel scenarios have their own brake
+            continue
         for label, spec in controllers.items():
-            if _applies(spec, kind):
+            if _applies(spec, sc.kind):
                 out.extend(Entry(label, spec, name, e) for e in engines)
     return out
 

@@ -24,7 +24,17 @@ def test_every_scenario_loads_and_builds_its_case():
         case = sc.make_case()
         assert sc.kind in scenarios.KINDS and case.duration > 0
         if sc.kind == "brake":
-            assert case.v0 > 0 and case.controller.actuator == "brake"
+            assert case.v0 > 0
+            assert sc.vehicle is not None or case.controller.actuator == "brake"
+
+
+def test_split_mu_braking_yaws_toward_the_high_mu_side():
+    """Left wheels on μ 0.82, right on 0.16: the left brakes harder, the yaw moment
+    (track/2)(F_left − F_right) turns the nose left, +yaw."""
+    _, m = scenarios.run("split-mu-brake", engine="mujoco")
+    assert m["yaw"] > 1e-3 and m["peak_yaw_rate"] > 0  # measured 1.79e-3 rad
+    with pytest.raises(ValueError, match="mujoco engine only"):
+        scenarios.run("split-mu-brake", engine="analytic")
 
 
 def test_unknown_scenario_names_the_allowed():

@@ -73,11 +73,10 @@ def cmd_scenario(args: argparse.Namespace) -> int:
         raise UsageError(f"--out must end in .json, got {args.out!r}")
     for p in outs:
         check_output_path(p, "--out" if str(p) == args.out else "--trajectory")
-    case = sc.make_case(args.controller)  # a bad --controller fails here, before the run
-    from ..engines import simulate
-
-    traj = simulate(case, args.engine)
-    m = scenarios.metrics(sc, traj)
+    sc.make_case(args.controller)  # a bad --controller fails here, before the run
+    if sc.vehicle is not None and args.engine != "mujoco":
+        raise UsageError(f"scenario {sc.name} runs the four-wheel cart: add --engine mujoco")
+    traj, m = scenarios.run(sc, args.controller, args.engine)
     for key, val in m.items():
         print(f"{key:15s} {val:.6g}")
     if outs:

@@ -45,6 +45,10 @@ class Scenario:
     name: its file's stem; description: one line; kind: 'accelerate' or 'brake'
     controller: the default controller SPEC; distance: accelerate's target [m]
     case: Case.from_specs keyword arguments
+    vehicle: None (the paper's cart) or a ``cart4[:k=v]`` SPEC, run with
+        ``vehicle_options`` (:class:`mjtraction.vehicles.Cart4`'s: contact, split, brake)
+        on the MuJoCo engine only; its metrics add ``yaw`` [rad] and ``peak_yaw_rate``
+        [rad/s]
     """
 
     name: str
@@ -53,6 +57,8 @@ class Scenario:
     controller: str
     distance: float = 50.0
     case: dict[str, Any] = field(default_factory=dict)
+    vehicle: str | None = None
+    vehicle_options: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -130,5 +136,20 @@ def run(
     from ..engines import simulate
 
     sc = name if isinstance(name, Scenario) else load(name)
-    traj = simulate(sc.make_case(controller), engine, **options)
-    return traj, metrics(sc, traj)
+    case = sc.make_case(controller)
+    if sc.vehicle is None:
+        traj = simulate(case, engine, **options)
+        return traj, metrics(sc, traj)
+    if engine != "mujoco":
+        raise ValueError(f"scenario {sc.name} runs the four-wheel cart on the mujoco engine only")
+    from ..vehicles import parse_vehicle, simulate_cart4
+
+    opts = dict(sc.vehicle_options)
+    if "split" in opts:
+        opts["split"] = tuple(opts["split"])
+    res = simulate_cart4(case, parse_vehicle(sc.vehicle), v0=case.v0, **opts, **options)
+    out = metrics(sc, res.trajectory)
+    yaw = np.asarray(res.yaw)
+    out["yaw"] = float(yaw[-1])
+    out["peak_yaw_rate"] = float(np.max(np.abs(np.diff(yaw))) / case.output_dt)
+    return res.trajectory, out
