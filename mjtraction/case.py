@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from .atomic import atomic_path
 from .devices import Actuator, Sensors
 from .errors import SimulationError
+from .estimator import FrictionEstimator
 from .friction import Coulomb, FrictionModel
 from .laws import Controller, PDController
 from .observer import Observer, SlipObserver
@@ -28,6 +29,7 @@ from .road import Road
 from .specstrings import (
     make_actuator,
     make_controller,
+    make_estimator,
     make_friction,
     make_observer,
     make_road,
@@ -63,6 +65,8 @@ class Case:
     sensors, actuator: what the law reads and drives through (:mod:`mjtraction.devices`;
         default ideal); other than ideal they need a sampled law (control_dt, or MuJoCo's
         physics step)
+    estimator: an online friction estimator (:mod:`mjtraction.estimator`), logged as the
+        trajectory's ``mu_hat``; it needs a sampled law too
     """
 
     plant: PlantParams = field(default_factory=PlantParams)
@@ -77,6 +81,7 @@ class Case:
     v0: float = 0.0
     sensors: Sensors = field(default_factory=Sensors)
     actuator: Actuator = field(default_factory=Actuator)
+    estimator: FrictionEstimator | None = None
 
     def __post_init__(self) -> None:
         if self.friction is None and isinstance(self.plant, PlantParams):
@@ -91,6 +96,10 @@ class Case:
         ):
             if not isinstance(getattr(self, name), typ):
                 raise ValueError(f"{name} must be a {typ.__name__}, got {getattr(self, name)!r}")
+        if self.estimator is not None and not isinstance(self.estimator, FrictionEstimator):
+            raise ValueError(
+                f"estimator must be a FrictionEstimator or None, got {self.estimator!r}"
+            )
         if self.observer is not None and not isinstance(self.observer, Observer):
             raise ValueError(f"observer must be an Observer or None, got {self.observer!r}")
         object.__setattr__(self, "x_r", check_finite("x_r (step command)", self.x_r))
@@ -156,6 +165,7 @@ class Case:
         v0: float = 0.0,
         sensors: str | Sensors | None = None,
         actuator: str | Actuator | None = None,
+        estimator: str | FrictionEstimator | None = None,
         dt: float | None = None,
     ) -> Case:
         """A case from the CLI's SPEC strings (see :mod:`mjtraction.specstrings`).
@@ -183,6 +193,7 @@ class Case:
             v0=v0,
             sensors=make_sensors(sensors),
             actuator=make_actuator(actuator),
+            estimator=make_estimator(estimator),
         )
 
     def replace(self, **changes: Any) -> Case:
@@ -211,8 +222,17 @@ def whole_multiple(name: str, value: float, of_name: str, of: float) -> int:
     return n
 
 
-COLUMNS = ("t", "x", "v", "v_s", "u", "f", "v_s_hat")
-UNITS = {"t": "s", "x": "m", "v": "m/s", "v_s": "m/s", "u": "m/s^2", "f": "m/s^2", "v_s_hat": "m/s"}
+COLUMNS = ("t", "x", "v", "v_s", "u", "f", "v_s_hat", "mu_hat")
+UNITS = {
+    "t": "s",
+    "x": "m",
+    "v": "m/s",
+    "v_s": "m/s",
+    "u": "m/s^2",
+    "f": "m/s^2",
+    "v_s_hat": "m/s",
+    "mu_hat": "1",
+}
 DESCRIPTIONS = {
     "t": "time",
     "x": "cart position",
@@ -221,6 +241,7 @@ DESCRIPTIONS = {
     "u": "drive r*tau/J",
     "f": "traction per unit mass g*mu",
     "v_s_hat": "observer's slip estimate",
+    "mu_hat": "estimated friction coefficient",
 }
 SUFFIXES = (".csv", ".npz", ".nc", ".parquet")
 
@@ -243,6 +264,7 @@ class Trajectory:
     v_s_hat: NDArray | None
     case: Case
     engine: str = "analytic"
+    mu_hat: NDArray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.t)

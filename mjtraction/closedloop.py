@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .devices import Actuator, Sensors, initial_state, wrap_sample
+from .devices import Actuator, Sensors, estimator_slot, initial_state, wrap_sample
 from .friction import FrictionModel, stick_correction
 from .laws import Controller, saturate
 from .observer import Observer
@@ -91,6 +91,7 @@ def structure_key(case: Any) -> tuple:
         case.road,
         case.sensors,
         case.actuator,
+        case.estimator,
     )
 
 
@@ -139,6 +140,8 @@ class ClosedLoop:
     v0: initial speed [m/s], wheels rolling (float or (N,))
     sensors, actuator: what the law reads and drives through (:mod:`mjtraction.devices`;
         None: ideal); their state is appended to the law's q
+    estimator: an online friction estimator (:mod:`mjtraction.estimator`) or None; it
+        sees the sensed signals, its state is appended to q, :meth:`mu_hat` reads it
 
     The pieces every engine calls, bound at construction (they run every step):
 
@@ -161,6 +164,7 @@ class ClosedLoop:
     v0: Any = 0.0
     sensors: Sensors | None = None
     actuator: Actuator | None = None
+    estimator: Any = None
 
     def __post_init__(self) -> None:
         if self.controller.sampled and self.control_dt is None:
@@ -219,7 +223,7 @@ class ClosedLoop:
         actuator = self.actuator if self.actuator is not None else Actuator()
         set_(self, "sensors", sensors)
         set_(self, "actuator", actuator)
-        set_(self, "devices", not (sensors.ideal and actuator.ideal))
+        set_(self, "devices", not (sensors.ideal and actuator.ideal) or self.estimator is not None)
         sample = self._make_sample()
         if self.devices:
             if self.sample_dt is None:
@@ -228,7 +232,7 @@ class ClosedLoop:
                     "case's control_dt [s] (noise and delay have no meaning in continuous time)"
                 )
             sample = wrap_sample(
-                sample, sensors, actuator, self.sample_dt, self.controller.n_states
+                sample, sensors, actuator, self.sample_dt, self.controller.n_states, self.estimator
             )
         set_(self, "sample", sample)  # shadows the method: one call less
 
@@ -265,6 +269,7 @@ class ClosedLoop:
                 v0=float(k.v0),
                 sensors=k.sensors,
                 actuator=k.actuator,
+                estimator=k.estimator,
             )
         obs = [k.observer for k in cases]
         return cls(
@@ -280,6 +285,7 @@ class ClosedLoop:
             v0=_scalar_or_array(np.array([k.v0 for k in cases], dtype=float)),
             sensors=cases[0].sensors,
             actuator=cases[0].actuator,
+            estimator=cases[0].estimator,
         )
 
     # -- sizes and initial states -----------------------------------------------------
@@ -311,8 +317,17 @@ class ClosedLoop:
         if not self.devices:
             return q
         v0 = self.v0 if n is None else np.broadcast_to(self.v0, shape)
-        extra = initial_state(self.sensors, self.actuator, self.sample_dt, v0, shape)
+        extra = initial_state(
+            self.sensors, self.actuator, self.sample_dt, v0, shape, self.estimator
+        )
         return np.concatenate([q, extra], axis=-1)
+
+    def mu_hat(self, q: Any) -> Any:
+        """The friction estimator's μ̂ [-] from the law's state q (NaN without one)."""
+        if self.estimator is None:
+            return math.nan
+        i = estimator_slot(self.sensors, self.actuator, self.sample_dt, self.controller.n_states)
+        return self.estimator.mu_hat(np.asarray(q)[..., i:])
 
     def w0(self, x: Any = 0.0, v: Any = None) -> Any:
         """The observer state that believes there is no slip (NaN without an observer), at

@@ -36,7 +36,14 @@ import numpy as np
 
 from .params import check_positive
 
-__all__ = ["Actuator", "Sensors", "initial_state", "normal_deviate", "wrap_sample"]
+__all__ = [
+    "Actuator",
+    "Sensors",
+    "estimator_slot",
+    "initial_state",
+    "normal_deviate",
+    "wrap_sample",
+]
 
 _MASK = (1 << 64) - 1
 
@@ -137,7 +144,9 @@ class Actuator:
         return self.lag == 0.0 and math.isinf(self.rate)
 
 
-def initial_state(sensors: Sensors, actuator: Actuator, dt: float, v0: Any, shape: tuple) -> Any:
+def initial_state(
+    sensors: Sensors, actuator: Actuator, dt: float, v0: Any, shape: tuple, estimator: Any = None
+) -> Any:
     """The appended state at t = 0: the delay line full of the state at rest ([0, v0, v0]:
     rolling at v0), the encoder at count 0 and travel 0, the actuator's output 0."""
     d = sensors.delay_samples(dt)
@@ -148,10 +157,20 @@ def initial_state(sensors: Sensors, actuator: Actuator, dt: float, v0: Any, shap
         parts.append(np.zeros((*shape, 2)))
     if not actuator.ideal:
         parts.append(np.zeros((*shape, 1)))
+    if estimator is not None:
+        parts.append(estimator.initial_state(dt, v0, shape))
     return np.concatenate(parts, axis=-1) if parts else np.zeros((*shape, 0))
 
 
-def wrap_sample(sample, sensors: Sensors, actuator: Actuator, dt: float, n_law: int):
+def estimator_slot(sensors: Sensors, actuator: Actuator, dt: float, n_law: int) -> int:
+    """Where the friction estimator's state starts in the law's state q."""
+    d = sensors.delay_samples(dt)
+    return n_law + 3 * d + (2 if sensors.counts else 0) + (0 if actuator.ideal else 1)
+
+
+def wrap_sample(
+    sample, sensors: Sensors, actuator: Actuator, dt: float, n_law: int, estimator: Any = None
+):
     """sample(t, x, v, v_s, q, w) with the sensors before the law and the actuator after.
 
     The law's state q gets, appended (:func:`initial_state`): the delay line (d samples ×
@@ -165,6 +184,8 @@ def wrap_sample(sample, sensors: Sensors, actuator: Actuator, dt: float, n_law: 
     seed = sensors.seed
     noises = ((0, sensors.noise_x), (1, sensors.noise_v), (2, sensors.noise_wheel))
     i_line, i_enc, i_act = n_law, n_law + 3 * d, n_law + 3 * d + (2 if enc else 0)
+    i_est = estimator_slot(sensors, actuator, dt, n_law)
+    n_est = 0 if estimator is None else estimator.n_states(dt)
 
     def wrapped(t, x, v, v_s, q, w):
         q = np.array(q, dtype=float, copy=True)
@@ -186,6 +207,8 @@ def wrap_sample(sample, sensors: Sensors, actuator: Actuator, dt: float, n_law: 
             line[..., -3], line[..., -2], line[..., -1] = meas
             meas = out
         xm, vm, wm = meas
+        if estimator is not None:  # it sees what the law sees
+            estimator.update(vm, wm - vm, q[..., i_est : i_est + n_est], dt)
         u, q_law, w_next, vh = sample(t, xm, vm, wm - vm, q[..., :n_law], w)
         q[..., :n_law] = q_law
         if not actuator.ideal:

@@ -31,6 +31,7 @@ __all__ = [
     "SpecError",
     "make_actuator",
     "make_controller",
+    "make_estimator",
     "make_friction",
     "make_observer",
     "make_road",
@@ -187,3 +188,16 @@ def make_sensors(spec: str | Sensors | None) -> Sensors:
 def make_actuator(spec: str | Actuator | None) -> Actuator:
     """An actuator from ``actuator:lag=..,rate=..`` (or just the list); None: ideal."""
     return _device(Actuator, spec, "actuator")
+
+
+def make_estimator(spec: str | Any | None) -> Any:
+    """A friction estimator from ``friction[:window=..,tau=..,informative=..,level0=..]``
+    (:class:`mjtraction.estimator.FrictionEstimator`); None: none."""
+    from .estimator import FrictionEstimator
+
+    if spec is None or isinstance(spec, FrictionEstimator):
+        return spec
+    name, keys = parse_spec(spec, "estimator")
+    if name != "friction":
+        raise SpecError(f"unknown estimator '{name}'; allowed: friction")
+    return _build(FrictionEstimator, keys, _fields(FrictionEstimator, ()), "estimator")

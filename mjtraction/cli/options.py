@@ -144,6 +144,13 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         help="what the law drives through: lag (first-order time constant [s]), rate "
         "(rate limit [m/s³]); e.g. lag=0.02 (default: ideal)",
     )
+    g.add_argument(
+        "--estimator",
+        default=None,
+        metavar="SPEC",
+        help="online friction estimator, logged as column mu_hat: friction[:window=W,tau=T,"
+        "informative=P,level0=A] (needs a sampled law; docs/controllers.md)",
+    )
     g = p.add_argument_group("run")
     g.add_argument(
         "--step",
@@ -220,6 +227,7 @@ def vehicle_options(args: argparse.Namespace) -> tuple[Any, dict]:
         ("--drag", args.drag, 0.0),
         ("--sensors", args.sensors, None),
         ("--actuator", args.actuator, None),
+        ("--estimator", args.estimator, None),
         ("--road", args.road, "uniform"),
     ):
         if value != default:
@@ -273,6 +281,7 @@ def case_and_options(args: argparse.Namespace) -> tuple[Case, dict]:
         v0=args.v0,
         sensors=args.sensors,
         actuator=args.actuator,
+        estimator=args.estimator,
     )
     return case, options
 

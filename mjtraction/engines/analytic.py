@@ -147,12 +147,13 @@ def simulate_analytic(
         method=method, rtol=rtol, atol=atol, max_step=step if max_step is None else max_step
     )
     y0 = loop.y0(1)[0]
+    mu = None
     if case.control_dt is None:
         y = integrate(loop, t, y0, None, **opts)
         u, vh = loop.drive(t, y.T)
         u = np.asarray(u, dtype=float)
     else:
-        y, u, vh = _sampled(loop, case, t, y0, opts)
+        y, u, vh, mu = _sampled(loop, case, t, y0, opts)
     f = loop.forces(y.T, np.broadcast_to(u, y.shape[1:]))[0]
     return Trajectory(
         t=t,
@@ -164,13 +165,14 @@ def simulate_analytic(
         v_s_hat=None if case.observer is None else vh,
         case=case,
         engine="analytic",
+        mu_hat=None if case.estimator is None else mu,
     )
 
 
 def _sampled(
     loop: ClosedLoop, case: Case, t: NDArray, y0: NDArray, opts: dict
-) -> tuple[NDArray, NDArray, NDArray]:
-    """The zero-order-hold run: states at t, and the held u and v̂_s at each output time.
+) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """The zero-order-hold run: states at t, and the held u, v̂_s and μ̂ at each output time.
 
     The output at t_i carries the u of sample k = floor(t_i / control_dt): a sample at an
     output time is taken on the state at that time, as the fixed-step engines do.
@@ -180,6 +182,7 @@ def _sampled(
     y = np.empty((loop.n_y, n))
     u_out = np.empty(n)
     vh_out = np.full(n, np.nan)
+    mu_out = np.full(n, np.nan)
     q, w = loop.q0(1), loop.w0(np.zeros(1))
     yk, i = y0, 0
 
@@ -187,6 +190,7 @@ def _sampled(
         y[:, j] = state
         u_out[j] = u
         vh_out[j] = float(np.reshape(vh, -1)[0])
+        mu_out[j] = float(np.reshape(loop.mu_hat(q), -1)[0])
 
     last = math.floor(T / dtc + tol)
     for k in range(last + 1):
@@ -208,4 +212,4 @@ def _sampled(
         if k == last and i < n:  # the end falls between two samples
             record(i, yk, uk, vh)
             i += 1
-    return y, u_out, vh_out
+    return y, u_out, vh_out, mu_out

@@ -68,6 +68,11 @@ def check_batch(cases: Sequence[Case], what: str) -> tuple[Case, ...]:
     for k in cases:
         if not isinstance(k, Case):
             raise TypeError(f"cases must be Case objects, got {type(k).__name__}")
+    if any(k.estimator is not None for k in cases):
+        raise ValueError(
+            f"{what}: a friction estimator's mu_hat is logged per case only; run the cases "
+            "one by one (simulate)"
+        )
     grids = {(k.duration, k.output_dt, k.control_dt) for k in cases}
     if len(grids) != 1:
         raise ValueError(

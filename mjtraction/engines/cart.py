@@ -255,18 +255,8 @@ class Cart:
         """The MJCF sensors' values at the present state (cart_pos [m], cart_vel [m/s],
         axle_vel [rad/s], drive_torque [N m]: the torque applied over the last step)."""
         d = self.data
-        return dict(
-            zip(
-                SENSORS,
-                (
-                    float(d.qpos[self._ix]),
-                    float(d.qvel[self._iv]),
-                    float(d.qvel[self._iw]),
-                    float(d.actuator_force[self._act]),
-                ),
-                strict=True,
-            )
-        )
+        values = (d.qpos[self._ix], d.qvel[self._iv], d.qvel[self._iw], d.actuator_force[self._act])
+        return {name: float(x) for name, x in zip(SENSORS, values, strict=True)}
 
     # -- the passive callback -----------------------------------------------------------
     def _make_passive(self):
@@ -342,6 +332,7 @@ class Cart:
         mj_step = mujoco.mj_step
         warn = self._warn = [d.warning[int(w)] for w in _BAD_WARNINGS]
         extended, braking = loop.extended, loop.braking
+        estimating, mu_hat = loop.estimator is not None, loop.mu_hat
         native_brake = braking and not injected
         frictionloss, j_over_r = memoryview(m.dof_frictionloss), self.inertia / self.r
         native_road = not injected and not loop.road.uniform
@@ -396,6 +387,8 @@ class Cart:
                         log[3].append(u)
                         log[4].append(s.a if injected else qfrc_c[iv] * inv_m)
                         log[5].append(vh)
+                        if estimating:
+                            log[6].append(mu_hat(q))
                     k += 1
                     if k % WARNINGS_EVERY == 0:
                         self._check_warnings(warn, k)
@@ -418,15 +411,17 @@ class Cart:
         k0 = s.k
         s.k = 0  # output samples are every output_every steps from this run's start
         try:
+            mu = None
             if _compiled.wanted(self, steps):
                 with self._using(dispatcher=False):
                     cols = _compiled.run(self, steps, n)
             else:
-                log: tuple[list[float], ...] = ([], [], [], [], [], [])
+                log: tuple[list[float], ...] = ([], [], [], [], [], [], [])
                 with self._using():
                     self._steps(steps, None, log)
                     self._check_warnings(self._warn, s.k)
-                cols = np.array(log)
+                cols = np.array(log[:6])
+                mu = np.array(log[6]) if case.estimator is not None else None
         finally:
             s.k += k0
         if not np.all(np.isfinite(cols[:5])):
@@ -441,6 +436,7 @@ class Cart:
             v_s_hat=None if case.observer is None else cols[5],
             case=case,
             engine=f"mujoco-{self.contact}",
+            mu_hat=mu,
         )
 
     def _runaway(self, k: int) -> None:
