@@ -125,3 +125,18 @@ def test_cli_bench_control_writes_all_three(tmp_path):
     assert main([*argv, "--figure", str(paths[2]), "--no-progress", "--jobs", "2"]) == 0
     assert all(p.stat().st_size > 0 for p in paths)
     assert "| abs |" in paths[1].read_text()
+
+
+@pytest.mark.slow
+def test_the_reproduction_report_carries_the_benchmark(tmp_path):
+    """The report's benchmark section is the rows' own table (no hand-typed number)."""
+    from mjtraction.paper import reproduce
+    from mjtraction.paper.study import Settings
+
+    settings = Settings.quick_settings(engines=("analytic", "mujoco"), bench=True)
+    rep = reproduce(tmp_path / "out", settings, progress=False)
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "## Beyond the paper: traction and braking controllers × scenarios" in text
+    assert benchmark.markdown_table(rep.bench, "mujoco").strip() in text
+    assert (tmp_path / "out" / "bench.png").stat().st_size > 0
+    assert len(rep.bench) >= 20 and all(r["status"] == "ok" for r in rep.bench)

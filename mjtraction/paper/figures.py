@@ -92,6 +92,15 @@ def make_figures(rep: Reproduction, out: Path) -> dict[str, Path]:
                 title=f"law (18), {engine}: outcome over G2 × step",
             )
         files["pd_map"] = _save_png(fig, out / "pd_map.png")
+    if rep.bench:
+        from ..benchmark import plot_benchmark, rows_to_columns
+
+        files["bench"] = _save_png(plot_benchmark(rep.bench, "mujoco"), out / "bench.png")
+        import pandas as pd
+
+        path = out / "bench.csv"
+        pd.DataFrame(rows_to_columns(rep.bench)).to_csv(path, index=False)
+        files["bench_csv"] = path
     return files
 
 

@@ -58,6 +58,7 @@ TITLES = {
     "df": "Describing function vs simulation",
     "map": "Where the observer fails: step × observer friction level",
     "pd_maps": "Stability maps at scale: law (18) over step × G2",
+    "bench": "Beyond the paper: traction and braking controllers × scenarios",
     "videos": "Videos",
     "timings": "Timings",
 }
@@ -236,6 +237,13 @@ def _figures(rep: Reproduction, out: Path) -> dict[str, Any]:
         "Law (18) stability maps over step × G2, one panel per engine; the black line is "
         "the boundary along the step axis.",
     )
+    text["bench"] = (
+        "Heat map of the controller benchmark: controllers as rows, scenarios as columns, "
+        "each cell the time to the scenario's distance or the stopping distance over the "
+        "scenario's best run, lighter is better",
+        "Controllers × scenarios on the MuJoCo cart: the headline metric over the best run "
+        "of each scenario (1 = best; blank: the controller does not apply).",
+    )
     return {
         key: {"src": rep.files[key].relative_to(out).as_posix(), "alt": alt, "caption": cap}
         for key, (alt, cap) in text.items()
@@ -250,7 +258,13 @@ def report_context(rep: Reproduction, out: Path, final: Path | None = None) -> d
     (for links out of it; default ``out``).
     """
     s = rep.settings
-    shown = [k for k in TITLES if (k != "notes" or rep.notes) and (k != "pd_maps" or rep.pd_maps)]
+    shown = [
+        k
+        for k in TITLES
+        if (k != "notes" or rep.notes)
+        and (k != "pd_maps" or rep.pd_maps)
+        and (k != "bench" or rep.bench)
+    ]
     xc = rep.df["coulomb"].critical.get("analytic", math.nan)
     t6 = rep.runs["fig6a"].get("analytic")
     fate = (
@@ -302,7 +316,18 @@ def report_context(rep: Reproduction, out: Path, final: Path | None = None) -> d
         "pd_summary": _pd_map_agreement(rep),
         "videos": videos,
         "timing_rows": [[k, f"{v:.1f}"] for k, v in rep.timings.items()],
+        "bench_table": _bench_table(rep),
+        "bench_figure": figs.get("bench"),
+        "bench_runs": len(rep.bench),
     }
+
+
+def _bench_table(rep: Reproduction) -> str:
+    if not rep.bench:
+        return ""
+    from ..benchmark import markdown_table
+
+    return markdown_table(rep.bench, "mujoco").strip()
 
 
 def render_markdown(rep: Reproduction, out: Path, final: Path | None = None) -> str:

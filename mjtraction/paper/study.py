@@ -104,6 +104,7 @@ class Settings:
     df_frictions: tuple[str, ...] = ("coulomb", "soft-coulomb")
     pd_map_steps: tuple[float, ...] = tuple(np.linspace(0.5, 8.0, 16).round(4))
     pd_map_G2: tuple[float, ...] = tuple(np.linspace(0.5, 4.0, 16).round(4))
+    bench: bool = True  # the controller benchmark beyond the paper (MuJoCo engine)
 
     def __post_init__(self) -> None:
         bad = [e for e in self.engines if e not in ENGINE_DT]
@@ -135,6 +136,7 @@ class Settings:
             df_frictions=("coulomb",),
             pd_map_steps=(1.0, 3.0, 6.0),
             pd_map_G2=(1.0, 2.0),
+            bench=False,
         )
         base.update(changes)
         return cls(**base)
@@ -181,6 +183,7 @@ class Reproduction:
     obs_map: ObserverMap
     extra: dict[str, Trajectory]
     pd_maps: dict = field(default_factory=dict)  # engine -> sweep Dataset of law (18)
+    bench: list = field(default_factory=list)  # rows of mjtraction.benchmark (MuJoCo)
     claims: list[Claim] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
@@ -350,6 +353,26 @@ def run_studies(
     pd_maps = run_pd_maps(settings, errors, progress)
     timings["law (18) maps (sweep)"] = time.perf_counter() - t0
 
+    bench_rows: list = []
+    if settings.bench and "mujoco" in engines:
+        from .. import benchmark
+
+        t0 = time.perf_counter()
+        try:
+            bench_rows = benchmark.bench(engines=("mujoco",), progress=progress)
+        except Exception as e:  # beyond the paper: noted, never fatal to the reproduction
+            errors["controller benchmark"] = f"{type(e).__name__}: {e}"
+        timings["controller benchmark (mujoco)"] = time.perf_counter() - t0
+
     return Reproduction(
-        settings, cases, runs, errors, df, obs_map, extra, pd_maps=pd_maps, timings=timings
+        settings,
+        cases,
+        runs,
+        errors,
+        df,
+        obs_map,
+        extra,
+        pd_maps=pd_maps,
+        bench=bench_rows,
+        timings=timings,
     )
