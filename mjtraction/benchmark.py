@@ -41,6 +41,7 @@ CONTROLLERS: dict[str, str] = {
     "tcs": "tcs:request=8",
     "smc": "smc:request=8,level=1.962,c=2",
     "es": "es:request=8",
+    "mpc": "mpc:request=8",
     "brake (locked)": "brake:u=30",
     "abs": "abs:capacity=30",
     "abs-rules": "abs-rules:capacity=30",

@@ -105,6 +105,12 @@ class Controller:
                 raise ValueError(f"{self.name}.{g} must be within ±{bound:g}, got {value:g}")
             object.__setattr__(self, g, value)
 
+    def _positive(self, *names: str) -> None:
+        """Each field > 0 (after :meth:`_finite`), or a ValueError naming it."""
+        for g in names:
+            if getattr(self, g) <= 0:
+                raise ValueError(f"{self.name}.{g} must be > 0, got {getattr(self, g):g}")
+
     @property
     def sampled(self) -> bool:
         """True for a law that needs a sample period (it has a state)."""

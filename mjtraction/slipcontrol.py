@@ -90,9 +90,7 @@ class TractionControl(Controller):
     def __post_init__(self) -> None:
         super().__post_init__()
         self._finite("request", "target", "Kp", "Ki", "v_min")
-        for name in ("request", "target", "v_min"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"tcs.{name} must be > 0, got {getattr(self, name):g}")
+        self._positive("request", "target", "v_min")
 
     def update(self, t, x_r, x, v, v_s, q, dt):
         e = self.target * np.maximum(np.abs(v), self.v_min) - v_s
@@ -134,9 +132,7 @@ class ABS(Controller):
     def __post_init__(self) -> None:
         super().__post_init__()
         self._finite("target", "capacity", "Kp", "Ki", "v_min", "v_stop")
-        for name in ("target", "capacity", "v_min"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"abs.{name} must be > 0, got {getattr(self, name):g}")
+        self._positive("target", "capacity", "v_min")
 
     def update(self, t, x_r, x, v, v_s, q, dt):
         e = v_s + self.target * np.maximum(np.abs(v), self.v_min)
@@ -185,9 +181,7 @@ class RuleBasedABS(Controller):
         super().__post_init__()
         names = ("capacity", "build_rate", "dump_rate", "slip_low", "slip_high")
         self._finite(*names, "decel_low", "decel_high", "v_min", "v_stop")
-        for name in names:
-            if getattr(self, name) <= 0:
-                raise ValueError(f"abs-rules.{name} must be > 0, got {getattr(self, name):g}")
+        self._positive(*names)
         if self.slip_low >= self.slip_high or self.decel_low >= self.decel_high:
             raise ValueError("abs-rules needs slip_low < slip_high and decel_low < decel_high")
 
@@ -242,9 +236,7 @@ class SlidingMode(Controller):
     def __post_init__(self) -> None:
         super().__post_init__()
         self._finite("request", "target", "level", "c", "K", "phi", "v_min")
-        for name in ("request", "target", "level", "K", "phi", "v_min"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"smc.{name} must be > 0, got {getattr(self, name):g}")
+        self._positive("request", "target", "level", "K", "phi", "v_min")
         if self.c < 1:
             raise ValueError(f"smc.c must be >= 1, got {self.c:g}")
 
@@ -292,9 +284,7 @@ class ExtremumSeeking(Controller):
         super().__post_init__()
         self._finite("request", "rho0", "amplitude", "omega", "omega_h", "gain", "Kp", "Ki")
         self._finite("v_min")
-        for name in ("request", "rho0", "amplitude", "omega", "omega_h", "v_min"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"es.{name} must be > 0, got {getattr(self, name):g}")
+        self._positive("request", "rho0", "amplitude", "omega", "omega_h", "v_min")
         lo, hi = (float(b) for b in self.rho_bounds)
         if not 0 < lo < hi:
             raise ValueError(f"es.rho_bounds must be 0 < lo < hi, got {self.rho_bounds!r}")

@@ -19,12 +19,13 @@ from .devices import Actuator, Sensors
 from .friction import FRICTION_MODELS, FrictionModel
 from .laws import CONTROLLERS as _LAWS
 from .laws import Controller
+from .mpc import MPCController
 from .observer import SlipObserver
 from .params import PlantParams
 from .road import KINDS, Road
 from .slipcontrol import SLIP_CONTROLLERS
 
-CONTROLLERS = {**_LAWS, **SLIP_CONTROLLERS}
+CONTROLLERS = {**_LAWS, **SLIP_CONTROLLERS, MPCController.name: MPCController}
 """Every controller a SPEC can name: the paper's laws and mjtraction.slipcontrol's."""
 
 __all__ = [

@@ -163,3 +163,38 @@ def test_bad_controller_parameters(spec, match):
 def test_stateful_slip_controllers_need_a_sample_period():
     with pytest.raises(ValueError, match="control_dt"):
         Case.from_specs(friction="adhesion", controller="tcs", x_r=0.0, duration=1.0)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_mpc_holds_the_peak_on_an_ice_patch(engine):
+    """The receding-horizon QP (mjtraction.mpc) at a 10 ms sample: the TCS criteria."""
+    from mjtraction.mpc import solve_times
+
+    pytest.importorskip("cvxpy")
+    case = ice_patch("mpc:request=8").replace(output_dt=0.01, control_dt=0.01)
+    n0 = len(solve_times())
+    t = simulate(case, engine)
+    on = t.x >= 2.0
+    after = on & (t.t > t.t[np.argmax(on)] + 0.5)
+    assert np.abs(t.f[after]).min() / (0.2 * G) >= 0.90  # measured 0.99999
+    rho = slip_ratio(t.v[after], t.v_s[after], 0.5)
+    assert np.max(np.abs(rho - DRY_PEAK)) <= 0.05  # measured 1.1e-3
+    assert len(solve_times()) - n0 >= 500  # one solve per sample
+
+
+def test_mpc_without_cvxpy_names_the_extra(monkeypatch):
+    import builtins
+
+    from mjtraction import mpc
+
+    real = builtins.__import__
+
+    def no_cvxpy(name, *a, **kw):
+        if name == "cvxpy":
+            raise ImportError("no cvxpy")
+        return real(name, *a, **kw)
+
+    monkeypatch.setattr(builtins, "__import__", no_cvxpy)
+    monkeypatch.setattr(mpc, "_problems", {})
+    with pytest.raises(ImportError, match=r"pip install 'mjtraction\[mpc\]'"):
+        simulate(ice_patch("mpc:request=8").replace(output_dt=0.01, control_dt=0.01), "mujoco")
