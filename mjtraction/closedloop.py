@@ -224,6 +224,8 @@ class ClosedLoop:
         set_(self, "sensors", sensors)
         set_(self, "actuator", actuator)
         set_(self, "devices", not (sensors.ideal and actuator.ideal) or self.estimator is not None)
+        uses = self.estimator is not None and self.controller.uses_estimate
+        set_(self, "_level_cell", [None] if uses else None)
         sample = self._make_sample()
         if self.devices:
             if self.sample_dt is None:
@@ -232,7 +234,13 @@ class ClosedLoop:
                     "case's control_dt [s] (noise and delay have no meaning in continuous time)"
                 )
             sample = wrap_sample(
-                sample, sensors, actuator, self.sample_dt, self.controller.n_states, self.estimator
+                sample,
+                sensors,
+                actuator,
+                self.sample_dt,
+                self.controller.n_states,
+                self.estimator,
+                self._level_cell,
             )
         set_(self, "sample", sample)  # shadows the method: one call less
 
@@ -365,6 +373,12 @@ class ClosedLoop:
         )
         memoryless = type(ctrl).update is Controller.update
         law, update = ctrl.law, ctrl.update
+        cell = self._level_cell
+        if cell is not None:  # the estimator's Â, set by the devices' wrapper each sample
+
+            def update(t, x_r, x, v, v_s, q, dt):
+                return ctrl.update(t, x_r, x, v, v_s, q, dt, level=cell[0])
+
         if ctrl.kernel() is not None and not self.lanes:
             fn, params = ctrl.kernel()
             law = functools.partial(fn, *params)

@@ -169,7 +169,13 @@ def estimator_slot(sensors: Sensors, actuator: Actuator, dt: float, n_law: int) 
 
 
 def wrap_sample(
-    sample, sensors: Sensors, actuator: Actuator, dt: float, n_law: int, estimator: Any = None
+    sample,
+    sensors: Sensors,
+    actuator: Actuator,
+    dt: float,
+    n_law: int,
+    estimator: Any = None,
+    level_cell: list | None = None,
 ):
     """sample(t, x, v, v_s, q, w) with the sensors before the law and the actuator after.
 
@@ -209,6 +215,8 @@ def wrap_sample(
         xm, vm, wm = meas
         if estimator is not None:  # it sees what the law sees
             estimator.update(vm, wm - vm, q[..., i_est : i_est + n_est], dt)
+            if level_cell is not None:  # a law that uses the estimate gets it this sample
+                level_cell[0] = q[..., i_est].copy()
         u, q_law, w_next, vh = sample(t, xm, vm, wm - vm, q[..., :n_law], w)
         q[..., :n_law] = q_law
         if not actuator.ideal:

@@ -87,6 +87,9 @@ class Controller:
     # B >= 0 [m/s², same units] of a dry-friction brake on the wheel: mjtraction.road).
     actuator: ClassVar[str] = "drive"
     tracks: ClassVar[bool] = True  # it drives x to x_r (False: open loop, x_r unused)
+    # True: ``update`` takes ``level=`` [m/s²], the case's friction estimator's Â each sample
+    # (mjtraction.estimator), in place of its own nominal level
+    uses_estimate: ClassVar[bool] = False
     # Built-in memoryless laws: the law as one scalar function of (*params, x_r, x, v, v_s)
     # that also broadcasts, and its parameters in order; ``law`` calls it, and the compiled
     # MuJoCo loop (mjtraction.engines.compiled) compiles the same function.

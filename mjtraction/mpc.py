@@ -13,7 +13,8 @@ horizon):
 
 with s* = ρ* max(|v|, v_min) the target slip. The first u is applied (receding horizon).
 The problem is built once per (N, T, r) with cvxpy Parameters, so each sample only updates
-numbers and re-solves (warm-started); :func:`solve_times` reports what the solves took.
+numbers and re-solves (cold: each solve is a function of its numbers alone);
+:func:`solve_times` reports what the solves took.
 """
 
 from __future__ import annotations
@@ -72,7 +73,8 @@ class MPCController(Controller):
     """Model-predictive slip control (see the module doc); a drive (traction) controller.
 
     request: the driver's request, the drive's upper bound [m/s²]
-    target: slip ratio ρ* [-]; level: the nominal traction level â [m/s²]; c: the plant's
+    target: slip ratio ρ* [-]; level: the nominal traction level â [m/s²] (with a friction
+    estimator on the case, its estimate Â each sample instead); c: the plant's
     inertia ratio as the controller knows it [-]; horizon: N samples; r: the weight of
     drive changes [s²/m² per (m/s²)²... relative to slip error]; v_min [m/s]
     B, C, E: the nominal adhesion shape (default: a dry road's)
@@ -92,6 +94,7 @@ class MPCController(Controller):
 
     name: ClassVar[str] = "mpc"
     uses_slip: ClassVar[bool] = True
+    uses_estimate: ClassVar[bool] = True
     n_states: ClassVar[int] = 1  # the drive applied last sample
     tracks: ClassVar[bool] = False
 
@@ -112,18 +115,22 @@ class MPCController(Controller):
         inner = self.C * math.atan(arg)
         return math.sin(inner), math.cos(inner) * self.C / (1 + arg * arg) * darg
 
-    def update(self, t, x_r, x, v, v_s, q, dt):
+    def update(self, t, x_r, x, v, v_s, q, dt, level=None):
+        """One sample; ``level`` [m/s²]: an estimate of the road's level (the case's
+        friction estimator) in place of the nominal ``level``."""
         if np.ndim(v) or np.ndim(v_s):  # lanes: one problem per lane
             out = np.empty(np.shape(v_s))
             qn = np.array(q, dtype=float, copy=True)
             for i in np.ndindex(out.shape):
-                u, qi = self.update(t, x_r, x[i], float(v[i]), float(v_s[i]), q[i], dt)
+                li = None if level is None else float(np.broadcast_to(level, out.shape)[i])
+                u, qi = self.update(t, x_r, x[i], float(v[i]), float(v_s[i]), q[i], dt, li)
                 out[i], qn[i] = u, qi
             return out, qn
         prob, p, u = _problem(int(self.horizon), float(dt), float(self.r))
         scale = max(abs(v), self.v_min)
         phi, dphi = self._shape(v_s / scale)
-        a0, slope = self.level * phi, self.level * dphi / scale
+        lvl = self.level if level is None else max(float(level), 1e-9)
+        a0, slope = lvl * phi, lvl * dphi / scale
         values = {
             "s_init": v_s,
             "target": self.target * scale,
@@ -136,7 +143,9 @@ class MPCController(Controller):
         with _lock:
             for name, val in values.items():
                 p[name].value = val
-            prob.solve(warm_start=True)
+            # no warm start: a solve must not depend on what this process solved before
+            # (warm-started from another run's answer, the solver stopped "inaccurate")
+            prob.solve(warm_start=False)
             first = u.value[0] if u.value is not None else math.nan
         _times.append(time.perf_counter() - t0)
         if not math.isfinite(first):

@@ -71,3 +71,24 @@ def test_cli_writes_the_mu_hat_column(tmp_path):
     assert main(argv) == 0
     cols = Trajectory.load_columns(out)
     assert abs(cols["mu_hat"][-1] - 0.5) < 0.025
+
+
+@pytest.mark.parametrize("engine", ["analytic", "mujoco"])
+def test_mpc_uses_the_estimate_and_holds_the_peak_after_a_jump_to_ice(engine):
+    """The MPC's model is the nominal adhesion curve at its level: told 'dry' (9.81) on ice
+    (× 0.2) its model over-predicts the traction and it overshoots the slip target; with
+    the case's friction estimator it takes Â each sample and sits on the peak."""
+    pytest.importorskip("cvxpy")
+    from mjtraction.slipcontrol import DRY_PEAK, slip_ratio
+
+    errors = {}
+    for est in (None, "friction"):
+        case = jump_case(
+            controller="mpc:request=8,level=9.81", road="step:at=3,scale=0.2", estimator=est,
+            sensors=None, output_dt=0.01, control_dt=0.01, duration=5.0,
+        )  # fmt: skip
+        t = simulate(case, engine)
+        after = t.t > t.t[np.argmax(t.x >= 3.0)] + 1.0
+        errors[est] = np.max(np.abs(slip_ratio(t.v[after], t.v_s[after], 0.5) - DRY_PEAK))
+    assert errors["friction"] <= 0.01  # measured 8.5e-4
+    assert errors[None] >= 0.05  # measured 0.10: the wrong model's offset

@@ -198,3 +198,14 @@ def test_mpc_without_cvxpy_names_the_extra(monkeypatch):
     monkeypatch.setattr(mpc, "_problems", {})
     with pytest.raises(ImportError, match=r"pip install 'mjtraction\[mpc\]'"):
         simulate(ice_patch("mpc:request=8").replace(output_dt=0.01, control_dt=0.01), "mujoco")
+
+
+def test_an_mpc_run_does_not_depend_on_the_runs_before_it():
+    """Each QP is solved cold: a run repeated after a different one is bit-identical (a warm
+    start from another run's answer once made the solver stop 'inaccurate', elsewhere)."""
+    pytest.importorskip("cvxpy")
+    a = ice_patch("mpc:request=8").replace(output_dt=0.01, control_dt=0.01, duration=2.0)
+    b = a.replace(controller=a.controller.__class__(request=6.0, level=9.81))
+    first = simulate(a, "mujoco")
+    simulate(b, "mujoco")
+    assert np.array_equal(simulate(a, "mujoco").x, first.x)
