@@ -1,5 +1,5 @@
 """A model-predictive traction controller: the baseline an optimiser gives (extra
-``mjtraction[mpc]``: cvxpy with its default QP solver).
+``mjtraction[mpc]``: cvxpy with its Clarabel solver).
 
 Each sample it solves, over a horizon of N samples of period T, the slip-tracking problem
 on the reduced plant (docs/roads.md: v̇_s = u − c a(v_s) on a flat road), linearised
@@ -8,7 +8,7 @@ about the present slip s0 with the controller's own *nominal* adhesion model
 horizon):
 
     minimise   Σ_k (s_k − s*)² + r Σ_k (u_k − u_{k−1})²
-    subject to s_{k+1} = s_k + T (u_k − c (â(s0) + â'(s0) (s_k − s0))),   s_0 = measured v_s
+    subject to s_{k+1} = the exact sample of ṡ = u_k − c (â(s0) + â'(s0)(s − s0)),  s_0 = v_s
                0 <= u_k <= request
 
 with s* = ρ* max(|v|, v_min) the target slip. The first u is applied (receding horizon).
@@ -27,6 +27,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .errors import SimulationError
 from .laws import Controller
 from .slipcontrol import DRY_PEAK
 
@@ -54,13 +55,15 @@ def _problem(n: int, dt: float, r: float):
             raise ImportError(_HINT) from e
         u = cp.Variable(n)
         s = cp.Variable(n + 1)
-        # DPP form (parameters enter affinely): s_{k+1} = s_k + T u_k − g s_k − h with
-        # g = T c â'(s0), h = T c (â(s0) − â'(s0) s0), so cvxpy compiles the problem once.
-        names = ("s_init", "target", "g", "h", "u_prev", "request")
-        p = {name: cp.Parameter(nonneg=name == "request") for name in names}
+        # The linearised slip dynamics ṡ = u − c (â0 + â'(s − s0)) over one sample, exactly
+        # (explicit Euler is unstable here: c â' T reaches 7 at low speed):
+        # s_{k+1} = α s_k + β u_k + γ, α = e^{−λT}, β = (1 − α)/λ, γ = β c (â' s0 − â0),
+        # λ = c â'. DPP form (parameters × variables only): compiled once.
+        names = ("s_init", "target", "alpha", "beta", "gamma", "u_prev", "request")
+        p = {name: cp.Parameter(nonneg=name in ("request", "alpha", "beta")) for name in names}
         cons = [s[0] == p["s_init"], u >= 0, u <= p["request"]]
         for k in range(n):
-            cons.append(s[k + 1] == s[k] + dt * u[k] - p["g"] * s[k] - p["h"])
+            cons.append(s[k + 1] == p["alpha"] * s[k] + p["beta"] * u[k] + p["gamma"])
         du = cp.hstack([u[0] - p["u_prev"], u[1:] - u[:-1]])
         cost = cp.sum_squares(s[1:] - p["target"]) + r * cp.sum_squares(du)
         prob = cp.Problem(cp.Minimize(cost), cons)
@@ -131,11 +134,15 @@ class MPCController(Controller):
         phi, dphi = self._shape(v_s / scale)
         lvl = self.level if level is None else max(float(level), 1e-9)
         a0, slope = lvl * phi, lvl * dphi / scale
+        lam = self.c * slope
+        alpha = math.exp(-lam * dt)
+        beta = dt if abs(lam * dt) < 1e-9 else -math.expm1(-lam * dt) / lam
         values = {
             "s_init": v_s,
             "target": self.target * scale,
-            "g": dt * self.c * slope,
-            "h": dt * self.c * (a0 - slope * v_s),
+            "alpha": alpha,
+            "beta": beta,
+            "gamma": beta * self.c * (slope * v_s - a0),
             "u_prev": float(q[..., 0]),
             "request": self.request,
         }
@@ -145,10 +152,13 @@ class MPCController(Controller):
                 p[name].value = val
             # no warm start: a solve must not depend on what this process solved before
             # (warm-started from another run's answer, the solver stopped "inaccurate")
-            prob.solve(warm_start=False)
+            # Clarabel (interior point, installed with cvxpy): OSQP's default tolerance left
+            # some solves "inaccurate" here
+            prob.solve(solver="CLARABEL", warm_start=False)
+            status = prob.status
             first = u.value[0] if u.value is not None else math.nan
         _times.append(time.perf_counter() - t0)
-        if not math.isfinite(first):
-            first = float(q[..., 0])  # no solution: hold the last drive (reported as is)
+        if status != "optimal" or not math.isfinite(first):  # say so, never hold silently
+            raise SimulationError(f"the MPC's QP at t = {float(t):.6g} s ended {status!r}")
         first = min(max(first, 0.0), self.request)
         return first, np.full(np.shape(q), first)
