@@ -216,7 +216,8 @@ class SlidingMode(Controller):
     The drive is limited to [0, request] (a traction controller never brakes).
 
     request: the driver's request [m/s²]; target ρ* [-]; level: assumed traction level â
-    [m/s²]; c: the plant's inertia ratio as the controller knows it [-]; K: [m/s²];
+    [m/s²] (with a friction estimator on the case, its estimate each sample instead);
+    c: the plant's inertia ratio as the controller knows it [-]; K: [m/s²];
     phi: the boundary layer [m/s]; v_min [m/s]
     """
 
@@ -231,6 +232,7 @@ class SlidingMode(Controller):
 
     name: ClassVar[str] = "smc"
     uses_slip: ClassVar[bool] = True
+    uses_estimate: ClassVar[bool] = True
     tracks: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
@@ -241,8 +243,15 @@ class SlidingMode(Controller):
             raise ValueError(f"smc.c must be >= 1, got {self.c:g}")
 
     def law(self, x_r, x, v, v_s):
+        return self._drive(v, v_s, self.level)
+
+    def update(self, t, x_r, x, v, v_s, q, dt, level=None):
+        """The law; ``level`` [m/s²]: the case's friction estimate in place of ``level``."""
+        return self._drive(v, v_s, self.level if level is None else level), q
+
+    def _drive(self, v, v_s, level):
         s = v_s - self.target * np.maximum(np.abs(v), self.v_min)
-        u = self.c * self.level - self.K * np.clip(s / self.phi, -1.0, 1.0)
+        u = self.c * level - self.K * np.clip(s / self.phi, -1.0, 1.0)
         return _out(np.clip(u, 0.0, self.request))
 
 

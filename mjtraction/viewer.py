@@ -61,11 +61,13 @@ def view(
     import mujoco
     import mujoco.viewer
 
+    from .engines.cartmodel import rest_rgba
+
     cart = Cart(case, contact=contact, physics_dt=physics_dt)
     cart.reset()
     m, d = cart.model, cart.data
     wheels = [m.geom(n).id for n in ("wheel_left", "wheel_right", "tyre_left", "tyre_right")]
-    grey = m.geom_rgba[wheels].copy()
+    grey = rest_rgba(m, wheels)  # the materials' colours: geom_rgba would override them
     red = np.array([0.9, 0.1, 0.1, 1.0])
     per_frame = max(1, round(FRAME * speed / m.opt.timestep))
     stopped = "duration"

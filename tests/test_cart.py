@@ -131,3 +131,18 @@ def test_step_refuses_bad_torque():
     cart = Cart(Case.from_specs(output_dt=DT, duration=0.1))
     with pytest.raises(ValueError, match="torque"):
         cart.step(math.nan)
+
+
+def test_slip_colouring_blends_from_the_tyres_own_colour():
+    """The tyres are dark through their material; blending slip colour from geom_rgba (the
+    default grey, which overrides the material once changed) turned them light grey at
+    the slightest slip, in the videos and the viewer alike."""
+    from mjtraction.engines.cartmodel import rest_rgba
+
+    m = Cart(Case.from_specs(duration=0.1)).model
+    tyres = [m.geom(n).id for n in ("tyre_left", "tyre_right")]
+    rest = rest_rgba(m, tyres)
+    for g, rgba in zip(tyres, rest, strict=True):
+        assert m.geom_matid[g] >= 0
+        assert np.array_equal(rgba, m.mat_rgba[m.geom_matid[g]])
+        assert not np.array_equal(rgba, m.geom_rgba[g])  # the trap: not the geom's grey

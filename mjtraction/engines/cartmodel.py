@@ -35,6 +35,7 @@ __all__ = [
     "build_model",
     "check_model",
     "physical_params",
+    "rest_rgba",
 ]
 
 CONTACTS = ("injected", "native")
@@ -273,3 +274,15 @@ def check_model(model: mujoco.MjModel) -> None:
             model.sensor(name)
         except KeyError:
             raise ValueError(f"models/cart.xml: sensor '{name}' is missing") from None
+
+
+def rest_rgba(model: mujoco.MjModel, geoms: list[int]) -> np.ndarray:
+    """The colour each geom shows at rest, (n, 4): its material's where it has one. A geom
+    rgba other than the default grey overrides the material, so slip colouring must blend
+    from this, not from ``geom_rgba`` (a dark tyre turned light grey at the slightest slip)."""
+    return np.array(
+        [
+            model.mat_rgba[model.geom_matid[g]] if model.geom_matid[g] >= 0 else model.geom_rgba[g]
+            for g in geoms
+        ]
+    )

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..case import Trajectory
+from ..engines.cartmodel import rest_rgba
 from .gl import import_mujoco, make_renderer
 from .settings import VideoSettings, qpos_track
 
@@ -97,17 +98,7 @@ class CartScene:
             for n in ("wheel_left", "wheel_right", "tyre_left", "tyre_right")
             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) >= 0
         ]
-        # The colour each wheel shows at rest: its material's where it has one (a geom rgba
-        # other than the default 0.5 grey overrides the material, so blending from the
-        # geom's own rgba would turn a dark tyre light grey at the slightest slip).
-        self._grey = np.array(
-            [
-                model.mat_rgba[model.geom_matid[g]]
-                if model.geom_matid[g] >= 0
-                else model.geom_rgba[g]
-                for g in self._wheels
-            ]
-        )
+        self._grey = rest_rgba(model, self._wheels)  # blend from the materials' colours
         tyre = model.geom("tyre_right")
         self._tyre_rgb = tuple(int(255 * c) for c in model.mat_rgba[tyre.matid[0]][:3])
         x, theta = qpos_track(traj, r)
