@@ -1,6 +1,7 @@
 """The controller benchmark: every controller on every scenario it applies to, on each engine.
 
-:func:`bench` runs the grid (in parallel over processes, with a progress bar) and returns
+:func:`bench` runs the grid (in parallel through the sweep's process pool or a Dask scheduler,
+with a progress bar) and returns
 one plain row per (controller, scenario, engine): the scenario's metrics
 (:func:`mjtraction.scenarios.metrics`) and the run's wall time. :func:`markdown_table`
 and :func:`plot_benchmark` turn those rows into the table and the figure; nothing in them
@@ -15,7 +16,8 @@ import math
 import os
 import time
 from collections.abc import Iterable, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
@@ -124,28 +126,64 @@ def bench(
     *,
     executor: Executor | None = None,
     jobs: int | None = None,
+    scheduler: Any = None,
     progress: bool = True,
 ) -> list[dict[str, Any]]:
     """Run the benchmark; rows in the grid's order (see :func:`run_entry`).
 
-    executor: where to run (default: a process pool of ``jobs`` workers, os.cpu_count())
+    Through the sweep's machinery (:mod:`mjtraction.sweep.run`): by default its process
+    pool of ``jobs`` workers (os.cpu_count()), whose workers die with this process and leave
+    Ctrl-C to it; ``scheduler``: a Dask scheduler address or ``distributed.Client`` instead;
+    ``executor``: any Executor of one's own. A run whose worker dies (a broken pool) is run
+    once more alone, in a fresh pool, before it is blamed (``status`` then says so); a run
+    that diverges is a row with ``status`` 'failed: ...'.
     """
+    from .sweep.run import _kill_pool, _new_pool, _open_scheduler
+
     grid = entries(controllers or CONTROLLERS, names or scenarios.names(), engines)
     if not grid:
         raise ValueError("the benchmark grid is empty: no controller applies to the scenarios")
-    own = executor is None
-    if own:
-        executor = ProcessPoolExecutor(max_workers=jobs or os.cpu_count() or 1)
+    close = None
+    own = executor is None and scheduler is None
+    if scheduler is not None:
+        executor, close = _open_scheduler(scheduler, 30.0)
+    elif own:
+        executor = _new_pool(jobs or os.cpu_count() or 1)
+    rows: list[dict[str, Any] | None] = [None] * len(grid)
+    broken: list[int] = []
     try:
-        futures = [executor.submit(run_entry, e) for e in grid]
-        rows = []
         from tqdm.auto import tqdm
 
-        for f in tqdm(futures, desc="bench-control", unit="run", disable=not progress):
-            rows.append(f.result())
+        futures = [executor.submit(run_entry, e) for e in grid]
+        for i, f in enumerate(
+            tqdm(futures, desc="bench-control", unit="run", disable=not progress)
+        ):
+            try:
+                rows[i] = f.result()
+            except BrokenProcessPool:
+                broken.append(i)
+    except KeyboardInterrupt:
+        if own:
+            _kill_pool(executor)
+        raise
     finally:
         if own:
-            executor.shutdown()
+            executor.shutdown(wait=False, cancel_futures=True)
+        if close is not None:
+            close()
+    for i in broken:  # each alone, in a pool of its own: a dying worker blames only itself
+        pool = _new_pool(1)
+        try:
+            rows[i] = pool.submit(run_entry, grid[i]).result()
+        except BrokenProcessPool:
+            e = grid[i]
+            rows[i] = {
+                "controller": e.label, "spec": e.spec, "scenario": e.scenario,
+                "kind": scenarios.load(e.scenario).kind, "engine": e.engine,
+                "status": "failed: its worker died, twice (once alone)", "wall_s": math.nan,
+            }  # fmt: skip
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
     return rows
 
 

@@ -140,3 +140,34 @@ def test_the_reproduction_report_carries_the_benchmark(tmp_path):
     assert benchmark.markdown_table(rep.bench, "mujoco").strip() in text
     assert (tmp_path / "out" / "bench.png").stat().st_size > 0
     assert len(rep.bench) >= 20 and all(r["status"] == "ok" for r in rep.bench)
+
+
+_REAL_RUN_ENTRY = benchmark.run_entry
+
+
+def _dying_run_entry(entry):
+    """run_entry, but the first abs entry kills its worker (a module-level function: the
+    pool pickles what it runs by name)."""
+    import os
+    from pathlib import Path
+
+    flag = Path(os.environ["MJT_TEST_DIED"])
+    if entry.spec.startswith("abs:") and not flag.exists():
+        flag.write_text("x")
+        os._exit(1)
+    return _REAL_RUN_ENTRY(entry)
+
+
+def test_a_run_whose_worker_dies_is_run_again_alone(tmp_path, monkeypatch):
+    """The failure side: the first attempt of one entry kills its worker (os._exit); the
+    benchmark re-executes that entry alone in a fresh pool and gets the same row as an
+    independent run, and the innocent entries are not blamed."""
+    flag = tmp_path / "died"
+    monkeypatch.setenv("MJT_TEST_DIED", str(flag))
+    monkeypatch.setattr(benchmark, "run_entry", _dying_run_entry)  # forked workers inherit it
+    controllers = {"abs": "abs:capacity=30", "brake (locked)": "brake:u=30"}
+    rows = benchmark.bench(controllers, ["brake-dry"], ["mujoco"], jobs=2, progress=False)
+    assert flag.exists()  # the first attempt really died
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    _, m = scenarios.run("brake-dry", "abs:capacity=30", "mujoco")
+    assert rows[0]["stop_distance"] == m["stop_distance"]

@@ -51,6 +51,9 @@ def add_parsers(sub) -> None:
         "--controllers", default=None, help="comma-separated labels of the default set (all)"
     )
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores)")
+    p.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler instead of --jobs"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench_control)
 
@@ -129,7 +132,12 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
     for p in paths:
         check_output_path(p, str(p))
     rows = benchmark.bench(
-        controllers, names, engines, jobs=args.jobs, progress=not args.no_progress
+        controllers,
+        names,
+        engines,
+        jobs=args.jobs,
+        scheduler=args.scheduler,
+        progress=not args.no_progress,
     )
     import numpy as np
 
