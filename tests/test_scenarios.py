@@ -104,7 +104,7 @@ def test_cli_scenario_run_writes_the_metrics(tmp_path, capsys):
         (["scenario", "run", "moon"], "unknown scenario 'moon'"),
         (["scenario", "run", "brake-dry", "--out", "m.txt"], "--out must end in .json"),
         (["scenario", "run", "brake-dry", "--controller", "abs:capacity=-1"], "abs.capacity"),
-        (["bench-control", "--out", "b.txt"], "--out must end in .csv"),
+        (["bench-control", "--out", "b.txt"], "--out must end in .csv or .parquet"),
         (["bench-control", "--out", "b.csv", "--engines", "gpu"], "--engines must name"),
         (["bench-control", "--out", "b.csv", "--controllers", "magic"], "unknown controller label"),
         (["bench-control", "--out", "b.csv", "--scenarios", "moon"], "unknown scenario"),
@@ -115,6 +115,18 @@ def test_cli_bad_input_exits_2_before_any_run(argv, msg, tmp_path, capsys, monke
     assert main(argv) == 2
     assert msg in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+def test_cli_bench_control_writes_parquet(tmp_path):
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    out = tmp_path / "b.parquet"
+    argv = ["bench-control", "--scenarios", "brake-dry", "--controllers", "abs", "--jobs", "1"]
+    assert main([*argv, "--engines", "mujoco", "--out", str(out), "--no-progress"]) == 0
+    df = pd.read_parquet(out)
+    _, m = scenarios.run("brake-dry", "abs:capacity=30", "mujoco")
+    assert list(df["controller"]) == ["abs"]
+    assert df["stop_distance"][0] == m["stop_distance"]
 
 
 @pytest.mark.slow

@@ -40,7 +40,7 @@ def add_parsers(sub) -> None:
         "baselines; writes every metric per run (CSV), a Markdown table per engine and a "
         "heat map, all or none.",
     )
-    p.add_argument("--out", required=True, metavar="FILE.csv", help="one row per run")
+    p.add_argument("--out", required=True, metavar="FILE", help="one row per run: .csv or .parquet")
     p.add_argument("--markdown", default=None, metavar="FILE.md", help="the table per engine")
     p.add_argument("--figure", default=None, metavar="FILE.png", help="the heat map (mujoco)")
     p.add_argument(
@@ -101,8 +101,13 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
     from .. import benchmark, scenarios
 
     out = Path(args.out)
-    if out.suffix.lower() != ".csv":
-        raise UsageError(f"--out must end in .csv, got {args.out!r}")
+    if out.suffix.lower() not in (".csv", ".parquet"):
+        raise UsageError(f"--out must end in .csv or .parquet, got {args.out!r}")
+    if out.suffix.lower() == ".parquet":
+        import importlib.util
+
+        if importlib.util.find_spec("pyarrow") is None:
+            raise UsageError("--out .parquet needs pyarrow: pip install 'mjtraction[parquet]'")
     if args.markdown is not None and Path(args.markdown).suffix.lower() != ".md":
         raise UsageError(f"--markdown must end in .md, got {args.markdown!r}")
     if args.figure is not None and Path(args.figure).suffix.lower() != ".png":
@@ -147,7 +152,12 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
         fig = benchmark.plot_benchmark(rows, engines[-1])
     try:
         with atomic_paths(*paths) as temps:
-            _write_csv(temps[0], cols, np)
+            if out.suffix.lower() == ".parquet":
+                import pandas as pd
+
+                pd.DataFrame(cols).to_parquet(temps[0])
+            else:
+                _write_csv(temps[0], cols, np)
             i = 1
             if args.markdown is not None:
                 text = "".join(
