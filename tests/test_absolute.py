@@ -308,3 +308,24 @@ def test_missing_cvxpy_names_the_extra(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", fake)
     with pytest.raises(ImportError, match=r"mjtraction\[analysis\]"):
         require_cvxpy()
+
+
+def test_cli_prove_prints_a_step_that_really_converges(capsys):
+    """`mjtraction prove`: the printed bound is the certificate's; a run at 0.98 of it
+    converges on the analytic engine (an independent check of the claim it prints)."""
+    pytest.importorskip("cvxpy")
+    import re
+
+    from mjtraction import Case, simulate
+    from mjtraction.analysis import outcome
+    from mjtraction.cli import main
+
+    assert main(["prove", "--step", "1"]) == 0
+    out = capsys.readouterr().out
+    bound = float(re.search(r"\|x_r\| <= ([0-9.]+) m", out).group(1))
+    assert 1.0 < bound < 3.281  # below the simulated critical step (a bound, not the edge)
+    assert "--step 1 is inside" in out
+    run = simulate(Case.from_specs(x_r=0.98 * bound, duration=60.0))
+    assert outcome(run) == "converged"
+    assert main(["prove", "--friction", "lugre"]) == 2
+    assert "no sector bound for lugre" in capsys.readouterr().err

@@ -195,6 +195,18 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_parsers(sub)
 
     p = sub.add_parser(
+        "prove",
+        help="the largest step proved to converge (absolute stability, Popov or circle)",
+        description="Absolute stability of the reduced slip loop with the case's friction as a "
+        "sector nonlinearity: a Lur'e-Postnikov Lyapunov function by LMI (cvxpy, extra "
+        "mjtraction[analysis]), re-checked in NumPy; prints the largest step from rest it "
+        "proves and the certificate (docs/stability.md). Static friction models only.",
+    )
+    add_case_options(p, duration=30.0)
+    p.add_argument("--criterion", choices=("popov", "circle"), default="popov")
+    p.set_defaults(func=commands.cmd_prove)
+
+    p = sub.add_parser(
         "view",
         help="run a case live in MuJoCo's interactive viewer",
         description="Run a case (same options as simulate, on the MuJoCo cart) in real time "

@@ -327,3 +327,33 @@ def _compare_case(args: argparse.Namespace, case, options: dict):
 
 
 # --------------------------------------------------------------------------- parser
+
+
+def cmd_prove(args: argparse.Namespace) -> int:
+    """prove: the largest step from rest proved to converge (mjtraction.regions)."""
+    case, _ = case_and_options(args)
+    if args.engine != "analytic" or args.observer or case.control_dt is not None:
+        raise UsageError(
+            "prove is about the reduced model in continuous time with measured slip: "
+            "no --engine mujoco, --observer or --control-dt"
+        )
+    from ..regions import prove_step
+
+    try:
+        cert = prove_step(case.plant, case.friction, case.controller, criterion=args.criterion)
+    except ImportError as e:
+        raise UsageError(str(e)) from None
+    if cert is None:
+        print(f"nothing proved ({args.criterion}): no certificate found for this loop")
+        return 0
+    sec = cert.sector
+    print(
+        f"proved ({cert.criterion}): every step |x_r| <= {cert.x_r_max:.6g} m from rest "
+        f"converges; certificate: q = {cert.q:.4g} s, friction sector [{sec.lower:.4g}, "
+        f"{sec.upper:.4g}] 1/s over |v_s| <= {sec.v_max:.4g} m/s, drive range {cert.u_range:.4g} "
+        f"m/s², LMI margin {cert.margin:.3g} (docs/stability.md)"
+    )
+    if case.x_r:
+        verdict = "inside" if abs(case.x_r) <= cert.x_r_max else "outside"
+        print(f"--step {case.x_r:g} is {verdict} the proved region")
+    return 0
