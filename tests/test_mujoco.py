@@ -454,3 +454,35 @@ def test_lugre_step_limit_is_refused_and_holds():
     got, ref = simulate(case, "mujoco", physics_dt=0.003), simulate(case)
     tol = 0.003 * np.max(np.abs(ref.v)) + (C_ONE - 1.0) * 1.0
     assert np.max(np.abs(got.x - ref.x)) < tol
+
+
+@pytest.mark.parametrize("v0", [1.0, 4.0, 16.0])
+def test_native_creep_is_the_rolling_radius_plus_a_small_frictional_creep(v0):
+    """What looked like creep is mostly a rolling-radius error: the wheel rests δ deep in
+    its soft contact and the contact point sits at mid-penetration, so it rolls on
+    r_eff = r − δ/2 (Cart.rolling_radius) and r ω − v = (δ/2) ω grows with speed. Coasting
+    (no torque), r_eff ω − v is zero to rounding at every speed; under a drive that needs
+    traction, what remains is the contact's frictional creep, the same at every speed."""
+    from mjtraction import PlantParams, TorqueController
+    from mjtraction.engines.cart import Cart
+
+    creeps = []
+    for u in (0.0, 2.0):
+        case = Case(
+            plant=PlantParams(c=2.0, g_mu_max=5.0), controller=TorqueController(u=u),
+            x_r=0.0, v0=v0, duration=0.5, output_dt=DT,
+        )  # fmt: skip
+        cart = Cart(case, contact="native")
+        t = cart.run()
+        late = t.t > 0.2
+        omega = (t.v + t.v_s) / cart.r
+        corrected = cart.rolling_radius * omega[late] - t.v[late]
+        delta = 2 * (cart.r - cart.rolling_radius)
+        assert 1e-7 < delta < 1e-4  # [m] a soft contact's resting penetration (3.3e-6)
+        nominal = t.v_s[late] / t.v[late]
+        if u == 0.0:
+            assert np.max(np.abs(corrected)) < 1e-12 * v0 * 10  # measured 1.4e-13 per m/s
+            assert np.allclose(nominal, delta / (2 * cart.rolling_radius), rtol=1e-6)
+        else:
+            creeps.append(np.mean(corrected))
+    assert 1e-8 < creeps[0] < 1e-6  # measured 1.68e-7 m/s at traction u/c = 1 m/s²

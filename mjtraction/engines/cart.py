@@ -197,6 +197,10 @@ class Cart:
         home = d.qpos.copy()
         home[self._ix] = 0.0
         home[self._iq_axle] = 0.0
+        # The wheels rest δ = −lift deep in their soft contacts, and the contact point sits at
+        # mid-penetration: a rolling wheel advances r_eff·ω, r_eff = r − δ/2 (issue 9, item 2).
+        sink = max(0.0, -float(home[m.jnt_qposadr[m.joint("lift").id]]))
+        self.rolling_radius = self.r - 0.5 * sink
         key = m.key("home").id
         m.key_qpos[key] = home
         m.key_qvel[key] = 0.0
