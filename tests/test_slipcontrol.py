@@ -209,3 +209,14 @@ def test_an_mpc_run_does_not_depend_on_the_runs_before_it():
     first = simulate(a, "mujoco")
     simulate(b, "mujoco")
     assert np.array_equal(simulate(a, "mujoco").x, first.x)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_abs_through_a_lagging_brake_actuator(engine):
+    """The brake's command passes the actuator (mjtraction.devices): a hydraulic lag of
+    10 ms costs stopping distance (measured 1.035 → 1.044 of the ideal) and never locks."""
+    fast = stop_distance(simulate(braking("abs:capacity=30"), engine))
+    t = simulate(braking("abs:capacity=30", actuator="lag=0.01"), engine)
+    slow = stop_distance(t)
+    assert fast < slow <= 1.07 * V0**2 / (2 * G)
+    assert longest_lock(t) <= 0.1
