@@ -98,3 +98,16 @@ def test_every_module_imports_alone():
 def test_no_module_over_500_lines():
     big = {m: n for m, p in _modules().items() if (n := len(p.read_text().splitlines())) > 500}
     assert not big, big
+
+
+def test_importing_render_does_not_load_mujoco():
+    """MuJoCo reads MUJOCO_GL once, at its import: mjtraction.render must be importable
+    (and use_gl callable) before mujoco loads, or the videos cannot pick their backend.
+    A module-level import of the engines in render/ once broke `mjtraction reproduce`'s
+    videos from a fresh clone."""
+    import subprocess
+    import sys
+
+    code = "import sys, mjtraction.render, mjtraction.paper; print('mujoco' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

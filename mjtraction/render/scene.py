@@ -22,7 +22,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..case import Trajectory
-from ..engines.cartmodel import rest_rgba
 from .gl import import_mujoco, make_renderer
 from .settings import VideoSettings, qpos_track
 
@@ -98,6 +97,8 @@ class CartScene:
             for n in ("wheel_left", "wheel_right", "tyre_left", "tyre_right")
             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) >= 0
         ]
+        from ..engines.cartmodel import rest_rgba  # here: importing render must not load mujoco
+
         self._grey = rest_rgba(model, self._wheels)  # blend from the materials' colours
         tyre = model.geom("tyre_right")
         self._tyre_rgb = tuple(int(255 * c) for c in model.mat_rgba[tyre.matid[0]][:3])
