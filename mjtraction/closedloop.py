@@ -224,6 +224,10 @@ class ClosedLoop:
         set_(self, "sensors", sensors)
         set_(self, "actuator", actuator)
         set_(self, "devices", not (sensors.ideal and actuator.ideal) or self.estimator is not None)
+        slot = None
+        if self.estimator is not None and self.sample_dt is not None:  # where Â sits in q
+            slot = estimator_slot(sensors, actuator, self.sample_dt, self.controller.n_states)
+        set_(self, "_estimator_slot", slot)
         uses = self.estimator is not None and self.controller.uses_estimate
         set_(self, "_level_cell", [None] if uses else None)
         sample = self._make_sample()
@@ -334,8 +338,7 @@ class ClosedLoop:
         """The friction estimator's μ̂ [-] from the law's state q (NaN without one)."""
         if self.estimator is None:
             return math.nan
-        i = estimator_slot(self.sensors, self.actuator, self.sample_dt, self.controller.n_states)
-        return self.estimator.mu_hat(np.asarray(q)[..., i:])
+        return self.estimator.mu_hat(np.asarray(q)[..., self._estimator_slot :])
 
     def w0(self, x: Any = 0.0, v: Any = None) -> Any:
         """The observer state that believes there is no slip (NaN without an observer), at

@@ -30,6 +30,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .friction.kernels import adhesion_shape
 from .params import check_positive
 
 __all__ = ["FrictionEstimator"]
@@ -92,9 +93,8 @@ class FrictionEstimator:
         return q
 
     def shape(self, rho: Any) -> Any:
-        """φ1(ρ), the nominal curve with peak 1."""
-        br = self.B * rho
-        return np.sin(self.C * np.arctan(br - self.E * (br - np.arctan(br))))
+        """φ1(ρ), the nominal curve with peak 1 (the adhesion model's own kernel)."""
+        return adhesion_shape.lanes(self.B, self.C, self.E, rho)
 
     def update(self, v: Any, v_s: Any, q: Any, dt: float) -> None:
         """One sample: the estimate and the window in q (..., n_states) updated in place."""

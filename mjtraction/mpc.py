@@ -28,6 +28,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .errors import SimulationError
+from .friction.kernels import magic_formula
 from .laws import Controller
 from .slipcontrol import DRY_PEAK
 
@@ -111,12 +112,13 @@ class MPCController(Controller):
             raise ValueError("mpc.horizon must be a whole number in 1..200 and mpc.r >= 0")
 
     def _shape(self, rho: float) -> tuple[float, float]:
-        """φ1(ρ) and dφ1/dρ of the nominal curve."""
+        """φ1(ρ) (the adhesion model's kernel) and its derivative dφ1/dρ."""
         y = self.B * rho
         arg = y - self.E * (y - math.atan(y))
         darg = self.B * ((1 - self.E) + self.E / (1 + y * y))
         inner = self.C * math.atan(arg)
-        return math.sin(inner), math.cos(inner) * self.C / (1 + arg * arg) * darg
+        phi = magic_formula(self.B, self.C, self.E, rho)
+        return phi, math.cos(inner) * self.C / (1 + arg * arg) * darg
 
     def update(self, t, x_r, x, v, v_s, q, dt, level=None):
         """One sample; ``level`` [m/s²]: an estimate of the road's level (the case's

@@ -12,7 +12,7 @@ import math
 
 from numba.extending import register_jitable
 
-from ..kernels import kernel
+from ..kernels import Kernel, kernel
 from .base import exp_step
 
 
@@ -29,12 +29,21 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else (hi if x > hi else x)
 
 
+@register_jitable
+def magic_formula(B, C, E, rho):
+    """Pacejka's curve with peak 1, sin(C atan(Bρ − E(Bρ − atan Bρ))): the adhesion
+    model's shape, also what the friction estimator and the MPC assume."""
+    br = B * rho
+    return math.sin(C * math.atan(br - E * (br - math.atan(br))))
+
+
+adhesion_shape = Kernel(magic_formula, 4)  # (B, C, E, ρ) -> φ1(ρ), over lanes: .lanes
+
+
 # --------------------------------------------------------------------------- kernels
 @kernel(9)
 def _adhesion_force(level, B, C, E, v_min, vs, z, v, hold):
-    rho = vs / max(abs(v), v_min)
-    br = B * rho
-    return level * math.sin(C * math.atan(br - E * (br - math.atan(br))))
+    return level * magic_formula(B, C, E, vs / max(abs(v), v_min))
 
 
 @kernel(8)
