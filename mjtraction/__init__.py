@@ -13,6 +13,7 @@ from .friction import (
     FriedlandHysteresis,
     Hysteresis,
     LuGre,
+    LuGreServo,
     ResetIntegrator,
     SoftCoulomb,
 )
@@ -37,6 +38,7 @@ __all__ = [
     "FriedlandHysteresis",
     "Hysteresis",
     "LuGre",
+    "LuGreServo",
     "PDController",
     "PhysicalParams",
     "PlantParams",

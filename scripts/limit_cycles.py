@@ -22,7 +22,7 @@ from tqdm.auto import tqdm
 from mjtraction import Case, simulate
 from mjtraction.analysis import critical_amplitude, critical_step, limit_cycle_frequency
 from mjtraction.atomic import save_figure, write_text
-from mjtraction.friction import Coulomb, FriedlandHysteresis, LuGre, ResetIntegrator
+from mjtraction.friction import Coulomb, FriedlandHysteresis, LuGre, LuGreServo, ResetIntegrator
 from mjtraction.laws import PDController
 from mjtraction.limitcycle import nyquist_loci, plot_nyquist_loci, predict_limit_cycle
 from mjtraction.paper import ENGINE_DT, measure_periodic_orbit
@@ -31,6 +31,7 @@ from mjtraction.params import PlantParams
 MODELS = {
     "coulomb": Coulomb(),
     "lugre": LuGre(),
+    "lugre-servo (1995)": LuGreServo(),
     "friedland (K = 100)": FriedlandHysteresis(),
     "friedland (K = 2)": FriedlandHysteresis(K=2.0),
     "reset-integrator": ResetIntegrator(),

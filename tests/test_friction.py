@@ -1,5 +1,7 @@
 """Friction models: each one's defining properties (section 2 of the paper)."""
 
+import math
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -11,6 +13,7 @@ from mjtraction.friction import (
     FriedlandHysteresis,
     Hysteresis,
     LuGre,
+    LuGreServo,
     ResetIntegrator,
     SoftCoulomb,
 )
@@ -108,17 +111,82 @@ def test_friedland_state_equation_9_and_exact_step():
     np.testing.assert_allclose(m.advance(0.5, z0, dt), [[expected]], rtol=1e-14)
 
 
-def test_lugre_steady_state_is_the_stribeck_curve():
-    m = LuGre(level=1.0)
+@pytest.mark.parametrize("cls, sigma2", [(LuGre, 0.0), (LuGreServo, 0.4)])
+def test_lugre_steady_state_is_the_stribeck_curve(cls, sigma2):
+    m = cls(level=1.0)
+    assert m.sigma2 == sigma2
     v = np.array([-0.5, -2e-3, -1e-3, 5e-4, 1e-3, 0.01, 1.0])
     z = m.z0((len(v),))
     for _ in range(2000):  # exact steps over 2 s: >= 70 time constants at |v| = 5e-4
         z = m.advance(v, z, 1e-3)
     g = 1 + 0.5 * np.exp(-((v / 1e-3) ** 2))
-    stribeck = g * np.sign(v) + 0.4 * v  # Canudas de Wit et al. 1995, eq. (steady state)
+    stribeck = g * np.sign(v) + sigma2 * v  # Canudas de Wit et al. 1995, steady state
     np.testing.assert_allclose(m.force(v, z), stribeck, rtol=1e-9)
     np.testing.assert_allclose(m.sliding(v), stribeck, rtol=1e-15)
-    assert m.peak == pytest.approx(1.5)
+
+
+def test_lugre_servo_traction_exceeds_the_friction_level():
+    # The 1995 servo set in the Figure 7 setting (level g·μmax = 1): at v_s = 1.85 m/s the
+    # steady traction is g + σ2 v = 1 + 0.4·1.85 = 1.74 × the level, unbounded in v_s.
+    servo, wheel = LuGreServo(level=1.0), LuGre(level=1.0)
+    assert servo.sliding(1.85) == pytest.approx(1.0 + 0.4 * 1.85, rel=1e-12)
+    assert servo.peak == math.inf
+    assert wheel.sliding(1.85) == pytest.approx(1.0, rel=1e-12)
+    assert wheel.peak == 1.5  # stiction·level: the bound proved in LuGre.peak
+
+
+def _peak_run(model, amp, omega, dt=2e-6, periods=3.0):
+    """max |a| of ``model`` under the slip v_s = amp·sin(ω t) with hold loads sweeping ±3
+    levels (for the hold models), z advanced by the model's own exact step."""
+    n = int(periods * 2 * np.pi / omega / dt)
+    t = np.arange(n) * dt
+    v_s = amp * np.sin(omega * t)
+    hold = 3.0 * model.level * np.sin(0.7 * omega * t + 0.3)
+    z = model.z0(()) if model.n_states else None
+    worst = 0.0
+    for k in range(n):  # scalar loop on the model's kernels: every step is checked
+        a = model.force(v_s[k], z, v=max(abs(v_s[k]), 1.0), hold=hold[k])
+        worst = max(worst, abs(float(a)))
+        if model.n_states:
+            z = model.advance(v_s[k], z, dt)
+    return worst
+
+
+@pytest.mark.parametrize("name", [*sorted(FRICTION_MODELS), "reset-integrator:v_damping"])
+def test_peak_bounds_the_traction_of_a_fast_reversing_slip(name):
+    # A fast sinusoidal slip (2 m/s at 200 rad/s: 400 m/s² through zero slip) sweeps the
+    # bristle/spring states through their whole range at each reversal: the worst case for
+    # the damping terms. peak is a proved bound for every model (in each model's docstring);
+    # 1e-12 relative allows the kernels' rounding.
+    if name == "reset-integrator:v_damping":  # the fading form, whose peak is finite
+        model = ResetIntegrator(level=1.3, v_damping=1e-3)
+        assert model.peak == pytest.approx(
+            1.3 * (1.5 + math.sqrt(1e5) * 1e-3 / math.sqrt(2 * math.e))
+        )
+    else:
+        model = FRICTION_MODELS[name](level=1.3)
+    worst = _peak_run(model, 2.0, 200.0, periods=2.0)
+    assert worst <= model.peak * (1 + 1e-12)
+    # ... and the bound is not vacuous: where the model's peak is its sliding (or stiction)
+    # level, a slow sinusoid reaches within 2 % of it; LuGre reaches its stiction level
+    # sliding steadily at v_s = 1e-4 m/s (g = 1 + 0.5 e^{-0.01}: 0.998 of the peak).
+    if name == "lugre":
+        z = model.z0(())
+        for _ in range(3000):  # exact steps at constant slip: 3 s, 20 time constants
+            z = model.advance(1e-4, z, 1e-3)
+        assert float(model.force(1e-4, z)) >= 0.99 * model.peak
+    elif not name.startswith("reset-integrator") and name != "lugre-servo":
+        slow = _peak_run(model, 2.0, 2.0, dt=2e-5, periods=1.0)
+        assert slow >= 0.98 * model.peak
+
+
+def test_constant_bristle_damping_breaks_the_bound():
+    # Why the wheel's LuGre fades its damping: with constant σ1 (the 1995 form) and σ2 = 0,
+    # a fast reversal drives σ1·ż past the stiction level (σ1 ż ≈ 2σ1 v_s while z is still
+    # at −s/σ0): the unfaded model's traction exceeds stiction·level by a wide margin.
+    constant = LuGre(level=1.0, v_damping=math.inf)
+    assert constant.peak == math.inf
+    assert _peak_run(constant, 2.0, 200.0, periods=1.0) > 2.0 * 1.5
 
 
 def test_lugre_presliding_is_a_linear_spring():
@@ -295,3 +363,26 @@ def test_errata_e9_reversing_slip_loop_only_within_a_omega_over_k():
     assert np.all(a[off] == 0.0)
     s = np.linspace(1e-6, 3.0, 10001)
     assert np.argmax(m.sliding(s)) == 0  # e^{−d|v|}: largest at zero slip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", ["analytic", "mujoco"])
+def test_closed_loop_traction_stays_below_peak(engine):
+    # The Figure 7 setting (law 22, step 50, torque limit 10 m/s²: the slip runs up to
+    # ~2 m/s): on both engines every model's logged traction stays within its peak. The
+    # 1995 servo set shows why it is not the wheel's default: at breakaway its constant
+    # bristle damping gives σ1·ż ≈ 316 s/m × 1 cm/s, 2.1 (analytic) and 3.2 (MuJoCo) levels.
+    from mjtraction import Case
+    from mjtraction.engines import simulate
+
+    def run(spec):
+        case = Case.from_specs(
+            friction=spec, controller="slip", u_max=10.0, x_r=50.0, duration=10.0, output_dt=1e-3
+        )
+        return case, simulate(case, engine)
+
+    for name in sorted(FRICTION_MODELS):
+        case, traj = run(name)
+        assert np.max(np.abs(traj.f)) <= case.friction.peak * (1 + 1e-9), name
+    _, servo = run("lugre-servo")
+    assert np.max(np.abs(servo.f)) > 1.6

@@ -159,13 +159,37 @@ def _assert_engines_agree(case: Case, ref, got) -> None:
     assert np.mean(np.abs(got.f - ref.f)) < 0.01 * case.plant.g_mu_max
 
 
+def _physics_dt(friction: str) -> float:
+    """The physics step at which the one-step-lag bound of _assert_engines_agree holds:
+    half of DT for LuGre, whose presliding oscillator is fast against 1 ms (see below)."""
+    return DT / 2 if friction.startswith("lugre") else DT
+
+
 @pytest.mark.parametrize("setup", list(SETUPS))
 @pytest.mark.parametrize("friction", list(FRICTIONS))
 def test_injected_friction_matches_analytic(friction, setup):
     case = Case.from_specs(friction=FRICTIONS[friction], output_dt=DT, **SETUPS[setup])
-    got = simulate(case, "mujoco", contact="injected")
+    # The one-step-lag bound assumes every mode is slow against the physics step. LuGre's
+    # presliding is an oscillator at ω_n = √(c·level·σ0) = 316 rad/s (ω_n·dt = 0.32 at 1 ms),
+    # lightly damped once its bristle damping fades with slip (v_damping = 1 mm/s): Euler's
+    # phase error on it is O(ω_n·dt) relative, beyond one step (measured 1.26 × the bound at
+    # step 1). At 0.5 ms (ω_n·dt = 0.16) the premise holds again; the first-order convergence
+    # itself is tested in test_injected_lugre_converges_at_first_order.
+    got = simulate(case, "mujoco", contact="injected", physics_dt=_physics_dt(friction))
     assert got.engine == "mujoco-injected"
     _assert_engines_agree(case, simulate(case), got)
+
+
+def test_injected_lugre_converges_at_first_order():
+    # Halving the physics step halves (or better) the slip error to the analytic engine:
+    # MuJoCo converges to the reference, the error is the step's (measured ratios 0.46, 0.37).
+    case = Case.from_specs(friction="lugre", controller="pd", x_r=1.0, duration=2.0, output_dt=DT)
+    ref = simulate(case)
+    err = [
+        np.max(np.abs(simulate(case, "mujoco", physics_dt=dt).v_s - ref.v_s))
+        for dt in (DT, DT / 2, DT / 4)
+    ]
+    assert err[1] < 0.55 * err[0] and err[2] < 0.55 * err[1]
 
 
 @pytest.mark.parametrize(
@@ -183,7 +207,9 @@ def test_injected_other_models_and_inertia_ratios(friction, c):
     case = Case.from_specs(
         friction=friction, c=c, controller="slip", u_max=10.0, x_r=5.0, output_dt=DT, duration=6.0
     )
-    _assert_engines_agree(case, simulate(case), simulate(case, "mujoco"))
+    # LuGre at c = 3: ω_n·dt = √(3·σ0)·1 ms = 0.55, so at half the step (as above).
+    got = simulate(case, "mujoco", physics_dt=_physics_dt(friction))
+    _assert_engines_agree(case, simulate(case), got)
 
 
 def test_only_the_normalized_plant_matters():
@@ -424,7 +450,7 @@ def test_non_finite_state_raises():
 
 
 def test_lugre_step_limit_is_refused_and_holds():
-    # Explicit Euler on LuGre's presliding mode is stable for dt < (σ1 + σ2)/σ0 = 3.17 ms at
+    # Explicit Euler on LuGre's presliding mode is stable for dt < (σ1 + σ2)/σ0 = 3.16 ms at
     # the default parameters (LuGre.max_stable_dt derives it). Independent check on the
     # real nonlinear kernel: the discrete slip map v ← v − dt·c·a(v, z), z ← advance(v, z)
     # started from a small slip decays just below the limit and keeps chattering above it.
@@ -446,7 +472,7 @@ def test_lugre_step_limit_is_refused_and_holds():
     assert chatter(0.95 * limit) < 1e-9  # decays
     assert chatter(1.10 * limit) > 1e-6  # grows until the nonlinearity bounds it
     case = Case.from_specs(friction="lugre", x_r=1.0, output_dt=0.004, duration=1.0)
-    with pytest.raises(ValueError, match=r"physics_dt = 0.004 s.*lugre.*0.003166"):
+    with pytest.raises(ValueError, match=r"physics_dt = 0.004 s.*lugre.*0.003162"):
         Cart(case, physics_dt=0.004)
     # Below the limit the MuJoCo cart agrees with the analytic engine: first-order Euler
     # at 3 ms, within dt·max|v| plus the c = 1 offset (C_ONE − 1)·x_r.

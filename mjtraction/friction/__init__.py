@@ -14,6 +14,7 @@ from .models import (
     FriedlandHysteresis,
     Hysteresis,
     LuGre,
+    LuGreServo,
     ResetIntegrator,
     SoftCoulomb,
 )
@@ -26,6 +27,7 @@ __all__ = [
     "FriedlandHysteresis",
     "Hysteresis",
     "LuGre",
+    "LuGreServo",
     "ResetIntegrator",
     "SoftCoulomb",
     "exp_step",

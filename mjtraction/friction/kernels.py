@@ -110,24 +110,32 @@ def _lugre_rate(sigma0, stiction, v_stribeck, vs):
     return sigma0 * abs(vs) / (1.0 + (stiction - 1.0) * math.exp(-q * q))
 
 
-@kernel(10)
-def _lugre_force(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs, z, v, hold):
+@register_jitable
+def _fading(damping, v_damping, vs):
+    """Olsson et al.'s velocity-dependent damping, damping·e^{−(v_s/v_damping)²} [s/m]
+    (v_damping = inf: constant damping, the 1995 form)."""
+    q = vs / v_damping
+    return damping * math.exp(-q * q)
+
+
+@kernel(11)
+def _lugre_force(level, sigma0, sigma1, sigma2, stiction, v_stribeck, v_damping, vs, z, v, hold):
     zdot = vs - _lugre_rate(sigma0, stiction, v_stribeck, vs) * z
-    return level * (sigma0 * z + sigma1 * zdot + sigma2 * vs)
-
-
-@kernel(8)
-def _lugre_dz(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs, z):
-    return vs - _lugre_rate(sigma0, stiction, v_stribeck, vs) * z
+    return level * (sigma0 * z + _fading(sigma1, v_damping, vs) * zdot + sigma2 * vs)
 
 
 @kernel(9)
-def _lugre_advance(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs, z, dt):
+def _lugre_dz(level, sigma0, sigma1, sigma2, stiction, v_stribeck, v_damping, vs, z):
+    return vs - _lugre_rate(sigma0, stiction, v_stribeck, vs) * z
+
+
+@kernel(10)
+def _lugre_advance(level, sigma0, sigma1, sigma2, stiction, v_stribeck, v_damping, vs, z, dt):
     return exp_step(z, vs, _lugre_rate(sigma0, stiction, v_stribeck, vs), dt)
 
 
-@kernel(7)
-def _lugre_steady(level, sigma0, sigma1, sigma2, stiction, v_stribeck, vs):
+@kernel(8)
+def _lugre_steady(level, sigma0, sigma1, sigma2, stiction, v_stribeck, v_damping, vs):
     b = _lugre_rate(sigma0, stiction, v_stribeck, vs)
     return vs / b if b > 0 else 0.0
 
@@ -137,23 +145,23 @@ def _reset_held(z_max, vs, z):
     return abs(z) >= z_max and z * vs > 0
 
 
-@kernel(8)
-def _reset_force(level, z_max, damping, stiction, vs, z, v, hold):
+@kernel(9)
+def _reset_force(level, z_max, damping, stiction, v_damping, vs, z, v, hold):
     boost = stiction if abs(z) < z_max else 1.0
     zdot = 0.0 if _reset_held(z_max, vs, z) else vs
-    return level * (boost * _clip(z / z_max, -1.0, 1.0) + damping * zdot)
-
-
-@kernel(6)
-def _reset_dz(level, z_max, damping, stiction, vs, z):
-    return 0.0 if _reset_held(z_max, vs, z) else vs
+    return level * (boost * _clip(z / z_max, -1.0, 1.0) + _fading(damping, v_damping, vs) * zdot)
 
 
 @kernel(7)
-def _reset_advance(level, z_max, damping, stiction, vs, z, dt):
+def _reset_dz(level, z_max, damping, stiction, v_damping, vs, z):
+    return 0.0 if _reset_held(z_max, vs, z) else vs
+
+
+@kernel(8)
+def _reset_advance(level, z_max, damping, stiction, v_damping, vs, z, dt):
     return _clip(z + vs * dt, -z_max, z_max)
 
 
-@kernel(5)
-def _reset_steady(level, z_max, damping, stiction, vs):
+@kernel(6)
+def _reset_steady(level, z_max, damping, stiction, v_damping, vs):
     return z_max if vs > 0 else (-z_max if vs < 0 else 0.0)

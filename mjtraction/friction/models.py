@@ -52,6 +52,7 @@ __all__ = [
     "FriedlandHysteresis",
     "Hysteresis",
     "LuGre",
+    "LuGreServo",
     "ResetIntegrator",
     "SoftCoulomb",
 ]
@@ -269,27 +270,70 @@ class FriedlandHysteresis(FrictionModel):
         self._positive("eps", allow_zero=True)
 
 
+def _presliding_dt(stiffness: float, damping: float, k: float) -> float:
+    """The largest stable explicit-Euler step [s] of the presliding oscillator.
+
+    Near zero slip a bristle/spring model is a spring and a damper on the slip: z' = v_s,
+    v_s' = −k·(stiffness·z + damping·v_s), k = c·level [m/s²]. A step of MuJoCo's engine is
+    z_{k+1} = z_k + dt·v_k, v_{k+1} = v_k − dt·k·(stiffness·z_k + damping·v_k), with
+    characteristic polynomial λ² − (2 − b)λ + (1 − b + a), a = dt²·k·stiffness,
+    b = dt·k·damping. Jury's conditions for |λ| < 1 are a < b, i.e. dt < damping/stiffness
+    (whatever c and the level), and 4 − 2b + a > 0, which binds at large k.
+    """
+    limit = damping / stiffness
+    # 4 − 2 dt k d + dt² k s > 0: its smallest positive root, when it has real roots.
+    disc = (2 * k * damping) ** 2 - 16 * k * stiffness
+    if disc >= 0:
+        root = (2 * k * damping - math.sqrt(disc)) / (2 * k * stiffness)
+        if root > 0:
+            limit = min(limit, root)
+    return limit
+
+
+def _fading_peak(damping: float, v_damping: float) -> float:
+    """sup over v of damping·e^{−(v/v_damping)²}·|v| [-]: v_damping·damping/√(2e), at
+    v = v_damping/√2 (inf for constant damping)."""
+    if damping == 0:
+        return 0.0
+    return damping * v_damping / math.sqrt(2 * math.e)
+
+
 @dataclass(frozen=True)
 class LuGre(FrictionModel):
-    """LuGre friction (Canudas de Wit, Olsson, Åström & Lischinsky 1995, IEEE TAC 40(3)).
+    """LuGre friction (Canudas de Wit, Olsson, Åström & Lischinsky 1995, IEEE TAC 40(3)),
+    with the velocity-dependent bristle damping of Olsson et al. 1998 (Eur. J. Control 4(3)).
 
-    a = level·(σ0 z + σ1 ż + σ2 v_s),  ż = v_s − σ0 |v_s| z / g(v_s),
-    g(v) = 1 + (Fs/Fc − 1) e^{−(v/v_stribeck)²}.
+    a = level·(σ0 z + σ1(v_s) ż + σ2 v_s),  ż = v_s − σ0 |v_s| z / g(v_s),
+    g(v) = 1 + (Fs/Fc − 1) e^{−(v/v_stribeck)²},  σ1(v) = σ1 e^{−(v/v_damping)²}.
 
-    Parameters are those of the paper per newton of Coulomb force (their Fc = 1 N, Fs =
-    1.5 N, σ0 = 1e5 N/m, σ1 = √1e5 N s/m, σ2 = 0.4 N s/m, vs = 1e-3 m/s), so ``level`` is
-    the Coulomb level Fc and the stiction level is ``stiction``·level. z is the mean bristle
-    deflection [m]. In steady state a = level·(g(v) sgn v + σ2 v): the Stribeck curve.
+    Parameters are per newton of Coulomb force, so ``level`` is the Coulomb level Fc and the
+    stiction level is ``stiction``·level. z is the mean bristle deflection [m]. In steady
+    state a = level·(g(v) sgn v + σ2 v): the Stribeck curve.
 
-    sigma0: bristle stiffness [1/m]; sigma1: bristle damping [s/m]; sigma2: viscous [s/m]
-    stiction: Fs/Fc [-], >= 1; v_stribeck: Stribeck velocity [m/s]
+    The defaults are the 1995 paper's bristles (σ0 = 1e5 1/m, σ1 = √1e5 s/m, Fs/Fc = 1.5,
+    v_stribeck = 1 mm/s) set for a wheel: its σ2 = 0.4 s/m is a servo's viscous term, which
+    for a wheel lets traction grow without bound (1.74·level at v_s = 1.85 m/s), so here σ2 =
+    0 (a tyre's is ~0.002 s/m, Canudas de Wit et al. 2003, negligible); and the bristle
+    damping fades with slip speed (Olsson et al.'s form), without which σ1 ż reaches
+    several times the level when the slip sweeps fast through zero. With these the traction
+    is bounded by ``peak`` = stiction·level (proof in ``peak``). v_damping = v_stribeck puts
+    the fade on the speed scale the Stribeck curve already has: no new time scale for the
+    integrators (measured: the 10 ms batched engine's error is that of constant damping,
+    where v_damping = 5 mm/s made it 5× larger and 8.8 mm/s unstable). The bound holds for
+    any v_damping with σ1·v_damping·(1 + s)/√(2e) <= 2s (8.8 mm/s). The 1995 servo set
+    is :class:`LuGreServo` (``lugre-servo``).
+
+    sigma0: bristle stiffness [1/m]; sigma1: bristle damping at zero slip [s/m];
+    sigma2: viscous [s/m]; stiction: Fs/Fc [-], >= 1; v_stribeck: Stribeck velocity [m/s];
+    v_damping: slip speed over which the bristle damping fades [m/s] (inf: constant)
     """
 
     sigma0: float = 1e5
     sigma1: float = math.sqrt(1e5)
-    sigma2: float = 0.4
+    sigma2: float = 0.0
     stiction: float = 1.5
     v_stribeck: float = 1e-3
+    v_damping: float = 1e-3
 
     name: ClassVar[str] = "lugre"
     n_states: ClassVar[int] = 1
@@ -300,6 +344,7 @@ class LuGre(FrictionModel):
         "sigma2",
         "stiction",
         "v_stribeck",
+        "v_damping",
     )
     force_kernel: ClassVar[Kernel] = k._lugre_force
     dz_kernel: ClassVar[Kernel] = k._lugre_dz
@@ -310,35 +355,55 @@ class LuGre(FrictionModel):
         super().__post_init__()
         self._positive("sigma0", "v_stribeck", "stiction")
         self._positive("sigma1", "sigma2", allow_zero=True)
+        _check_fade(self.name, self.v_damping)
         if self.stiction < 1:
-            raise ValueError(f"lugre.stiction (Fs/Fc) must be >= 1, got {self.stiction!r}")
+            raise ValueError(f"{self.name}.stiction (Fs/Fc) must be >= 1, got {self.stiction!r}")
 
     def max_stable_dt(self, c: float) -> float:
         """The largest fixed step [s] at which explicit (semi-implicit) Euler is stable.
 
-        Near zero slip the bristles are in presliding (z' ≈ v_s, since σ0|v_s|z/g ≈ 0) and
-        the slip obeys v_s' = −c·level·(σ0 z + (σ1 + σ2) v_s): a damped oscillator. A step
-        of MuJoCo's engine is z_{k+1} = z_k + dt·v_k, v_{k+1} = v_k − dt·cL(σ0 z_k +
-        (σ1 + σ2) v_k), with characteristic polynomial λ² − (2 − b)λ + (1 − b + a),
-        a = dt²·cLσ0, b = dt·cL(σ1 + σ2). Jury's conditions for |λ| < 1 are a < b, i.e.
-        dt < (σ1 + σ2)/σ0 (whatever c and the level), and 4 − 2b + a > 0. The default
-        parameters give 3.17 ms; beyond it the traction chatters (bounded by the
-        nonlinearity, so the run does not blow up: it is just wrong).
+        Near zero slip the bristles are in presliding (z' ≈ v_s, since σ0|v_s|z/g ≈ 0, and
+        σ1(v_s) ≈ σ1) and the slip obeys v_s' = −c·level·(σ0 z + (σ1 + σ2) v_s): a damped
+        oscillator, stable under MuJoCo's Euler step for dt < (σ1 + σ2)/σ0 (whatever c and
+        the level) and 4 − 2b + a > 0 (see ``_presliding_dt``). The defaults give 3.16 ms;
+        beyond it the traction chatters (bounded by the nonlinearity, so the run does not
+        blow up: it is just wrong).
         """
-        s = self.sigma1 + self.sigma2
-        k = c * self.level
-        limit = s / self.sigma0
-        # 4 − 2 dt k s + dt² k σ0 > 0: its smallest positive root, when it has real roots.
-        disc = (2 * k * s) ** 2 - 16 * k * self.sigma0
-        if disc >= 0:
-            root = (2 * k * s - math.sqrt(disc)) / (2 * k * self.sigma0)
-            if root > 0:
-                limit = min(limit, root)
-        return limit
+        return _presliding_dt(self.sigma0, self.sigma1 + self.sigma2, c * self.level)
 
     @property
     def peak(self) -> float:
-        return self.stiction * self.level
+        """A bound on |traction| over any run that starts with |z| <= stiction/σ0 [m/s²].
+
+        |z| <= s/σ0 (s = stiction) is invariant: there ż = v_s(1 − s/g) <= 0 for v_s > 0
+        and ż = v_s(1 + s/g) < 0 for v_s < 0 (g <= s), mirrored at −s/σ0. For v_s > 0,
+        a/level = σ0 z (1 − σ1(v) v/g) + σ1(v) v + σ2 v is affine in z; at z = s/σ0 it is
+        s + σ1(v) v (1 − s/g) + σ2 v <= s + σ2 v, and at z = −s/σ0 it is −s + σ1(v) v (1 +
+        s/g) + σ2 v <= −s + (1 + s)·D + σ2 v with D = sup σ1(v)·v = σ1 v_damping/√(2e). So
+        with σ2 = 0, |a| <= level·max(s, (1 + s)·D − s): s·level at the defaults (D =
+        0.136). With σ2 > 0 (or constant damping) no bound holds: inf.
+        """
+        s = self.stiction
+        if self.sigma2 > 0:
+            return math.inf
+        return self.level * max(s, (1 + s) * _fading_peak(self.sigma1, self.v_damping) - s)
+
+
+@dataclass(frozen=True)
+class LuGreServo(LuGre):
+    """LuGre with the 1995 paper's parameter set as published, for a servo: a viscous σ2 =
+    0.4 s/m and constant bristle damping. Traction is unbounded in the slip speed
+    (``peak`` = inf); use :class:`LuGre` for a wheel."""
+
+    sigma2: float = 0.4
+    v_damping: float = math.inf
+
+    name: ClassVar[str] = "lugre-servo"
+
+
+def _check_fade(name: str, v_damping: float) -> None:
+    if not (v_damping > 0):  # inf allowed: constant damping
+        raise ValueError(f"{name}.v_damping must be > 0 (inf: constant damping), got {v_damping!r}")
 
 
 @dataclass(frozen=True)
@@ -355,16 +420,31 @@ class ResetIntegrator(FrictionModel):
     stiction·level. The defaults match the LuGre defaults' presliding stiffness (1/z_max =
     σ0) and damping (σ1), so the two models can be compared on one footing.
 
-    z_max: presliding deflection at breakaway [m]; damping: [s/m]; stiction: K_s/K [-] >= 1
+    The damping may fade with slip speed as LuGre's does, damping·e^{−(v_s/v_damping)²},
+    which bounds the traction (``peak``). The default is constant damping (v_damping = inf),
+    whose damping term grows with the slip while the spring is unheld, so ``peak`` is inf:
+    a fading damping leaves the stiff spring (stiction/z_max = 1.5e5 1/m) undamped, and a
+    fixed 1 ms step then chatters on it (measured: MuJoCo's mean traction error 0.75·level
+    at 1 and 0.5 ms, 8e-4 at 0.25 ms), where LuGre's exact bristle step does not.
+
+    z_max: presliding deflection at breakaway [m]; damping: at zero slip [s/m];
+    stiction: K_s/K [-] >= 1; v_damping: slip speed over which the damping fades [m/s]
     """
 
     z_max: float = 1e-5
     damping: float = math.sqrt(1e5)
     stiction: float = 1.5
+    v_damping: float = math.inf
 
     name: ClassVar[str] = "reset-integrator"
     n_states: ClassVar[int] = 1
-    kernel_fields: ClassVar[tuple[str, ...]] = ("level", "z_max", "damping", "stiction")
+    kernel_fields: ClassVar[tuple[str, ...]] = (
+        "level",
+        "z_max",
+        "damping",
+        "stiction",
+        "v_damping",
+    )
     force_kernel: ClassVar[Kernel] = k._reset_force
     dz_kernel: ClassVar[Kernel] = k._reset_dz
     advance_kernel: ClassVar[Kernel] = k._reset_advance
@@ -374,6 +454,7 @@ class ResetIntegrator(FrictionModel):
         super().__post_init__()
         self._positive("z_max", "stiction")
         self._positive("damping", allow_zero=True)
+        _check_fade(self.name, self.v_damping)
         if not 1e-9 <= self.z_max <= 1.0:
             raise ValueError(
                 f"reset-integrator.z_max must be in [1e-9, 1] m (presliding), got {self.z_max:g}"
@@ -383,9 +464,21 @@ class ResetIntegrator(FrictionModel):
                 f"reset-integrator.stiction (K_s/K) must be >= 1, got {self.stiction!r}"
             )
 
+    def max_stable_dt(self, c: float) -> float:
+        """The largest stable fixed step [s]: inside ±z_max the model is the presliding
+        oscillator of LuGre's ``max_stable_dt`` with stiffness stiction/z_max and the
+        damping ``damping`` (2.1 ms at the defaults)."""
+        return _presliding_dt(self.stiction / self.z_max, self.damping, c * self.level)
+
     @property
     def peak(self) -> float:
-        return self.stiction * self.level
+        """A bound on |traction| [m/s²]: |boost·clip(z/z_max)| <= stiction and the damping
+        term is at most sup damping·e^{−(v/v_damping)²}·|v| = damping·v_damping/√(2e), so
+        |a| <= level·(stiction + damping·v_damping/√(2e)): 1.64·level at v_damping = 1 mm/s,
+        inf with constant damping (the default). Approached as z → z_max from inside at
+        v_s = v_damping/√2.
+        """
+        return self.level * (self.stiction + _fading_peak(self.damping, self.v_damping))
 
 
 FRICTION_MODELS: dict[str, type[FrictionModel]] = {
@@ -397,6 +490,7 @@ FRICTION_MODELS: dict[str, type[FrictionModel]] = {
         Hysteresis,
         FriedlandHysteresis,
         LuGre,
+        LuGreServo,
         ResetIntegrator,
     )
 }
