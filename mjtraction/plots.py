@@ -174,12 +174,14 @@ def plot_near_critical(
     return fig
 
 
-def plot_outcome_map(steps, scales, outcomes, ax: Axes | None = None) -> Figure:
+def plot_outcome_map(steps, scales, outcomes, ax: Axes | None = None, boundary=None) -> Figure:
     """Converge/diverge over step command [m] (x) × observer friction level [× true] (y).
 
     outcomes: array (len(scales), len(steps)) of 'converged'|'undecided'|'diverged'.
-    The dashed line is the true level: below it the observer underestimates the friction.
-    Drawn by the package's one map figure, :func:`mjtraction.sweep.plot_stability_map`.
+    boundary: optional (len(scales),) bisected first failing step per level [m] (NaN: none),
+    drawn as black diamonds. The dashed line is the true level: below it the observer
+    underestimates the friction. Drawn by the package's one map figure,
+    :func:`mjtraction.sweep.plot_stability_map`.
     """
     import numpy as np
     import xarray as xr
@@ -195,7 +197,7 @@ def plot_outcome_map(steps, scales, outcomes, ax: Axes | None = None) -> Figure:
         {"outcome": (("observer.scale", "x_r"), outcomes)},
         coords={"observer.scale": np.asarray(scales, float), "x_r": np.asarray(steps, float)},
     )
-    return plot_stability_map(
+    fig = plot_stability_map(
         ds,
         x="x_r",
         y="observer.scale",
@@ -209,3 +211,10 @@ def plot_outcome_map(steps, scales, outcomes, ax: Axes | None = None) -> Figure:
         },
         title="law (22) with the slip observer (dashed: true level)",
     )
+    if boundary is not None and len(boundary) == len(scales):
+        b = np.asarray(boundary, dtype=float)
+        ok = np.isfinite(b)
+        fig_ax = ax if ax is not None else fig.axes[0]
+        fig_ax.plot(b[ok], np.asarray(scales, float)[ok], "kD", ms=4, label="boundary (bisected)")
+        fig_ax.legend(loc="lower right", fontsize=7)
+    return fig

@@ -137,6 +137,38 @@ def test_observer_map_entries_match_independent_runs(rep):
         assert m.outcomes[i, j] == got
 
 
+def test_observer_boundary_is_bisected_and_brackets_independent_runs(rep):
+    # Quick mode: 3× fails inside the grid (5 converges, 50 does not), so its boundary is
+    # bisected to 5 %; independent runs (built here, not by the map) converge at the lower
+    # end and fail at the boundary. The levels that never fail have no boundary.
+    m = rep.obs_map
+    i = int(np.argmax(m.scales))
+    assert m.scales[i] == 3.0 and np.isfinite(m.boundary[i])
+    assert 5.0 <= m.lower[i] < m.boundary[i] <= 50.0
+    assert m.boundary[i] - m.lower[i] <= 0.05 * m.lower[i]
+    assert np.isnan(m.boundary[m.scales < 1.0]).all()
+
+    def run(x_r):
+        case = Case.from_specs(
+            friction="soft-coulomb",
+            controller="slip",
+            observer="soft-coulomb:scale=3,K1=0,K2=1",
+            u_max=10.0,
+            x_r=float(x_r),
+            duration=math.ceil((40.0 + 8.0 * math.sqrt(x_r)) / 0.02) * 0.02,
+            output_dt=0.02,
+        )
+        try:
+            return outcome(simulate(case))
+        except Exception:
+            return "diverged"
+
+    assert run(m.lower[i]) == "converged"
+    assert run(m.boundary[i]) != "converged"
+    claim = next(c for c in rep.claims if "overestimated: unstable" in c.claim)
+    assert f"3× fails from step {m.boundary[i]:.3g}" in claim.reproduced
+
+
 def test_report_html_embeds_every_figure_and_notes_the_gl_failure(rep):
     pngs = sorted(p for k, p in rep.files.items() if p.suffix == ".png")
     # Figures 5-9, one describing-function figure per friction studied, the observer map

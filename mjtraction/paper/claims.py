@@ -171,10 +171,12 @@ def judge_claims(rep: Reproduction) -> list[Claim]:
     over = m.scales > 1.0
     conv = m.outcomes == "converged"
     fail_over = []
+    bisected = len(m.boundary) == len(m.scales)
     for i in np.nonzero(over)[0]:
         bad = np.nonzero(~conv[i])[0]
         if len(bad):
-            fail_over.append((m.scales[i], m.steps[bad[0]], bool(conv[i, : bad[0]].all())))
+            first = m.boundary[i] if bisected and np.isfinite(m.boundary[i]) else m.steps[bad[0]]
+            fail_over.append((m.scales[i], first, bool(conv[i, : bad[0]].all())))
     under_ok = bool(conv[under].all()) if under.any() else False
     under_txt = (
         "every underestimated level converged at every step"
@@ -186,9 +188,11 @@ def judge_claims(rep: Reproduction) -> list[Claim]:
         )
     )
     over_txt = (
-        "; ".join(f"{s:g}× fails from step {x:g}" for s, x, _ in fail_over)
+        "; ".join(f"{s:g}× fails from step {x:.3g}" for s, x, _ in fail_over)
         or "no overestimated level failed"
     )
+    if fail_over and bisected:
+        over_txt += f" (each boundary bisected to {100 * m.rtol:g} % between grid steps)"
     small_ok = all(ok for *_, ok in fail_over)
     claims.append(
         Claim(

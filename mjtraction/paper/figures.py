@@ -71,7 +71,8 @@ def make_figures(rep: Reproduction, out: Path) -> dict[str, Path]:
 
     m = rep.obs_map
     files["observer_map"] = _save_png(
-        plot_outcome_map(m.steps, m.scales, m.outcomes), out / "observer_map.png"
+        plot_outcome_map(m.steps, m.scales, m.outcomes, boundary=m.boundary),
+        out / "observer_map.png",
     )
     if rep.pd_maps:
         from ..sweep import plot_stability_map

@@ -40,6 +40,7 @@ __all__ = [
     "Settings",
     "measure_periodic_orbit",
     "minimum_time",
+    "observer_outcome",
     "run_df_study",
     "run_observer_map",
     "run_pd_maps",
@@ -89,6 +90,7 @@ class Settings:
     engines: which engines ('analytic', 'mujoco'); quick: short runs and a small map
     (tests); videos: render the Fig. 6/7 videos; gl: MUJOCO_GL backend for the videos;
     map_steps, map_scales: the observer map's grid (step [m] × observer level [-]);
+    map_rtol: relative width [-] to which each failing level's boundary is bisected;
     pd_map_steps, pd_map_G2: the sweep of law (18) over step [m] × G2 [1/s], both engines;
     video_size: (width, height) [px]; fps: video frame rate [1/s].
     """
@@ -99,6 +101,7 @@ class Settings:
     gl: str | None = None
     map_steps: tuple[float, ...] = (2, 5, 10, 20, 35, 50, 75, 100)
     map_scales: tuple[float, ...] = (0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.25, 1.5, 1.75, 2, 2.5, 3)
+    map_rtol: float = 0.01  # relative width of each level's bisected boundary [-]
     video_size: tuple[int, int] = (960, 432)  # one case: 3-D view 576 px, charts 384 px
     fps: int = 30
     df_frictions: tuple[str, ...] = ("coulomb", "soft-coulomb")
@@ -116,6 +119,8 @@ class Settings:
             raise ValueError("map_steps and map_scales must not be empty")
         if any(s <= 0 for s in (*self.map_steps, *self.map_scales)):
             raise ValueError("map_steps and map_scales must be > 0")
+        if not 1e-6 <= self.map_rtol <= 1:
+            raise ValueError(f"map_rtol must be in [1e-6, 1], got {self.map_rtol!r}")
         if "coulomb" not in self.df_frictions or not set(self.df_frictions) <= {
             "coulomb",
             "soft-coulomb",
@@ -131,6 +136,7 @@ class Settings:
             videos=False,
             map_steps=(5.0, 50.0, 100.0),
             map_scales=(0.5, 1.0, 3.0),
+            map_rtol=0.05,
             video_size=(160, 96),
             fps=10,
             df_frictions=("coulomb",),
@@ -164,11 +170,19 @@ class DFStudy:
 
 @dataclass(frozen=True)
 class ObserverMap:
-    """Outcomes over step command [m] × observer friction level [× true] (analytic)."""
+    """Outcomes over step command [m] × observer friction level [× true] (analytic).
+
+    boundary: per level, the smallest failing step [m], bisected between the grid's last
+    converging and first failing step to ``rtol``: the boundary lies in [lower, boundary]
+    (NaN where the row does not fail inside the grid, or fails at its first step).
+    """
 
     steps: NDArray
     scales: NDArray
     outcomes: NDArray  # shape (len(scales), len(steps)), 'converged'|'diverged'|'undecided'
+    lower: NDArray = field(default_factory=lambda: np.empty(0))  # last converging step [m]
+    boundary: NDArray = field(default_factory=lambda: np.empty(0))  # first failing [m]
+    rtol: float = math.nan
 
 
 @dataclass
@@ -236,26 +250,84 @@ def run_df_study(
     return DFStudy(friction, n_star, a_star, omega, crit, period, amp, near, shadow)
 
 
+def observer_outcome(scale: float, x_r: float) -> str:
+    """One run of the observer map: law (22), soft Coulomb plant and observer at ``scale``
+    [× true level], step ``x_r`` [m]; a runaway (SimulationError) is 'diverged'."""
+    # Long enough to settle: four minimum times 2√x_r plus room for a slow
+    # (underestimating) observer; 0.25× at step 100 needs about 70 s.
+    # Rounded up to the 0.02 s output grid (a duration is a whole number of outputs).
+    duration = math.ceil((40.0 + 4.0 * minimum_time(x_r, 1.0)) / 0.02) * 0.02
+    case = slip_case(
+        "soft-coulomb", f"soft-coulomb:scale={scale:g},K1=0,K2=1", x_r, duration
+    ).replace(output_dt=0.02)
+    try:
+        return outcome(simulate(case))
+    except Exception:  # a runaway is divergence (SimulationError, state past bound)
+        return "diverged"
+
+
+def _pool_map(fn: Callable, args: Sequence[tuple], tick: Callable, label: Callable) -> list:
+    """fn(*a) for every a, on the sweep's worker pool (one worker per free core)."""
+    import os
+
+    from ..sweep.run import _kill_pool, _new_pool
+
+    workers = min(len(args), len(os.sched_getaffinity(0)))
+    if workers <= 1:
+        out = []
+        for a in args:
+            out.append(fn(*a))
+            tick(label(a))
+        return out
+    pool = _new_pool(workers)
+    try:
+        futures = [pool.submit(fn, *a) for a in args]
+        out = []
+        for a, f in zip(args, futures, strict=True):
+            out.append(f.result())
+            tick(label(a))
+        pool.shutdown()
+        return out
+    except BaseException:
+        _kill_pool(pool)
+        raise
+
+
 def run_observer_map(settings: Settings, tick: Callable) -> ObserverMap:
-    """Law (22) with the observer over ``settings.map_steps`` × ``settings.map_scales``."""
+    """Law (22) with the observer over ``settings.map_steps`` × ``settings.map_scales``,
+    then, per level that fails, the boundary bisected to ``settings.map_rtol``.
+
+    The bisection assumes one boundary per level (steps below it converge): what the grid
+    shows, and what the claim tests. Rows are bisected side by side, one run per row and
+    iteration, on the worker pool.
+    """
     steps = np.asarray(settings.map_steps, dtype=float)
     scales = np.asarray(settings.map_scales, dtype=float)
-    out = np.empty((len(scales), len(steps)), dtype=object)
-    for i, s in enumerate(scales):
-        for j, x_r in enumerate(steps):
-            # Long enough to settle: four minimum times 2√x_r plus room for a slow
-            # (underestimating) observer; 0.25× at step 100 needs about 70 s.
-            # Rounded up to the 0.02 s output grid (a duration is a whole number of outputs).
-            duration = math.ceil((40.0 + 4.0 * minimum_time(x_r, 1.0)) / 0.02) * 0.02
-            case = slip_case(
-                "soft-coulomb", f"soft-coulomb:scale={s:g},K1=0,K2=1", x_r, duration
-            ).replace(output_dt=0.02)
-            try:
-                out[i, j] = outcome(simulate(case))
-            except Exception:  # a runaway is divergence (SimulationError, state past bound)
-                out[i, j] = "diverged"
-            tick(f"map {s:g}x, step {x_r:g}")
-    return ObserverMap(steps, scales, out.astype(str))
+    grid = [(float(s), float(x)) for s in scales for x in steps]
+    out = np.array(
+        _pool_map(observer_outcome, grid, tick, lambda a: f"map {a[0]:g}x, step {a[1]:g}"),
+        dtype=object,
+    ).reshape(len(scales), len(steps))
+    lower = np.full(len(scales), np.nan)
+    upper = np.full(len(scales), np.nan)
+    for i in range(len(scales)):
+        bad = np.nonzero(out[i] != "converged")[0]
+        if len(bad) and bad[0] > 0:
+            lower[i], upper[i] = steps[bad[0] - 1], steps[bad[0]]
+    rows = [i for i in range(len(scales)) if np.isfinite(upper[i])]
+    while True:
+        rows = [i for i in rows if upper[i] - lower[i] > settings.map_rtol * lower[i]]
+        if not rows:
+            break
+        mids = [(float(scales[i]), 0.5 * (lower[i] + upper[i])) for i in rows]
+        res = _pool_map(observer_outcome, mids, lambda _l: None, lambda a: "")
+        for i, (_, mid), r in zip(rows, mids, res, strict=True):
+            if r == "converged":
+                lower[i] = mid
+            else:
+                upper[i] = mid
+    tick("observer boundaries")
+    return ObserverMap(steps, scales, out.astype(str), lower, upper, settings.map_rtol)
 
 
 def run_pd_maps(settings: Settings, errors: dict[str, str], progress: bool) -> dict:
@@ -291,7 +363,7 @@ def run_studies(
     cases = paper_cases()
     engines = settings.engines
     n_map = len(settings.map_steps) * len(settings.map_scales)
-    total = len(cases) * len(engines) + len(settings.df_frictions) * len(engines) + n_map + 4
+    total = len(cases) * len(engines) + len(settings.df_frictions) * len(engines) + n_map + 5
     bar = tqdm(total=total, desc="reproduce", unit="task", disable=not progress)
 
     def step(label: str = "") -> None:
