@@ -1,8 +1,9 @@
 """The MuJoCo engine, one cart: a step-level :class:`Cart` and the closed loop run on it.
 
 ``Cart(case)`` compiles the MJCF cart for the case (:mod:`mjtraction.engines.cartmodel`),
-settles it into its soft contacts and stores that pose as the model's ``home`` keyframe.
-Then:
+settles it into its soft contacts where it has any (native contact, or ``wheel_contacts=True``;
+injected mode is contact-free by default) and stores that pose as the model's ``home``
+keyframe. Then:
 
 - ``reset()`` and ``step(torque)`` drive it from your own loop: one physics step with the
   drive torque τ [N m] (clamped to the motor's ``ctrlrange``), returning the named
@@ -46,7 +47,7 @@ from ..case import Case, Trajectory, whole_multiple
 from ..closedloop import RUNAWAY, ClosedLoop
 from ..errors import Diverged, SimulationError
 from ..params import PhysicalParams, check_positive
-from . import callback
+from . import callback, cartmodel
 from . import compiled as _compiled
 from .cartmodel import CONTACTS, SENSORS, NativeContact, build_model, physical_params
 from .roadforces import road_passive
@@ -56,6 +57,7 @@ __all__ = ["Cart", "simulate_mujoco"]
 SETTLE_TIME = 0.3  # [s] the cart sinks into its soft contacts before t = 0
 WARNINGS_EVERY = _compiled.CHUNK  # physics steps between checks of MuJoCo's warning counters
 OPTIONS = ("contact", "physics_dt", "physical", "integrator", "native", "control_dt", "compiled")
+OPTIONS += ("wheel_contacts",)
 
 _BAD_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
@@ -100,6 +102,12 @@ class Cart:
         (:mod:`mjtraction.engines.compiled`, a ValueError says why where it cannot), False
         steps it from Python, None (default) compiles once this structure has run
         ``compiled.AUTO_STEPS`` physics steps in the process. The results are bit-identical.
+    wheel_contacts: simulate MuJoCo's wheel-floor contacts. None (default): only for
+        'native'; 'injected' is then contact-free (no ``lift`` joint, no contact pipeline,
+        the weight carried analytically as the traction assumes: about 2x faster physics,
+        the same x, v, ω and traction to rounding; cartmodel.build_model derives why).
+        True with 'injected': frictionless condim-1 contacts carry the weight (the model
+        before contact-free mode). False with 'native' is refused.
     """
 
     def __init__(
@@ -112,6 +120,7 @@ class Cart:
         integrator: str = "Euler",
         native: NativeContact | None = None,
         compiled: bool | None = None,
+        wheel_contacts: bool | None = None,
     ) -> None:
         if not isinstance(case, Case):
             raise TypeError(f"case must be a Case, got {type(case).__name__}")
@@ -134,14 +143,15 @@ class Cart:
             native=native,
             u_max=case.controller.u_max,
             grade=case.road.grade,
+            wheel_contacts=wheel_contacts,
         )
+        self.wheel_contacts = cartmodel.has_contacts(self.model)
         self.data = mujoco.MjData(self.model)
         m = self.model
         # Python ints: indexing with NumPy integers is slower.
         self._ix = int(m.jnt_qposadr[m.joint("slide").id])
         self._iv = int(m.jnt_dofadr[m.joint("slide").id])
         self._iw = int(m.jnt_dofadr[m.joint("axle").id])
-        self._iq_axle = int(m.jnt_qposadr[m.joint("axle").id])
         self._act = int(m.actuator("drive").id)
         self._wheels = [int(m.geom(f"wheel_{side}").id) for side in ("left", "right")]
         self._ctrl_lo, self._ctrl_hi = (
@@ -188,18 +198,11 @@ class Cart:
 
     # -- state ------------------------------------------------------------------------
     def _settle(self) -> None:
-        """Let the cart sink into its soft contacts (no torque, no traction): the keyframe."""
-        m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
-        with callback.exclusive():  # no passive callback at all, a foreign one included
-            for _ in range(max(1, round(SETTLE_TIME / m.opt.timestep))):
-                mujoco.mj_step(m, d)
-        home = d.qpos.copy()
-        home[self._ix] = 0.0
-        home[self._iq_axle] = 0.0
-        # The wheels rest δ = −lift deep in their soft contacts, and the contact point sits at
-        # mid-penetration: a rolling wheel advances r_eff·ω, r_eff = r − δ/2 (issue 9, item 2).
-        sink = max(0.0, -float(home[m.jnt_qposadr[m.joint("lift").id]]))
+        """The rest pose (cartmodel.rest_pose: settled into the soft contacts where there
+        are any) as the ``home`` keyframe, and the rolling radius r_eff = r − δ/2: the
+        contact point sits at mid-penetration δ (issue 9, item 2; δ = 0 contact-free)."""
+        m = self.model
+        home, sink = cartmodel.rest_pose(m, self.data, SETTLE_TIME)
         self.rolling_radius = self.r - 0.5 * sink
         key = m.key("home").id
         m.key_qpos[key] = home

@@ -40,7 +40,7 @@ __all__ = ["simulate_batch_mujoco"]
 
 
 def _templates(
-    cases: Sequence[Case], physics_dt: float, integrator: str
+    cases: Sequence[Case], physics_dt: float, integrator: str, wheel_contacts: bool = False
 ) -> tuple[list[Cart], NDArray]:
     """One settled Cart per distinct plant and torque limit; the index of each lane's."""
     carts: dict[tuple, Cart] = {}
@@ -48,13 +48,25 @@ def _templates(
     for k in cases:
         key = (k.plant.c, k.plant.g_mu_max, k.controller.u_max)
         if key not in carts:
-            carts[key] = Cart(k, contact="injected", physics_dt=physics_dt, integrator=integrator)
+            carts[key] = Cart(
+                k,
+                contact="injected",
+                physics_dt=physics_dt,
+                integrator=integrator,
+                wheel_contacts=wheel_contacts,
+            )
         which.append(list(carts).index(key))
     return list(carts.values()), np.array(which)
 
 
 def _simulate_group(
-    cases: Sequence[Case], *, nthread: int, physics_dt: float, integrator: str, bound: float
+    cases: Sequence[Case],
+    *,
+    nthread: int,
+    physics_dt: float,
+    integrator: str,
+    bound: float,
+    wheel_contacts: bool = False,
 ) -> dict[str, NDArray]:
     if (
         not cases[0].road.trivial
@@ -65,7 +77,7 @@ def _simulate_group(
             "the batched MuJoCo engine runs the paper's road and a drive only: for a road, "
             "grade, resistance, brake or v0 run the cases one by one (engine 'mujoco')"
         )
-    carts, which = _templates(cases, physics_dt, integrator)
+    carts, which = _templates(cases, physics_dt, integrator, wheel_contacts)
     ref = carts[0]
     model = ref.model
     n = len(cases)
@@ -168,6 +180,7 @@ def simulate_batch_mujoco(
     control_dt: float | None = None,
     integrator: str = "Euler",
     bound: float = RUNAWAY,
+    wheel_contacts: bool = False,
 ) -> BatchResult:
     """Simulate many cases on the MuJoCo cart together (friction injected).
 
@@ -176,6 +189,8 @@ def simulate_batch_mujoco(
     control_dt: deprecated, set it on the cases; integrator: as :class:`~.cart.Cart`.
     bound: |x|, |v| or |v_s| past this, a bad MuJoCo warning or a MuJoCo error makes the
         lane a runaway: frozen, NaN from ``runaway_time`` on (the single-cart engine raises).
+    wheel_contacts: keep MuJoCo's frictionless wheel contacts (as :class:`~.cart.Cart`);
+        default False: contact-free, the weight carried analytically, nefc = 0.
     """
     if control_dt is not None:
         cases = [k.replace(control_dt=control_dt) for k in cases]
@@ -188,10 +203,17 @@ def simulate_batch_mujoco(
         nthread = len(os.sched_getaffinity(0))
     if not (math.isfinite(bound) and bound > 0):
         raise ValueError(f"bound must be finite and > 0, got {bound!r}")
+    if wheel_contacts not in (True, False):
+        raise ValueError(f"wheel_contacts must be True or False, got {wheel_contacts!r}")
     return run_grouped(
         cases,
         lambda group: _simulate_group(
-            group, nthread=int(nthread), physics_dt=physics_dt, integrator=integrator, bound=bound
+            group,
+            nthread=int(nthread),
+            physics_dt=physics_dt,
+            integrator=integrator,
+            bound=bound,
+            wheel_contacts=bool(wheel_contacts),
         ),
         engine="mujoco-batch",
     )

@@ -5,10 +5,15 @@ physical parameters (m, J, r, g, μ), the contact mode, the time step and integr
 torque limit as the motor's ``ctrlrange``/``forcerange``. :func:`physical_params` maps a
 normalized :class:`~mjtraction.case.Case` to a physical cart. Two contact modes:
 
-- ``"injected"``: the drive-wheel contacts are frictionless (condim 1: normal force only)
-  and the traction of ``case.friction`` is added by the engine (passive callback or
-  ``qfrc_applied``), +m·a on the slide joint and −r·m·a on the axle, with the normal force
-  m·g (the paper's assumption, section 3.1).
+- ``"injected"``: the traction of ``case.friction`` is added by the engine (passive
+  callback or ``qfrc_applied``), +m·a on the slide joint and −r·m·a on the axle, with the
+  normal force m·g cos θ (the paper's assumption, section 3.1; θ the grade). By default
+  contact-free (``wheel_contacts=False``): the ``lift`` joint is removed, so the chassis
+  rides at the road's height on its ``slide`` joint alone, and MuJoCo's contact pipeline is
+  disabled (``mjDSBL_CONTACT``): no collision, no constraint, nefc = 0. With
+  ``wheel_contacts=True`` the wheels keep frictionless contacts (condim 1: normal force
+  only) that carry the weight on the ``lift`` joint. Both give the same x and axle
+  dynamics (derived in :func:`build_model`; docs/mujoco.md).
 - ``"native"``: MuJoCo's own frictional contact with μ = g·μmax / g. :class:`NativeContact`
   holds the settings that make it as Coulomb-like as MuJoCo allows (docs/mujoco.md).
 """
@@ -34,7 +39,9 @@ __all__ = [
     "NativeContact",
     "build_model",
     "check_model",
+    "has_contacts",
     "physical_params",
+    "rest_pose",
     "rest_rgba",
 ]
 
@@ -164,21 +171,54 @@ def build_model(
     native: NativeContact | None = None,
     u_max: float | None = None,
     grade: float = 0.0,
+    wheel_contacts: bool | None = None,
 ) -> mujoco.MjModel:
     """Compile models/scene.xml with the cart's parameters set through mujoco.MjSpec.
 
     physical: the cart (m [kg], J [kg m²], r [m], g [m/s²], μ [-])
-    contact: 'injected' (frictionless wheel contacts, condim 1) or 'native' (condim 3, μ)
+    contact: 'injected' (the engine applies the traction) or 'native' (condim 3, μ)
     dt: physics time step [s]; integrator: 'Euler', 'implicitfast' or 'RK4'
     u_max: drive limit [m/s²]: the motor's ctrlrange and forcerange ±J u_max / r [N m]
         (None: unlimited)
     grade: the road's slope [%], positive uphill in +x: gravity tilts to
         g (−sin θ, 0, −cos θ), θ = atan(grade/100), so the road stays the x axis and the
         contacts carry m g cos θ
+    wheel_contacts: whether MuJoCo's wheel-floor contacts are simulated. None (default):
+        False for 'injected', True for 'native' (its friction is the contact's, so False is
+        refused there). False: no ``lift`` joint and ``mjDSBL_CONTACT`` (see below); True
+        with 'injected': frictionless condim-1 contacts on the ``lift`` joint.
+
+    Why contact-free injected mode has the same dynamics. With contacts, q = (x, z, φ)
+    (slide, lift, axle). The mass matrix is diag(m, m, J): the slides are orthogonal and
+    the axle body's centre of mass lies on the hinge axis (tests/test_mujoco.py reads it
+    back). The generalized forces are gravity (−m g sin θ, −m g cos θ, 0), the drive
+    (0, 0, τ), the injected traction (m a, 0, −r m a) and, on a road, −m e on x and the
+    brake on φ. A frictionless contact pushes f_n ≥ 0 along the floor's normal ẑ at the
+    contact point p, directly below the wheel centre w on the axle: its generalized force
+    is J_pᵀ ẑ f_n with ∂p_z/∂x = 0, ∂p_z/∂z = 1, ∂p_z/∂φ = (ŷ × (p − w))_z = −(p − w)_x = 0,
+    i.e. (0, f_n, 0). With M diagonal, f_n enters only z̈: the x and φ equations,
+    m ẍ = −m g sin θ + m a − m e and J φ̈ = τ − r m a − brake, do not contain it, on any
+    grade. The traction itself reads only (v, ω, x, the friction state, hold), and hold
+    (:mod:`.roadforces`) reads the forces on the slide and the axle, which are the same
+    terms. Removing z (the chassis held at the road's height; the reaction it needs is the
+    m g cos θ the traction's level already assumes) and the contacts leaves those two
+    equations unchanged; gravity stays the tilted vector, so its along-road component
+    still acts through MuJoCo's bias force. What differs is arithmetic: with contacts
+    MuJoCo's solver computes qacc for all three dofs together (to its tolerance 1e-10),
+    without them qacc = M⁻¹ qfrc_smooth directly (tests: equal to 1e-9 relative).
     """
     _check_physical(physical)
     if contact not in CONTACTS:
         raise ValueError(f"contact must be one of {', '.join(CONTACTS)}, got {contact!r}")
+    if wheel_contacts not in (None, True, False):
+        raise ValueError(f"wheel_contacts must be True, False or None, got {wheel_contacts!r}")
+    if wheel_contacts is None:
+        wheel_contacts = contact == "native"
+    if contact == "native" and not wheel_contacts:
+        raise ValueError(
+            "wheel_contacts=False needs contact='injected': the native mode's traction is "
+            "MuJoCo's contact friction"
+        )
     if integrator not in INTEGRATORS:
         raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
     dt = check_positive("dt", dt)
@@ -228,6 +268,11 @@ def build_model(
         opt.noslip_iterations = int(native.noslip_iterations)
     else:
         opt.noslip_iterations = 0
+    if not wheel_contacts:  # the weight carried analytically: no lift, no contact pipeline
+        spec.delete(spec.joint("lift"))
+        home = spec.key("home")
+        home.qpos = [0.0] * (len(home.qpos) - 1)
+        opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
     if u_max is not None:  # the torque limit is the motor's, in the MJCF
         drive = spec.actuator("drive")
         tau = physical.torque_from_u(u_max)
@@ -246,9 +291,9 @@ def check_model(model: mujoco.MjModel) -> None:
 
     The engines take u = r τ / J with the motor's torque on the axle alone (gear 1), the
     axle and slide free of damping, friction loss and stiffness, and the cart on the slide
-    joint ``slide`` with the drive on ``axle``.
+    joint ``slide`` with the drive on ``axle``; with contacts, the weight on ``lift``.
     """
-    for name in ("slide", "lift", "axle"):
+    for name in ("slide", "lift", "axle") if has_contacts(model) else ("slide", "axle"):
         try:
             j = model.joint(name)
         except KeyError:
@@ -274,6 +319,30 @@ def check_model(model: mujoco.MjModel) -> None:
             model.sensor(name)
         except KeyError:
             raise ValueError(f"models/cart.xml: sensor '{name}' is missing") from None
+
+
+def has_contacts(model: mujoco.MjModel) -> bool:
+    """Whether MuJoCo simulates the cart's wheel contacts (False: contact-free injected)."""
+    return not model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+
+
+def rest_pose(
+    model: mujoco.MjModel, data: mujoco.MjData, settle_time: float
+) -> tuple[np.ndarray, float]:
+    """(qpos, δ): the cart at rest, x and the axle angle 0, and the wheels' depth δ [m] in
+    their soft contacts after ``settle_time`` [s] of steps without torque or traction (the
+    lift joint's −z). Contact-free (no lift), the model's own pose: the wheels touch the
+    floor, δ = 0, with nothing to step. ``data`` is reset and left at that pose."""
+    mujoco.mj_resetData(model, data)
+    if not has_contacts(model):
+        return data.qpos.copy(), 0.0
+    with callback.exclusive():  # no passive callback at all, a foreign one included
+        for _ in range(max(1, round(settle_time / model.opt.timestep))):
+            mujoco.mj_step(model, data)
+    home = data.qpos.copy()
+    home[model.jnt_qposadr[model.joint("slide").id]] = 0.0
+    home[model.jnt_qposadr[model.joint("axle").id]] = 0.0
+    return home, max(0.0, -float(home[model.jnt_qposadr[model.joint("lift").id]]))
 
 
 def rest_rgba(model: mujoco.MjModel, geoms: list[int]) -> np.ndarray:
