@@ -9,8 +9,8 @@ MuJoCo's constraint solver, which with contacts finds qacc for the three dofs to
 difference is rounding, a few ulp of the acceleration per step, which the closed loop
 carries on. TOL allows 1e-9 of each signal's scale. Measured over 6 s on every model × law
 (18) at steps 3.1 and 3.5 and law (22), Python, compiled and on the road below: at most
-5.2e-11 (x of hysteresis under law (22): a 2e-11 m/s velocity difference the stick
-correction's deadbeat gain leaves, integrated; 7.7e-11 at 30 s), elsewhere 1.3e-12 or less.
+5.2e-11 (x of hysteresis under law (22): a 2e-11 m/s velocity difference from its
+sticking phases, integrated; 7.7e-11 at 30 s), elsewhere 1.3e-12 or less.
 A stick/slip decision flipped by that rounding would move a signal by one step of the
 traction (dt · level = 1e-3) and fail.
 """
