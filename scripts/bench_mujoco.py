@@ -6,7 +6,10 @@ Prints per-step times (min and median of --repeat interleaved rounds), the close
 ratios and the real-time factors, plus a breakdown (bare, + an empty Python passive callback,
 + the friction callback, the closed loop stepped from Python, the same loop compiled by
 numba: mjtraction.engines.compiled) that shows where the time goes, and whether the two
-closed loops' trajectories are bit-identical.
+closed loops' trajectories are bit-identical. The injected cart is contact-free (the
+default); each physics and closed-loop row is also timed on the cart with its wheel contacts
+(``wheel_contacts=True``), in the same rounds, with the speed-up and how far the two
+trajectories are apart (max abs difference, and whether the outcome is the same).
 """
 
 from __future__ import annotations
@@ -17,8 +20,10 @@ import time
 
 import mujoco
 import numpy as np
+from mujoco import rollout
 
 from mjtraction import Case
+from mjtraction.analysis import outcome
 from mjtraction.engines import callback
 from mjtraction.engines.cart import Cart
 
@@ -53,17 +58,38 @@ def main() -> None:
     )
     sim = Cart(case, contact="injected", physics_dt=args.dt, compiled=False)
     fast = Cart(case, contact="injected", physics_dt=args.dt, compiled=True)
+    sim_c = Cart(case, physics_dt=args.dt, compiled=False, wheel_contacts=True)
+    fast_c = Cart(case, physics_dt=args.dt, compiled=True, wheel_contacts=True)
     t0 = time.perf_counter()
     compiled_run = fast.run()  # compiles once
     t_compile = time.perf_counter() - t0
+    fast_c.run()
     m, d = sim.model, sim.data
     n = case.n_samples
 
-    def bare() -> None:
-        sim.reset()
-        step = mujoco.mj_step
-        for _ in range(n):
-            step(m, d)
+    def bare_of(cart: Cart):
+        def bare() -> None:
+            cart.reset()
+            step, m_, d_ = mujoco.mj_step, cart.model, cart.data
+            for _ in range(n):
+                step(m_, d_)
+
+        return bare
+
+    def rollout_of(cart: Cart):
+        """n steps in MuJoCo's own C loop (mujoco.rollout, one thread): the physics alone."""
+        cart.reset()
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state0 = np.empty(mujoco.mj_stateSize(cart.model, spec))
+        mujoco.mj_getState(cart.model, cart.data, state0, spec)
+        ctrl = np.full((n, 1), 0.5 * cart.torque_per_u)  # spins the (traction-free) wheels
+
+        def roll() -> None:
+            rollout.rollout(cart.model, cart.data, state0, ctrl, nstep=n)
+
+        return roll
+
+    bare = bare_of(sim)
 
     def empty_callback() -> None:
         sim.reset()
@@ -91,6 +117,13 @@ def main() -> None:
         fast.reset()
         fast.run()
 
+    def run_of(cart: Cart):
+        def run() -> None:
+            cart.reset()
+            cart.run()
+
+        return run
+
     names = [
         "bare mj_step loop",
         "+ empty Python passive callback",
@@ -99,12 +132,23 @@ def main() -> None:
         "the same closed loop, compiled (compiled=True)",
     ]
     fns = [bare, empty_callback, friction_callback, closed_loop, closed_loop_compiled]
-    times = interleaved(fns, args.repeat)
-    rows = list(zip(names, times, strict=True))
+    # contact-free (as above) against the wheel contacts, in the same rounds
+    pairs = [
+        ("physics: mujoco.rollout, 1 thread", rollout_of(sim), rollout_of(sim_c)),
+        ("physics: bare mj_step loop from Python", bare, bare_of(sim_c)),
+        ("closed loop, Python path", closed_loop, run_of(sim_c)),
+        ("closed loop, compiled", closed_loop_compiled, run_of(fast_c)),
+    ]
+    every = list(fns)
+    for _, free, held in pairs:
+        every += [f for f in (free, held) if f not in every]
+    times = interleaved(every, args.repeat)
+    rows = list(zip(names, times[: len(fns)], strict=True))
+    by_fn = dict(zip([id(f) for f in every], times, strict=True))
     (b_min, b_med), (l_min, l_med), (c_min, c_med) = rows[0][1], rows[-2][1], rows[-1][1]
     print(
         f"model: models/scene.xml, injected LuGre, slip law + observer; {n} steps of {args.dt:g} s;"
-        f" min / median of {args.repeat} interleaved rounds"
+        f" min / median of {args.repeat} interleaved rounds; contact-free unless said"
     )
     for name, (t_min, t_med) in rows:
         print(
@@ -123,6 +167,26 @@ def main() -> None:
         for f in ("x", "v", "v_s", "u", "f", "v_s_hat")
     )
     print(f"compiled and Python trajectories bit-identical: {same}")
+
+    for what, free, held in (("Python", sim, sim_c), ("compiled", fast, fast_c)):
+        free.reset()
+        held.reset()
+        ta, tb = free.run(), held.run()
+        diff = ", ".join(
+            f"{f} {np.max(np.abs(getattr(ta, f) - getattr(tb, f))):.1e}" for f in ("x", "v_s", "f")
+        )
+        oa, ob = outcome(ta), outcome(tb)
+        print(
+            f"contact-free vs wheel contacts, {what} path: max abs difference {diff}; "
+            f"outcome {oa} / {ob} ({'same' if oa == ob else 'DIFFERS'})"
+        )
+    for name, free, held in pairs:
+        (f_min, f_med), (h_min, h_med) = by_fn[id(free)], by_fn[id(held)]
+        print(
+            f"  {name:40s} contacts {h_min / n * 1e6:5.2f} / {h_med / n * 1e6:5.2f}  "
+            f"contact-free {f_min / n * 1e6:5.2f} / {f_med / n * 1e6:5.2f} us/step  "
+            f"speed-up x{h_min / f_min:4.2f} (min), x{h_med / f_med:4.2f} (median)"
+        )
 
 
 if __name__ == "__main__":
