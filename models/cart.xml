@@ -2,7 +2,9 @@
   Friction-driven cart of Friedland, "Aspects of Traction Control", Figure 1 / section 3.1.
 
   Degrees of freedom: slide "slide" (x, the cart position), slide "lift" (z, so that the drive
-  wheels' contacts carry the weight), hinge "axle" (the drive axle, about y). The cart does not
+  wheels' contacts carry the weight), hinge "axle" (the drive axle, about y). In the injected
+  mode build_model removes "lift" and disables contacts by default (the weight carried
+  analytically, as the injected traction assumes; docs/mujoco.md). The cart does not
   pitch: the paper's model has no pitch, so the idler is drawn but collides with nothing and
   has no mass; the drive wheels carry the full weight m g.
 
@@ -17,7 +19,7 @@
   impratio 100, no noslip iterations, condim 3 wheels with priority over the floor,
   solref (0.01, 1) (build_model raises the time constant to 2 dt when smaller) and
   solimp (0.99, 0.999, 0.001, 0.5, 2). In the injected mode build_model makes the wheel
-  contacts frictionless (condim 1) and the engine applies the traction.
+  contacts frictionless (condim 1), where it keeps them, and the engine applies the traction.
 
   Menagerie conventions: visual geoms in group 2, collision geoms in group 3, the rest pose
   as the keyframe "home" (the engine stores the pose settled into the soft contacts there).
