@@ -34,7 +34,7 @@ GATE_RGB = (230, 26, 26)
 def _scene_model(traj: Trajectory):
     from ..engines.cart import Cart
 
-    # The same cart MuJoCo simulates for this case (its r, and its settled height).
+    # The same cart MuJoCo simulates for this case (its r; contact-free: wheels on the floor).
     cart = Cart(traj.case.replace(output_dt=0.001), contact="injected")
     return cart.model, cart.data, cart.physical.r
 
