@@ -32,6 +32,7 @@ __all__ = [
     "Certificate",
     "certificate_for",
     "certified_convergence",
+    "error_bound",
     "is_certified",
     "slip_growing",
 ]
@@ -78,8 +79,11 @@ def _rolling_sup(u0: NDArray, du0: NDArray, c: float, G1: float, G2: float) -> N
 MAX_GRID = 20_000  # samples of the impulse response scanned for sign changes
 
 
-def _drive_gain(c: float, G1: float, G2: float, G3: float) -> float:
+def _drive_gain(c: float, G1: float, G2: float, G3: float, output: str = "u") -> float:
     """γ of (**) [1/s]: L1 norm of the response of u to v_s through the rolling loop.
+
+    output="e": instead the L1 norm γ_e [-] of the response of e = x − x_r to v_s (the same
+    state-space model with C = (1, 0) and no direct term), used by :func:`error_bound`.
 
     h(t) = C e^{At} b has the closed-form integral C A⁻¹ (e^{A t_b} − e^{A t_a}) b, so
     ∫|h| is a sum of such terms between the zeros of h (found on a grid of 1/64 of the
@@ -89,7 +93,8 @@ def _drive_gain(c: float, G1: float, G2: float, G3: float) -> float:
     A = np.array([[0.0, 1.0], [-G1 / c, -G2 / c]])
     kappa = G2 / c - G3
     b = np.array([-1.0 / c, kappa / c])
-    C = np.array([-G1, -G2])
+    C = np.array([-G1, -G2]) if output == "u" else np.array([1.0, 0.0])
+    direct = abs(kappa) if output == "u" else 0.0
     lam, vec = np.linalg.eig(A)
     coef = C @ vec * np.linalg.solve(vec, b.astype(complex))
 
@@ -115,7 +120,7 @@ def _drive_gain(c: float, G1: float, G2: float, G3: float) -> float:
     edges = [0.0, *zeros, math.inf]
     # Beyond the grid (60 time constants) h keeps at most e^{-60} of its scale: a sign change
     # missed there changes γ by less than that.
-    return sum(abs(integral(a, b_)) for a, b_ in itertools.pairwise(edges)) + abs(kappa)
+    return sum(abs(integral(a, b_)) for a, b_ in itertools.pairwise(edges)) + direct
 
 
 @dataclass(frozen=True)
@@ -137,6 +142,7 @@ class Certificate:
     band: float = 0.0  # coulomb: eps [m/s]; soft: ε of the bootstrap [m/s]
     rate: float = 0.0  # coulomb: stick_rate k [1/s]; soft: sharpness s [s/m]
     dead: float = 0.0  # |v_s| below which no slip episode is counted [m/s]
+    gamma_e: float = math.inf  # γ_e of :func:`error_bound` [-]
 
 
 def _common_lyapunov(c, G1, G2, G3, n_lo, n_hi) -> bool:
@@ -180,7 +186,9 @@ def certificate_for(plant, friction, controller, observer, engine) -> Certificat
     gamma = _drive_gain(c, G1, G2, G3)
     if not math.isfinite(gamma):
         return None
-    common = dict(c=c, G1=G1, G2=G2, G3=G3, u_max=u_max, gamma=gamma)
+    common = dict(
+        c=c, G1=G1, G2=G2, G3=G3, u_max=u_max, gamma=gamma, gamma_e=_drive_gain(c, G1, G2, G3, "e")
+    )
     if type(friction) is Coulomb:
         return Certificate(
             **common,
@@ -252,6 +260,29 @@ def is_certified(cert: Certificate, x_r, x, v, v_s) -> NDArray[np.bool_]:
             limit = c * cert.level * math.tanh(cert.rate * cert.band)
             ok = (avs < cert.band) & (S < limit * (1 - 1e-9)) & (S <= cert.u_max)
     return ok & np.isfinite(sup)
+
+
+def error_bound(cert: Certificate, x_r, x, v, v_s) -> NDArray:
+    """A bound on every future |x − x_r| [m] from a certified state; inf where not certified.
+
+    Where :func:`is_certified` holds, the proofs of :func:`certified_convergence` show that
+    u stays unsaturated and |v_s| <= V for all later times (V = |v_s| now for Coulomb,
+    whose |v_s| only decreases while it sticks; V = ε for soft Coulomb). By (*), e is the
+    rolling loop's output driven by v_s, e = e_free + h_e ∗ v_s, with e_free the unforced
+    solution of c ë + G2 ė + G1 e = 0 from e(0) = e, ė(0) = w (its sup in closed form,
+    :func:`_rolling_sup`) and h_e the impulse response from v_s to e (ė = w − v_s/c), so
+
+        |e(t)| <= sup |e_free| + γ_e V,   γ_e = ∫_0^∞ |h_e| dt.
+    """
+    x, v, vs = (np.asarray(a, dtype=float) for a in (x, v, v_s))
+    e = x - x_r
+    w = v + vs / cert.c
+    ok = is_certified(cert, x_r, x, v, vs)
+    with np.errstate(invalid="ignore", over="ignore"):
+        sup = _rolling_sup(e, w, cert.c, cert.G1, cert.G2)
+        V = np.abs(vs) if cert.kind == "coulomb" else cert.band
+        bound = sup + cert.gamma_e * V
+    return np.where(ok & np.isfinite(bound), bound, np.inf)
 
 
 def slip_growing(v_s: ArrayLike, dead: float, *, growth: float = 0.02, count: int = 3):

@@ -40,7 +40,8 @@ from numpy.typing import NDArray
 
 from ..case import Case
 from ..closedloop import RUNAWAY, ClosedLoop
-from .batching import SIGNALS, BatchResult, check_batch, run_grouped
+from .batching import BatchResult, check_batch, run_grouped
+from .recording import Recorder, StreamSpec, check_outputs
 
 __all__ = ["ros2_step", "simulate_batch"]
 
@@ -120,45 +121,50 @@ def _step_size(case: Case, max_step: float) -> tuple[float, int, int | None]:
     return h, per_out, per_ctrl
 
 
-def _simulate_group(cases: Sequence[Case], max_step: float, bound: float) -> dict[str, NDArray]:
+def _simulate_group(
+    cases: Sequence[Case],
+    max_step: float,
+    bound: float,
+    metrics: StreamSpec | None = None,
+    trajectories: bool = True,
+) -> dict:
     loop = ClosedLoop.of_cases(cases)
     t = cases[0].t
     h, per_out, per_ctrl = _step_size(cases[0], max_step)
     n_lanes, n_t = len(cases), len(t)
-    out = {k: np.full((n_lanes, n_t), np.nan) for k in SIGNALS}
+    rec = Recorder(cases, t, metrics, trajectories)
     runaway = np.full(n_lanes, np.nan)
-    alive = np.ones(n_lanes, dtype=bool)
+    runaway_index = np.full(n_lanes, n_t)
+    lanes = None  # the global lane of each present lane (None: all, in order)
+    alive = np.ones(n_lanes, dtype=bool)  # present lanes still stepping
     y = loop.y0(n_lanes)
     q, w = loop.q0(n_lanes), loop.w0(np.zeros(n_lanes))
     u = vh = None
-
-    def record(i: int) -> None:
-        if u is None:
-            uu, vv = loop.drive(t[i], y)
-        else:
-            uu, vv = u, vh
-        f = loop.forces(y, uu)[0]
-        for k, val in (
-            ("x", y[:, 0]),
-            ("v", y[:, 1]),
-            ("v_s", y[:, 2]),
-            ("u", uu),
-            ("f", f),
-            ("v_s_hat", vv),
-        ):
-            if val is not None:
-                out[k][alive, i] = np.broadcast_to(val, (n_lanes,))[alive]
 
     n_steps = (n_t - 1) * per_out
     for s in range(n_steps + 1):
         ts = s * h
         if per_ctrl is not None and s % per_ctrl == 0:
             u, q, w, vh = loop.sample(ts, y[:, 0], y[:, 1], y[:, 2], q, w)
-            u = np.broadcast_to(u, (n_lanes,))
+            u = np.broadcast_to(u, (len(y),))
             if loop.observer is None:
                 vh = None
         if s % per_out == 0:
-            record(s // per_out)
+            j = s // per_out
+            uu, vv = loop.drive(t[j], y) if u is None else (u, vh)
+            f = loop.forces(y, uu)[0] if rec.traj is not None else None
+            rec.record(j, alive, y[:, 0], y[:, 1], y[:, 2], uu, f, vv, lanes)
+            done = rec.exits(j, alive, y[:, 0], y[:, 1], y[:, 2], lanes)
+            if done.any():
+                alive &= ~done
+                if not alive.any():
+                    break
+                if alive.sum() <= COMPACT * len(alive):  # drop the decided lanes' work
+                    keep = np.flatnonzero(alive)
+                    lanes = keep if lanes is None else lanes[keep]
+                    loop = ClosedLoop.of_cases([cases[i] for i in lanes])
+                    y, alive = y[keep], alive[keep]
+                    q, w, u, vh = (_take(a, keep, len(done)) for a in (q, w, u, vh))
         if s == n_steps:
             break
         y_new = ros2_step(loop, ts, y, h, u)
@@ -166,16 +172,35 @@ def _simulate_group(cases: Sequence[Case], max_step: float, bound: float) -> dic
             np.all(np.isfinite(y_new), axis=1) & (np.max(np.abs(y_new), axis=1) <= bound)
         )
         if bad.any():
-            runaway[bad] = t[min(n_t - 1, s // per_out + 1)]
+            glob = np.flatnonzero(bad) if lanes is None else lanes[bad]
+            runaway[glob] = t[min(n_t - 1, s // per_out + 1)]
+            runaway_index[glob] = min(n_t - 1, s // per_out + 1)
             alive &= ~bad
         y = np.where(alive[:, None], y_new, y)
-    out["runaway_time"] = runaway
+    out = rec.finish(runaway, runaway_index)
     out["t"] = t
     return out
 
 
+# Compact the lane arrays (rebuild the loop on the lanes left) once early exit has left at
+# most this fraction of them stepping: a rebuild costs about one step of all lanes.
+COMPACT = 0.5
+
+
+def _take(a, keep: NDArray, n: int):
+    """a's rows ``keep`` if a is a per-lane array of n rows, else a itself."""
+    if isinstance(a, np.ndarray) and a.ndim >= 1 and a.shape[0] == n:
+        return a[keep]
+    return a
+
+
 def simulate_batch(
-    cases: Sequence[Case], *, max_step: float = 0.01, bound: float = RUNAWAY
+    cases: Sequence[Case],
+    *,
+    max_step: float = 0.01,
+    bound: float = RUNAWAY,
+    metrics: StreamSpec | None = None,
+    trajectories: bool = True,
 ) -> BatchResult:
     """Simulate many cases of the analytic model together (ROS2, fixed step).
 
@@ -183,10 +208,16 @@ def simulate_batch(
     max_step: largest integration step [s]; each output interval (or sample period, if
         shorter) is split into equal steps no longer than this.
     bound: a state past this magnitude is a runaway (the lane is frozen, NaN after).
+    metrics: a :class:`~.recording.StreamSpec` to compute the outcome and step metrics as
+        the run goes (``BatchResult.metrics``), optionally with early exit of decided lanes;
+    trajectories: keep the full (N, n) signals (False: metrics only, O(N) memory).
     """
+    check_outputs(metrics, trajectories)
     cases = check_batch(cases, "simulate_batch")
     if not (math.isfinite(max_step) and max_step > 0):
         raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
     return run_grouped(
-        cases, lambda group: _simulate_group(group, max_step, bound), engine="analytic-batch"
+        cases,
+        lambda group: _simulate_group(group, max_step, bound, metrics, trajectories),
+        engine="analytic-batch",
     )

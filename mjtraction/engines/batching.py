@@ -21,27 +21,34 @@ class BatchResult:
     """Sampled signals of N cases at the common times t.
 
     t [s] (n,); x [m], v [m/s], v_s [m/s], u [m/s²], f [m/s²], v_s_hat [m/s] (NaN in lanes
-    without an observer): (N, n) arrays, NaN after a lane's runaway.
+    without an observer): (N, n) arrays, NaN after a lane's runaway; None when the run
+    was asked for metrics only (``trajectories=False``).
     runaway_time: (N,) the first output time [s] after the lane left the bound, from which
         its samples are NaN (NaN if it never did).
+    metrics: None, or (with ``metrics=StreamSpec(...)``) the streamed outcome and step
+        metrics, (N,) arrays keyed as :func:`mjtraction.sweep.metrics_arrays`'s, plus
+        exit_time [s] (NaN unless the lane exited early: :mod:`.recording`).
     """
 
     t: NDArray
-    x: NDArray
-    v: NDArray
-    v_s: NDArray
-    u: NDArray
-    f: NDArray
-    v_s_hat: NDArray
+    x: NDArray | None
+    v: NDArray | None
+    v_s: NDArray | None
+    u: NDArray | None
+    f: NDArray | None
+    v_s_hat: NDArray | None
     runaway_time: NDArray
     cases: tuple[Case, ...]
     engine: str = "analytic-batch"
+    metrics: dict[str, NDArray] | None = None
 
     def __len__(self) -> int:
         return len(self.cases)
 
     def trajectory(self, i: int) -> Trajectory:
         """Lane i as a per-case Trajectory (refused for a runaway lane: it has NaN)."""
+        if self.x is None:
+            raise ValueError("this batch kept metrics only (trajectories=False)")
         if np.isfinite(self.runaway_time[i]):
             raise ValueError(
                 f"lane {i} ran away at t = {self.runaway_time[i]:.4g} s; it has no full trajectory"
@@ -89,7 +96,9 @@ def run_grouped(
 ) -> BatchResult:
     """Run each structure group of ``cases`` with ``run_group``; lanes back in case order.
 
-    One group (the usual sweep) is returned as computed, without a second copy.
+    One group (the usual sweep) is returned as computed, without a second copy. A group's
+    result holds the SIGNALS (or None each, metrics only), runaway_time and "metrics"
+    (a dict of (N,) arrays, or None).
     """
     groups: dict[tuple, list[int]] = {}
     for i, k in enumerate(cases):
@@ -98,12 +107,27 @@ def run_grouped(
     if len(groups) == 1:
         res = run_group(list(cases))
         cols, runaway = {k: res[k] for k in SIGNALS}, res["runaway_time"]
+        metrics = res["metrics"]
     else:
-        cols = {k: np.full((len(cases), len(t)), np.nan) for k in SIGNALS}
+        cols: dict = {}
+        metrics = None
         runaway = np.full(len(cases), np.nan)
         for idx in groups.values():
             res = run_group([cases[i] for i in idx])
-            for k in cols:
-                cols[k][idx] = res[k]
+            for k in SIGNALS:
+                if res[k] is not None:
+                    if k not in cols:
+                        cols[k] = np.full((len(cases), len(t)), np.nan)
+                    cols[k][idx] = res[k]
+            if res["metrics"] is not None:
+                if metrics is None:
+                    metrics = {
+                        k: np.empty(len(cases), dtype=a.dtype) for k, a in res["metrics"].items()
+                    }
+                for k, a in res["metrics"].items():
+                    metrics[k][idx] = a
             runaway[idx] = res["runaway_time"]
-    return BatchResult(t=t, runaway_time=runaway, cases=cases, engine=engine, **cols)
+        cols = {k: cols.get(k) for k in SIGNALS}
+    return BatchResult(
+        t=t, runaway_time=runaway, cases=cases, engine=engine, metrics=metrics, **cols
+    )
