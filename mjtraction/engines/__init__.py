@@ -126,6 +126,18 @@ def simulate(case: Case, engine: str = "analytic", **options: Any) -> Trajectory
     return check_options(engine, options).run(case, **options)
 
 
-def simulate_batch(cases: Sequence[Case], engine: str = "analytic", **options: Any) -> BatchResult:
-    """Run many cases together on ``engine``: one lane per case (see each engine's module)."""
-    return check_options(engine, options, batch=True).run_batch(cases, **options)
+def simulate_batch(
+    cases: Sequence[Case],
+    engine: str = "analytic",
+    *,
+    metrics: Any = None,
+    trajectories: bool = True,
+    **options: Any,
+) -> BatchResult:
+    """Run many cases together on ``engine``: one lane per case (see each engine's module).
+
+    metrics: a :class:`~.recording.StreamSpec` to compute outcome and step metrics as the
+    run goes; trajectories: keep the full signals (False: metrics only).
+    """
+    e = check_options(engine, options, batch=True)
+    return e.run_batch(cases, metrics=metrics, trajectories=trajectories, **options)

@@ -33,8 +33,9 @@ from numpy.typing import NDArray
 from ..case import Case
 from ..closedloop import RUNAWAY, ClosedLoop
 from . import callback
-from .batching import SIGNALS, BatchResult, check_batch, run_grouped
+from .batching import BatchResult, check_batch, run_grouped
 from .cart import _BAD_WARNINGS, Cart
+from .recording import Recorder, StreamSpec, check_outputs
 
 __all__ = ["simulate_batch_mujoco"]
 
@@ -54,8 +55,15 @@ def _templates(
 
 
 def _simulate_group(
-    cases: Sequence[Case], *, nthread: int, physics_dt: float, integrator: str, bound: float
-) -> dict[str, NDArray]:
+    cases: Sequence[Case],
+    *,
+    nthread: int,
+    physics_dt: float,
+    integrator: str,
+    bound: float,
+    metrics: StreamSpec | None = None,
+    trajectories: bool = True,
+) -> dict:
     if (
         not cases[0].road.trivial
         or cases[0].controller.actuator != "drive"
@@ -108,54 +116,59 @@ def _simulate_group(
         w = loop.w0(np.zeros(n))
         t = case0.t
         n_t = len(t)
-        out = {k: np.full((n, n_t), np.nan) for k in SIGNALS}
+        rec = Recorder(cases, t, metrics, trajectories, certify=False)
         runaway = np.full(n, np.nan)
+        runaway_index = np.full(n, n_t)
         alive = np.ones(n, dtype=bool)
         u = np.zeros(n)
         hold = np.zeros(n)
         vh = np.full(n, np.nan)
         warn_ids = [int(wid) for wid in _BAD_WARNINGS]
+        ids = None  # the lanes that step (None: all)
         for i in range((n_t - 1) * out_every + 1):
             ts = i * physics_dt
             x, v = qpos[:, ix].copy(), qvel[:, iv].copy()
             vs = r * qvel[:, iw] - v
-            bad = alive & ~((np.abs(x) < bound) & (np.abs(v) < bound) & (np.abs(vs) < bound))
-            bad |= alive & (b.warning[:, warn_ids, 1] > 0).any(axis=1)  # mjWarningStat.number
+            bad = ~((np.abs(x) < bound) & (np.abs(v) < bound) & (np.abs(vs) < bound))
+            bad |= (b.warning[:, warn_ids, 1] > 0).any(axis=1)  # mjWarningStat.number
+            bad &= alive
             if bad.any():
-                runaway[bad] = t[min(n_t - 1, -(-i // out_every))]
+                k = min(n_t - 1, -(-i // out_every))
+                runaway[bad], runaway_index[bad] = t[k], k
                 alive &= ~bad
                 if not alive.any():
                     break
+                ids = np.flatnonzero(alive)
             if i % ctrl_every == 0:
                 u, q, w, vh = loop.sample(ts, x, v, vs, q, w)
                 u = np.broadcast_to(u, (n,))
                 tau = np.clip(tq * u, lo, hi)
                 hold = tau / tq / c_lane
-                ctrl[:, iact] = np.where(alive, tau, 0.0)
+                ctrl[:, iact] = tau if ids is None else np.where(alive, tau, 0.0)
             a = np.broadcast_to(loop.traction(vs, z, v, hold), (n,))
-            f = np.where(alive, mass * a, 0.0)
+            f = mass * a if ids is None else np.where(alive, mass * a, 0.0)
             qfrc[:, iv] = f
             qfrc[:, iw] = -r * f
-            ids = np.flatnonzero(alive)
             try:
-                b.step(ids if len(ids) < n else None)
+                b.step(ids)
             except mjbatch.SimulationError as e:  # those lanes kept their state: a divergence
-                runaway[e.ids] = t[min(n_t - 1, -(-i // out_every))]
+                k = min(n_t - 1, -(-i // out_every))
+                runaway[e.ids], runaway_index[e.ids] = t[k], k
                 alive[e.ids] = False
+                ids = np.flatnonzero(alive)
             if z is not None:
-                z = np.where(alive[:, None], loop.advance(vs, z, physics_dt), z)
+                z_new = loop.advance(vs, z, physics_dt)
+                z = z_new if ids is None else np.where(alive[:, None], z_new, z)
             if i % out_every == 0:
                 j = i // out_every
-                for k, val in (
-                    ("x", x),
-                    ("v", v),
-                    ("v_s", vs),
-                    ("u", u),
-                    ("f", a),
-                    ("v_s_hat", vh),
-                ):
-                    out[k][alive, j] = np.broadcast_to(val, (n,))[alive]
-    out["runaway_time"] = runaway
+                rec.record(j, alive, x, v, vs, u, a, vh)
+                done = rec.exits(j, alive, x, v, vs)
+                if done.any():
+                    alive &= ~done
+                    if not alive.any():
+                        break
+                    ids = np.flatnonzero(alive)
+    out = rec.finish(runaway, runaway_index)
     out["t"] = t
     return out
 
@@ -168,6 +181,8 @@ def simulate_batch_mujoco(
     control_dt: float | None = None,
     integrator: str = "Euler",
     bound: float = RUNAWAY,
+    metrics: StreamSpec | None = None,
+    trajectories: bool = True,
 ) -> BatchResult:
     """Simulate many cases on the MuJoCo cart together (friction injected).
 
@@ -176,7 +191,11 @@ def simulate_batch_mujoco(
     control_dt: deprecated, set it on the cases; integrator: as :class:`~.cart.Cart`.
     bound: |x|, |v| or |v_s| past this, a bad MuJoCo warning or a MuJoCo error makes the
         lane a runaway: frozen, NaN from ``runaway_time`` on (the single-cart engine raises).
+    metrics, trajectories: what to keep, as :func:`~.analytic_batch.simulate_batch`'s
+        (early exit here decides diverged lanes only: the convergence certificate is the
+        analytic model's).
     """
+    check_outputs(metrics, trajectories)
     if control_dt is not None:
         cases = [k.replace(control_dt=control_dt) for k in cases]
     cases = check_batch(cases, "simulate_batch_mujoco")
@@ -191,7 +210,13 @@ def simulate_batch_mujoco(
     return run_grouped(
         cases,
         lambda group: _simulate_group(
-            group, nthread=int(nthread), physics_dt=physics_dt, integrator=integrator, bound=bound
+            group,
+            nthread=int(nthread),
+            physics_dt=physics_dt,
+            integrator=integrator,
+            bound=bound,
+            metrics=metrics,
+            trajectories=trajectories,
         ),
         engine="mujoco-batch",
     )

@@ -282,14 +282,18 @@ class Recorder:
 
     Lanes are addressed globally (0..N-1); ``lanes`` (an index array, or None for all)
     says which global lanes the engine's present (possibly compacted) arrays hold.
+    certify: the engine integrates the analytic model, so converged exits may use its
+    convergence certificate (False: diverged exits only).
     """
 
-    def __init__(self, cases, t, metrics: StreamSpec | None, trajectories: bool) -> None:
+    def __init__(
+        self, cases, t, metrics: StreamSpec | None, trajectories: bool, certify: bool = True
+    ) -> None:
         n = len(cases)
         self.n, self.n_t = n, len(t)
         self.traj = TrajectoryRecorder(n, len(t)) if trajectories else None
         certs = None
-        if metrics is not None and metrics.early_exit:
+        if metrics is not None and metrics.early_exit and certify:
             certs = [exit_certificate(k) for k in cases]
         x_r = np.array([k.x_r for k in cases], dtype=float)
         self.metrics = None if metrics is None else MetricsRecorder(t, x_r, metrics, certs)
@@ -340,6 +344,8 @@ class Recorder:
         out = {k: None for k in SIGNALS}
         if self.traj is not None:
             out.update(self.traj.finish(nan_from))
+        if self.metrics is not None:  # a run that stopped early (all lanes done) saw no NaN
+            self.metrics.finite_x &= runaway_index >= self.n_t
         out["metrics"] = None if self.metrics is None else self.metrics.finish()
         out["runaway_time"] = runaway_time
         return out

@@ -22,6 +22,7 @@ from ..case import Case
 from ..errors import Diverged, SimulationError
 from ..metrics import step_metrics
 from .grid import Grid, apply_params
+from .results import METRICS
 
 __all__ = [
     "SWEEP_ENGINES",
@@ -170,8 +171,22 @@ def _fmt(params: Mapping[str, float]) -> str:
 def run_chunk(
     chunk: Chunk, engine: str, options: Mapping[str, Any], window: float, tol: float
 ) -> dict[str, NDArray]:
-    """Simulate one chunk and return its outcome and metric arrays (what a worker runs)."""
+    """Simulate one chunk and return its outcome and metric arrays (what a worker runs).
+
+    The batched engines compute them as they run (:class:`~mjtraction.engines.recording.
+    StreamSpec`, no trajectory kept: O(chunk) memory whatever the duration), with the
+    definitions :func:`metrics_arrays` applies to full trajectories (bit-identical:
+    tests/test_streaming.py); the per-case engines' trajectories go through
+    :func:`metrics_arrays`.
+    """
     cases = chunk.cases
+    if engine in ("analytic", "mujoco"):
+        from ..engines import simulate_batch
+        from ..engines.recording import StreamSpec
+
+        spec = StreamSpec(window=window, tol=tol)
+        r = simulate_batch(cases, engine, **options, metrics=spec, trajectories=False)
+        return {k: r.metrics[k] for k in ("outcome", *METRICS)}
     r = run_engine(cases, engine, dict(options))
     x_r = np.array([k.x_r for k in cases])
     return metrics_arrays(r["t"], r["x"], r["v_s"], r["u"], x_r, window=window, tol=tol)
