@@ -9,6 +9,10 @@
    engines' critical-step boundaries compared on the same grid.
 4. What the checks before any work cost: the short probe runs of the grid's values
    (``mjtraction.sweep.chunks.check_cases``) on the 64 × 64 map grid, each engine.
+5. Memory of one sweep chunk on MuJoCo (256 cases × 60 s, 1 ms output): peak RSS of a
+   fresh subprocess running ``run_chunk`` (metrics streamed, the sweep's path) and the
+   same chunk with full trajectories kept; each minus that process's own RSS after its
+   imports and before the run (the interpreter baseline).
 
     PYTHONPATH=. python scripts/bench_sweep.py [--full] [--json results.json]
 """
@@ -72,26 +76,34 @@ def bench_analytic(n_steps: int, n_g2: int, duration: float) -> dict:
     }
 
 
-def bench_mujoco_step(n_carts: int, n_steps: int, dt: float) -> dict:
+def bench_mujoco_step(n_carts: int, n_steps: int, dt: float, reps: int = 3) -> dict:
     """Per simulated step: single cart (callback), batched carts, and rollout replaying them.
 
     The rollout is given, open loop, exactly the controls and injected forces the batched
     closed loop applied (ctrl and qfrc_applied per step), so it retraces the same
     trajectories; its rate is the engine's own limit for this model and number of carts.
+    Threads: the CPUs this process may run on (``os.sched_getaffinity``), for both. The
+    batch (metrics only, the sweep's path; and with trajectories) and the rollout run
+    interleaved, ``reps`` times each; min and median of each are reported, and the outcome
+    agreement of the replay with the batch next to the rates. A batch rate above the
+    rollout's is not a result (the batch does the rollout's work and more): it is flagged.
     """
     import mujoco
     from mujoco import rollout
 
+    from mjtraction.engines import simulate_batch as run_batch
     from mjtraction.engines.cart import Cart
-    from mjtraction.engines.cart_batch import simulate_batch_mujoco
+    from mjtraction.engines.recording import StreamSpec
 
     duration = n_steps * dt
     base = Case.from_specs(friction="coulomb", controller="pd", duration=duration, output_dt=dt)
     cases = [base.replace(x_r=x) for x in np.linspace(0.5, 2.5, n_carts)]
+    nthread = len(os.sched_getaffinity(0))
     sim = Cart(cases[0], physics_dt=dt)
     _, t_single = _clock(sim.run)
     n_single = len(base.t)
-    res, t_batch = _clock(lambda: simulate_batch_mujoco(cases, nthread=0, physics_dt=dt))
+    opts = dict(nthread=nthread, physics_dt=dt)
+    res = run_batch(cases, "mujoco", **opts)  # the replay's inputs (untimed)
     n_batch = len(base.t) * n_carts
 
     model = sim.model
@@ -105,26 +117,55 @@ def bench_mujoco_step(n_carts: int, n_steps: int, dt: float) -> dict:
     control[:, :, sim._act] = sim.torque_per_u * np.nan_to_num(res.u)
     control[:, :, model.nu + sim._iv] = force
     control[:, :, model.nu + sim._iw] = -sim.r * force
-    nthread = os.cpu_count() or 1
     datas = [mujoco.MjData(model) for _ in range(nthread)]
     init = np.tile(state0, (n_carts, 1))
-    (states, _), t_roll = _clock(
-        lambda: rollout.rollout(model, datas, init, control, control_spec=int(cspec))
-    )
-    x_roll = states[:, :-1, 1 + sim._ix]  # state after step k is the batch's sample k + 1
+
+    def roll():
+        return rollout.rollout(model, datas, init, control, control_spec=int(cspec))
+
+    runs = {
+        "batched_metrics": lambda: run_batch(
+            cases, "mujoco", metrics=StreamSpec(), trajectories=False, **opts
+        ),
+        "batched_trajectories": lambda: run_batch(cases, "mujoco", **opts),
+        "rollout": roll,
+    }
+    times: dict = {k: [] for k in runs}
+    last: dict = {}
+    for _ in range(reps):  # interleaved: A, B, C, A, B, C, ...
+        for k, fn in runs.items():
+            last[k], dt_k = _clock(fn)
+            times[k].append(dt_k)
+    states = last["rollout"][0]
+    # the state after step k is the batch's sample k + 1; sample 0 is the common start
+    x_roll = np.concatenate([res.x[:, :1], states[:, :-1, 1 + sim._ix]], axis=1)
+    x_r = np.array([c.x_r for c in cases])
+    o_batch = last["batched_metrics"].metrics["outcome"]
+    o_roll = outcome_arrays(base.t, x_roll, x_r)
     us = lambda t, n: 1e6 * t / n  # noqa: E731
-    return {
+    out = {
         "carts": n_carts,
         "steps": len(base.t),
         "dt_s": dt,
-        "threads": nthread,
+        "threads (sched_getaffinity)": nthread,
+        "reps_interleaved": reps,
         "single_cart_us_per_step": us(t_single, n_single),
-        "batched_us_per_cart_step": us(t_batch, n_batch),
-        "rollout_open_loop_us_per_cart_step": us(t_roll, n_batch),
-        "speedup_batched_vs_single": t_single / n_single / (t_batch / n_batch),
-        "batched_fraction_of_rollout_rate": (t_roll / n_batch) / (t_batch / n_batch),
-        "rollout_replay_max_dx_m": float(np.nanmax(np.abs(x_roll - res.x[:, 1:]))),
+        "rollout_replay_max_dx_m": float(np.nanmax(np.abs(x_roll[:, 1:] - res.x[:, 1:]))),
+        "outcome_agreement_batch_vs_replay": f"{int((o_batch == o_roll).sum())}/{n_carts}",
     }
+    roll_min, roll_med = min(times["rollout"]), float(np.median(times["rollout"]))
+    for k, ts in times.items():
+        out[f"{k}_us_per_cart_step_min"] = us(min(ts), n_batch)
+        out[f"{k}_us_per_cart_step_median"] = us(float(np.median(ts)), n_batch)
+        if k != "rollout":
+            fmin, fmed = roll_min / min(ts), roll_med / float(np.median(ts))
+            out[f"{k}_fraction_of_rollout_rate_min"] = fmin
+            out[f"{k}_fraction_of_rollout_rate_median"] = fmed
+            if max(fmin, fmed) > 1.0:
+                out[f"{k}_WARNING"] = "faster than rollout: a loaded machine, not a result"
+    best = min(times["batched_metrics"])
+    out["speedup_batched_vs_single"] = (t_single / n_single) / (best / n_batch)
+    return out
 
 
 def bench_maps(n_analytic: int, n_mujoco: int, duration: float) -> dict:
@@ -163,6 +204,60 @@ def bench_checks(n: int = 64) -> dict:
     return out
 
 
+_MEMORY_CHILD = r"""
+import resource, sys
+import numpy as np
+from mjtraction import Case
+from mjtraction.engines import simulate_batch
+from mjtraction.engines.cart_batch import simulate_batch_mujoco  # noqa: F401 (import cost)
+from mjtraction.sweep import Grid
+from mjtraction.sweep.chunks import Chunk, run_chunk
+mode, n, duration = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
+base = Case.from_specs(friction="coulomb", controller="pd", duration=duration, output_dt=1e-3)
+grid = Grid.of({"x_r": np.linspace(0.5, 8.0, n)})
+chunk = Chunk.of(grid, base, 0, n)
+def rss_kb():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS"))
+simulate_batch(chunk.cases[:2], "mujoco", trajectories=False,
+               metrics=__import__("mjtraction.engines.recording", fromlist=["x"]).StreamSpec())
+base_kb = rss_kb()
+if mode == "metrics":
+    out = run_chunk(chunk, "mujoco", {}, 0.2, 0.01)
+else:
+    r = simulate_batch(chunk.cases, "mujoco")
+    out = r.x.shape
+peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(base_kb, peak_kb)
+"""
+
+
+def bench_memory(n_cases: int = 256, duration: float = 60.0) -> dict:
+    """Peak RSS above the interpreter baseline of one MuJoCo chunk, in fresh subprocesses.
+
+    Baseline: VmRSS after the imports and a 2-case warm-up run (the code and MuJoCo's
+    libraries loaded, no chunk data); peak: the process's ru_maxrss at the end.
+    """
+    import subprocess
+    import sys
+
+    out: dict = {"cases": n_cases, "duration_s": duration, "output_dt_s": 1e-3}
+    for mode in ("metrics", "trajectories"):
+        t0 = time.perf_counter()
+        res = subprocess.run(
+            [sys.executable, "-c", _MEMORY_CHILD, mode, str(n_cases), str(duration)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        base_kb, peak_kb = (int(v) for v in res.stdout.split()[-2:])
+        out[f"{mode}_baseline_MB"] = base_kb / 1024
+        out[f"{mode}_peak_MB"] = peak_kb / 1024
+        out[f"{mode}_above_baseline_MB"] = (peak_kb - base_kb) / 1024
+        out[f"{mode}_s"] = time.perf_counter() - t0
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--full", action="store_true", help="the MuJoCo map at 64 x 64 too")
@@ -173,8 +268,12 @@ def main() -> None:
     p.add_argument("--mujoco-map", type=int, default=16, help="MuJoCo map side (default 16)")
     p.add_argument("--map-duration", type=float, default=60.0, help="map run length [s]")
     p.add_argument(
-        "--skip", nargs="*", default=(), choices=("analytic", "mujoco", "maps", "checks")
+        "--skip",
+        nargs="*",
+        default=(),
+        choices=("analytic", "mujoco", "maps", "checks", "memory"),
     )
+    p.add_argument("--memory-duration", type=float, default=60.0, help="memory bench run [s]")
     p.add_argument("--json", default=None, help="also write the results here")
     args = p.parse_args()
     results: dict = {
@@ -194,6 +293,9 @@ def main() -> None:
     if "checks" not in args.skip:
         results["checks"] = bench_checks()
         print(json.dumps(results["checks"], indent=1), flush=True)
+    if "memory" not in args.skip:
+        results["memory"] = bench_memory(256, args.memory_duration)
+        print(json.dumps(results["memory"], indent=1), flush=True)
     if args.json:
         write_text(args.json, json.dumps(results, indent=1))
 

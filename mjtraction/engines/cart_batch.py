@@ -129,7 +129,9 @@ def _simulate_group(
             ts = i * physics_dt
             x, v = qpos[:, ix].copy(), qvel[:, iv].copy()
             vs = r * qvel[:, iw] - v
-            bad = ~((np.abs(x) < bound) & (np.abs(v) < bound) & (np.abs(vs) < bound))
+            m = np.maximum(np.abs(x), np.abs(v))
+            np.maximum(m, np.abs(vs), out=m)
+            bad = ~(m < bound)  # NaN counts as bad
             bad |= (b.warning[:, warn_ids, 1] > 0).any(axis=1)  # mjWarningStat.number
             bad &= alive
             if bad.any():
@@ -141,11 +143,14 @@ def _simulate_group(
                 ids = np.flatnonzero(alive)
             if i % ctrl_every == 0:
                 u, q, w, vh = loop.sample(ts, x, v, vs, q, w)
-                u = np.broadcast_to(u, (n,))
+                if np.ndim(u) == 0:
+                    u = np.full(n, u)
                 tau = np.clip(tq * u, lo, hi)
                 hold = tau / tq / c_lane
                 ctrl[:, iact] = tau if ids is None else np.where(alive, tau, 0.0)
-            a = np.broadcast_to(loop.traction(vs, z, v, hold), (n,))
+            a = loop.traction(vs, z, v, hold)
+            if np.ndim(a) == 0:
+                a = np.full(n, a)
             f = mass * a if ids is None else np.where(alive, mass * a, 0.0)
             qfrc[:, iv] = f
             qfrc[:, iw] = -r * f

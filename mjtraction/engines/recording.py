@@ -135,18 +135,18 @@ class MetricsRecorder:
         """Output sample j of every lane (lanes not ``alive`` count as NaN, a runaway)."""
         err = x - self.x_r
         aerr = np.abs(err)
-        outside = ~(aerr <= self.band_abs)
-        self.last_out = np.where(outside, j, self.last_out)
-        self.over = np.maximum(self.over, self.sign * err)
+        np.copyto(self.last_out, j, where=~(aerr <= self.band_abs))  # NaN: outside
+        np.maximum(self.over, self.sign * err, out=self.over)
         avs, au = np.abs(v_s), np.abs(u)
-        self.peak_vs = np.maximum(self.peak_vs, avs)
-        self.peak_u = np.maximum(self.peak_u, au)
+        np.maximum(self.peak_vs, avs, out=self.peak_vs)
+        np.maximum(self.peak_u, au, out=self.peak_u)
         if self.in_window[j]:
-            self.win_max = np.maximum(self.win_max, aerr)
-        self.finite_x &= alive & np.isfinite(x)
+            np.maximum(self.win_max, aerr, out=self.win_max)
+        self.finite_x &= alive
+        self.finite_x &= np.isfinite(x)
         self.finite_vs &= np.isfinite(avs)
         self.finite_u &= np.isfinite(au)
-        self.x_last = x
+        self.x_last = np.array(x, dtype=float)  # a copy: x may be a view of the state
         # (a live lane's u or v_s can't be non-finite without x going non-finite next)
 
     def exits(self, j: int, alive: NDArray, x, v, v_s) -> NDArray:
