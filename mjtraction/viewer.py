@@ -15,8 +15,6 @@ import sys
 import time
 from dataclasses import dataclass
 
-import numpy as np
-
 from .case import Case
 from .engines.cart import Cart
 from .errors import Diverged
@@ -61,14 +59,13 @@ def view(
     import mujoco
     import mujoco.viewer
 
-    from .engines.cartmodel import rest_rgba
+    from .engines.cartmodel import rest_rgba, slip_rgba
 
     cart = Cart(case, contact=contact, physics_dt=physics_dt)
     cart.reset()
     m, d = cart.model, cart.data
     wheels = [m.geom(n).id for n in ("wheel_left", "wheel_right", "tyre_left", "tyre_right")]
     grey = rest_rgba(m, wheels)  # the materials' colours: geom_rgba would override them
-    red = np.array([0.9, 0.1, 0.1, 1.0])
     per_frame = max(1, round(FRAME * speed / m.opt.timestep))
     stopped = "duration"
     try:
@@ -95,9 +92,8 @@ def view(
                 stopped = f"diverged: {e}"
                 break
             v_s = cart.r * d.qvel[cart._iw] - d.qvel[cart._iv]
-            share = min(1.0, abs(v_s) / slip_full)
             with v.lock():
-                m.geom_rgba[wheels] = (1 - share) * grey + share * red
+                m.geom_rgba[wheels] = slip_rgba(grey, v_s, slip_full)
             v.sync()
             lag = cart.time / speed - (time.perf_counter() - start)
             if lag > 0:

@@ -146,3 +146,23 @@ def test_slip_colouring_blends_from_the_tyres_own_colour():
         assert m.geom_matid[g] >= 0
         assert np.array_equal(rgba, m.mat_rgba[m.geom_matid[g]])
         assert not np.array_equal(rgba, m.geom_rgba[g])  # the trap: not the geom's grey
+
+
+def test_slip_rgba_is_continuous_from_the_rest_colour_to_red():
+    # The one colour function of the video scene and the viewer: at v_s = 0 the dark tyre
+    # exactly (not the light geom grey), a slight slip a slight change (at most the share
+    # |v_s|/slip_full of the distance to red per channel), fully red from slip_full on.
+    from mjtraction.engines.cartmodel import SLIP_RED, rest_rgba, slip_rgba
+
+    m = Cart(Case.from_specs(duration=0.1)).model
+    tyres = [m.geom(n).id for n in ("tyre_left", "tyre_right")]
+    rest = rest_rgba(m, tyres)
+    dark = m.mat_rgba[m.geom_matid[tyres[0]]]
+    assert np.array_equal(slip_rgba(rest, 0.0, 0.5), rest)
+    assert np.max(dark[:3]) < 0.3  # the tyre is dark: what the old bug turned light grey
+    for v_s in (1e-3, -1e-3, 0.01):
+        step = np.abs(slip_rgba(rest, v_s, 0.5) - rest)
+        assert np.all(step <= abs(v_s) / 0.5 * np.abs(SLIP_RED - rest) + 1e-15)  # 1e-15: rounding
+    np.testing.assert_allclose(slip_rgba(rest, 0.25, 0.5)[0], 0.5 * (dark + SLIP_RED), 1e-15)
+    for v_s in (0.5, -0.5, 7.0):
+        np.testing.assert_array_equal(slip_rgba(rest, v_s, 0.5), [SLIP_RED, SLIP_RED])

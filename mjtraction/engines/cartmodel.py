@@ -31,11 +31,13 @@ __all__ = [
     "C_ONE",
     "INTEGRATORS",
     "SENSORS",
+    "SLIP_RED",
     "NativeContact",
     "build_model",
     "check_model",
     "physical_params",
     "rest_rgba",
+    "slip_rgba",
 ]
 
 CONTACTS = ("injected", "native")
@@ -286,3 +288,15 @@ def rest_rgba(model: mujoco.MjModel, geoms: list[int]) -> np.ndarray:
             for g in geoms
         ]
     )
+
+
+SLIP_RED = np.array([0.9, 0.1, 0.1, 1.0])  # the wheels' rgba at |v_s| >= slip_full
+
+
+def slip_rgba(rest: np.ndarray, v_s: float, slip_full: float) -> np.ndarray:
+    """The wheels' colours at slip velocity v_s [m/s], the shape of ``rest``: their rest
+    colours (:func:`rest_rgba`) blended linearly towards :data:`SLIP_RED` with the share
+    min(1, |v_s| / slip_full), slip_full [m/s] > 0; the video scene and the viewer both
+    colour the wheels with this, so a slight slip is a slight change of colour."""
+    share = min(1.0, abs(float(v_s)) / slip_full)
+    return (1.0 - share) * np.asarray(rest, dtype=float) + share * SLIP_RED

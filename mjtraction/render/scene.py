@@ -27,7 +27,7 @@ from .settings import VideoSettings, qpos_track
 
 __all__ = ["CartScene", "project"]
 
-RED = np.array([0.9, 0.1, 0.1, 1.0])
+GATE_RGBA = np.array([0.9, 0.1, 0.1, 1.0])  # the command gate on the floor
 GATE_RGB = (230, 26, 26)
 
 
@@ -97,9 +97,11 @@ class CartScene:
             for n in ("wheel_left", "wheel_right", "tyre_left", "tyre_right")
             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) >= 0
         ]
-        from ..engines.cartmodel import rest_rgba  # here: importing render must not load mujoco
+        # here: importing render must not load mujoco
+        from ..engines.cartmodel import SLIP_RED, rest_rgba, slip_rgba
 
         self._grey = rest_rgba(model, self._wheels)  # blend from the materials' colours
+        self._slip_rgba, self._slip_red = slip_rgba, SLIP_RED
         tyre = model.geom("tyre_right")
         self._tyre_rgb = tuple(int(255 * c) for c in model.mat_rgba[tyre.matid[0]][:3])
         x, theta = qpos_track(traj, r)
@@ -143,8 +145,7 @@ class CartScene:
         data.qpos[self._ix], data.qpos[self._ia] = xk, th
         data.qvel[:] = 0.0
         mujoco.mj_forward(model, data)
-        share = min(1.0, abs(vs) / self.settings.slip_full)
-        model.geom_rgba[self._wheels] = (1 - share) * self._grey + share * RED
+        model.geom_rgba[self._wheels] = self._slip_rgba(self._grey, vs, self.settings.slip_full)
         self.renderer.update_scene(data, camera=self.cam)
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
@@ -209,7 +210,7 @@ class CartScene:
         draw.rectangle((0, y0 - pad, lw + bar + tw + 5 * pad, h), fill=(0, 0, 0))
         draw.text((pad, y0), label, fill=(255, 255, 255), font=font)
         x0 = int(pad + lw + pad)
-        lo, hi = np.array(self._tyre_rgb, float), 255 * RED[:3]
+        lo, hi = np.array(self._tyre_rgb, float), 255 * self._slip_red[:3]
         for i in range(bar):
             c = tuple(int(v) for v in lo + (hi - lo) * i / max(1, bar - 1))
             draw.line((x0 + i, y0 + 1, x0 + i, y0 + size), fill=c)
@@ -237,7 +238,7 @@ def _add_boxes(mujoco, scene, boxes, rgba) -> None:
 def _add_goal(mujoco, scene, x_r: float) -> None:
     """The commanded position: a red stripe across the floor and a post."""
     boxes = [([0.025, 0.4, 0.002], [x_r, 0.0, 0.002]), ([0.01, 0.01, 0.25], [x_r, 0.42, 0.25])]
-    _add_boxes(mujoco, scene, boxes, RED)
+    _add_boxes(mujoco, scene, boxes, GATE_RGBA)
 
 
 RULER_Y = -0.22  # [m]: on the floor just in front of the near wheel (its contact at y = -0.12)
