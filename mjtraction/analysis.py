@@ -28,7 +28,7 @@ from scipy.optimize import brentq
 from .convergence import certificate_for, certified_convergence, is_certified, slip_growing
 from .friction import FrictionModel, Hysteresis
 from .harmonic import harmonic_balance
-from .laws import Controller, SlipController
+from .laws import LinearLaw, SlipController, linear_law
 from .params import PlantParams
 
 __all__ = [
@@ -125,15 +125,17 @@ def describing_function(
 
 # --------------------------------------------------------------------------- stability criteria
 def characteristic_polynomial(
-    N: float, plant: PlantParams, controller: Controller
+    N: float, plant: PlantParams, controller: LinearLaw
 ) -> NDArray[np.float64]:
     """Coefficients [1, a2, a1, a0] of the closed loop with a ≈ N·v_s (derived, see module doc)."""
+    linear_law(controller)
     g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
     return np.array([1.0, plant.c * N + g3, N * controller.G2, N * controller.G1])
 
 
-def is_stable(N: ArrayLike, plant: PlantParams, controller: Controller) -> NDArray[np.bool_]:
+def is_stable(N: ArrayLike, plant: PlantParams, controller: LinearLaw) -> NDArray[np.bool_]:
     """Routh-Hurwitz on the derived polynomial: eq. (20) for law (18), corrected (23) for (22)."""
+    linear_law(controller)
     N = np.asarray(N, dtype=float)
     g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
     a2, a1, a0 = plant.c * N + g3, N * controller.G2, N * controller.G1
@@ -145,12 +147,13 @@ def printed_slip_criterion(N: ArrayLike, plant: PlantParams, controller: SlipCon
     return np.asarray(N) * controller.G2 + controller.G3 > controller.G1 / plant.c
 
 
-def critical_gain(plant: PlantParams, controller: Controller) -> float:
+def critical_gain(plant: PlantParams, controller: LinearLaw) -> float:
     """The describing-function gain N* [1/s] on the stability boundary (nan if none).
 
     Law (18): N* = G1/(c G2), eq. (20). Law (22): N* = (G1/G2 − G3)/c, which is <= 0, so no
     boundary, whenever G2 G3 >= G1 (the paper's Figure 7 gains: 100 >= 1).
     """
+    linear_law(controller)
     g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
     if controller.G2 <= 0:
         return math.nan
@@ -158,14 +161,14 @@ def critical_gain(plant: PlantParams, controller: Controller) -> float:
     return n_star if n_star > 0 else math.nan
 
 
-def limit_cycle_frequency(plant: PlantParams, controller: Controller) -> float:
+def limit_cycle_frequency(plant: PlantParams, controller: LinearLaw) -> float:
     """Ω [rad/s] of the roots ±jΩ on the boundary: √(G1/c) for law (18), eq. (21)."""
     n_star = critical_gain(plant, controller)
     return math.sqrt(n_star * controller.G2) if n_star > 0 else math.nan
 
 
 def critical_amplitude(
-    model: FrictionModel, plant: PlantParams, controller: Controller, a_max: float = 1e6
+    model: FrictionModel, plant: PlantParams, controller: LinearLaw, a_max: float = 1e6
 ) -> float:
     """Slip amplitude A* [m/s] with N(A*) = N*: the predicted (unstable) limit cycle.
 

@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .friction import FrictionModel
-from .laws import Controller, SlipController
+from .laws import LinearLaw, SlipController, linear_law
 from .params import PlantParams
 
 __all__ = [
@@ -288,7 +288,7 @@ def harmonic_balance(
 
 
 def slip_loop_response(
-    plant: PlantParams, controller: Controller, omega: ArrayLike
+    plant: PlantParams, controller: LinearLaw, omega: ArrayLike
 ) -> NDArray[np.complex128]:
     """G(jω) of the slip loop: the linear part the friction's N closes around [s].
 
@@ -304,8 +304,7 @@ def slip_loop_response(
     """
     if not isinstance(plant, PlantParams):
         raise ValueError(f"plant must be a PlantParams, got {plant!r}")
-    if not isinstance(controller, Controller):
-        raise ValueError(f"controller must be a Controller, got {controller!r}")
+    linear_law(controller)  # a clear error for laws without the gains G1, G2 (G3)
     w = np.asarray(omega, dtype=float)
     if np.any(~np.isfinite(w)) or np.any(w <= 0):
         raise ValueError("omega must be finite and > 0 [rad/s]")

@@ -26,7 +26,7 @@ import numpy as np
 
 from .analysis import describing_function
 from .friction import FrictionModel, Hysteresis
-from .laws import Controller, SlipController
+from .laws import LinearLaw, SlipController, linear_law
 from .params import PlantParams
 
 __all__ = [
@@ -58,8 +58,7 @@ def require_control():
 def _check(plant, controller) -> float:
     if not isinstance(plant, PlantParams):
         raise ValueError(f"plant must be a PlantParams, got {plant!r}")
-    if not isinstance(controller, Controller):
-        raise ValueError(f"controller must be a Controller, got {controller!r}")
+    linear_law(controller)  # a clear error for laws without the gains G1, G2 (G3)
     if controller.u_max is not None:
         raise ValueError(
             "the linearised slip loop has no torque limit: pass the controller with u_max=None"
@@ -67,7 +66,7 @@ def _check(plant, controller) -> float:
     return controller.G3 if isinstance(controller, SlipController) else 0.0
 
 
-def slip_loop_ss(plant: PlantParams, controller: Controller):
+def slip_loop_ss(plant: PlantParams, controller: LinearLaw):
     """control.StateSpace of the slip loop: states (x, v, v_s), input a [m/s²], output −v_s.
 
     Deviations from the step (x_r = 0): ẋ = v, v̇ = a, v̇_s = −G1 x − G2 v − G3 v_s − c a
@@ -82,7 +81,7 @@ def slip_loop_ss(plant: PlantParams, controller: Controller):
     return ct.ss(a, b, c, [[0.0]], inputs="a", outputs="-v_s", states=["x", "v", "v_s"])
 
 
-def slip_loop_tf(plant: PlantParams, controller: Controller):
+def slip_loop_tf(plant: PlantParams, controller: LinearLaw):
     """control.TransferFunction G(s) = (c s² + G2 s + G1)/(s²(s + G3)) from a to −v_s [s]."""
     g3 = _check(plant, controller)
     ct = require_control()
@@ -90,7 +89,7 @@ def slip_loop_tf(plant: PlantParams, controller: Controller):
     return ct.tf(num, [1.0, g3, 0.0, 0.0], inputs="a", outputs="-v_s")
 
 
-def closed_loop_ss(N: float, plant: PlantParams, controller: Controller):
+def closed_loop_ss(N: float, plant: PlantParams, controller: LinearLaw):
     """The loop closed through the gain a = N v_s [1/s]: ``control.feedback(G, N)``.
 
     Its poles are the roots of :func:`mjtraction.analysis.characteristic_polynomial`.

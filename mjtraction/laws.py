@@ -26,7 +26,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeAlias, cast
 
 import numpy as np
 from numba.extending import register_jitable
@@ -38,9 +38,11 @@ __all__ = [
     "CONTROLLERS",
     "BrakeController",
     "Controller",
+    "LinearLaw",
     "PDController",
     "SlipController",
     "TorqueController",
+    "linear_law",
     "pd_law",
     "saturate",
     "slip_law",
@@ -78,7 +80,9 @@ class Controller:
     saturation |u| <= u_max [m/s²] (None: none), applied by the closed loop.
     """
 
-    u_max = None  # a class default (not a field): subclasses declare the field
+    # A class default (not a field): subclasses declare the field. The cast only widens
+    # the checker's view of None to what a subclass's field holds.
+    u_max = cast("float | None", None)
 
     name: ClassVar[str] = ""
     uses_slip: ClassVar[bool] = False
@@ -267,6 +271,22 @@ class BrakeController(Controller):
 
     def law(self, x_r, x, v, v_s):
         return self.u + 0.0 * x
+
+
+LinearLaw: TypeAlias = PDController | SlipController
+"""The linear state-feedback laws (18) and (22): what the frequency-domain analysis takes
+(mjtraction.analysis, harmonic, interop read their gains G1, G2 and G3)."""
+
+
+def linear_law(controller: object) -> LinearLaw:
+    """``controller`` when it is law (18) or (22), else a ValueError naming it (the analysis
+    reads the gains G1, G2, G3 that only these laws have)."""
+    if not isinstance(controller, PDController | SlipController):
+        raise ValueError(
+            "controller must be law (18) PDController or law (22) SlipController, "
+            f"got {controller!r}"
+        )
+    return controller
 
 
 CONTROLLERS: dict[str, type[Controller]] = {

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from .analysis import critical_amplitude, describing_function, limit_cycle_frequency
 from .friction import FrictionModel
 from .harmonic import slip_loop_response
-from .laws import Controller
+from .laws import LinearLaw, linear_law
 from .params import PlantParams
 
 __all__ = [
@@ -58,14 +58,13 @@ def _check(model, plant, controller) -> None:
         raise ValueError(f"model must be a FrictionModel, got {model!r}")
     if not isinstance(plant, PlantParams):
         raise ValueError(f"plant must be a PlantParams, got {plant!r}")
-    if not isinstance(controller, Controller):
-        raise ValueError(f"controller must be a Controller, got {controller!r}")
+    linear_law(controller)  # a clear error for laws without the gains G1, G2 (G3)
 
 
 def predict_limit_cycle(
     model: FrictionModel,
     plant: PlantParams,
-    controller: Controller,
+    controller: LinearLaw,
     *,
     guess: tuple[float, float] | None = None,
     tol: float = 1e-10,
@@ -145,7 +144,7 @@ class NyquistLoci:
 def nyquist_loci(
     model: FrictionModel,
     plant: PlantParams,
-    controller: Controller,
+    controller: LinearLaw,
     amplitudes: ArrayLike,
     locus_omega: ArrayLike,
     loop_omega: ArrayLike,

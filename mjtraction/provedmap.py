@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 
 from .absolute import lure_loop
 from .analysis import critical_amplitude, critical_gain
+from .laws import linear_law
 from .regions import prove_step
 
 if TYPE_CHECKING:
@@ -93,7 +94,7 @@ def proved_steps(
 def predicted_step(case: Case) -> float:
     """The describing function's critical step [m] (module doc); inf where it predicts no
     limit cycle (law (22) with G2 G3 >= G1), nan where its amplitude cannot be found."""
-    plant, ctrl = case.plant, case.controller
+    plant, ctrl = case.plant, linear_law(case.controller)
     n_star = critical_gain(plant, ctrl)
     if not n_star > 0:
         return math.inf

@@ -107,3 +107,29 @@ def test_docs_example_runs():
     ((a, w),) = ns["resp"].intersections
     assert a == pytest.approx(4 * 1.414 / math.pi, rel=1e-4)
     assert w == pytest.approx(1.0, rel=1e-4)
+
+
+def test_analysis_refuses_laws_without_the_gains():
+    # The frequency-domain analysis reads G1, G2 (G3) of law (18) or (22); other laws (an
+    # open-loop torque, a brake, a slip controller of one's own) used to raise an
+    # AttributeError deep inside; now a ValueError naming the parameter, before any work.
+    from mjtraction.analysis import critical_amplitude, critical_gain, is_stable
+    from mjtraction.laws import BrakeController, TorqueController
+    from mjtraction.limitcycle import predict_limit_cycle
+    from mjtraction.slipcontrol import TractionControl
+
+    plant = PlantParams()
+    for ctrl in (TorqueController(), BrakeController(), TractionControl()):
+        for call in (
+            lambda: slip_loop_response(plant, ctrl, 1.0),
+            lambda: slip_loop_tf(plant, ctrl),
+            lambda: slip_loop_ss(plant, ctrl),
+            lambda: closed_loop_ss(1.0, plant, ctrl),
+            lambda: characteristic_polynomial(1.0, plant, ctrl),
+            lambda: is_stable(1.0, plant, ctrl),
+            lambda: critical_gain(plant, ctrl),
+            lambda: critical_amplitude(Coulomb(), plant, ctrl),
+            lambda: predict_limit_cycle(Coulomb(), plant, ctrl),
+        ):
+            with pytest.raises(ValueError, match=r"controller must be law \(18\)"):
+                call()

@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +28,7 @@ from ..analysis import (
 )
 from ..case import Case, Trajectory
 from ..engines import simulate
+from ..laws import linear_law
 from .cases import ENGINE_DT, PaperCase, paper_cases, slip_case
 
 if TYPE_CHECKING:  # type only: claims.py imports this module
@@ -125,7 +126,7 @@ class Settings:
     @classmethod
     def quick_settings(cls, **changes) -> Settings:
         """Small and fast: a 3 × 3 map, coarser bisection, Coulomb only, analytic, no videos."""
-        base = dict(
+        base: dict[str, Any] = dict(
             engines=("analytic",),
             quick=True,
             videos=False,
@@ -211,10 +212,10 @@ def run_df_study(
     raised; ``tick(label)`` is called once per engine.
     """
     base = Case.from_specs(friction=friction, x_r=1.0, duration=30.0 if quick else 40.0)
-    model = base.friction
-    n_star = critical_gain(base.plant, base.controller)
-    a_star = critical_amplitude(model, base.plant, base.controller)
-    omega = limit_cycle_frequency(base.plant, base.controller)
+    model, ctrl = base.friction, linear_law(base.controller)  # law (18)
+    n_star = critical_gain(base.plant, ctrl)
+    a_star = critical_amplitude(model, base.plant, ctrl)
+    omega = limit_cycle_frequency(base.plant, ctrl)
     crit, period, amp, near, shadow = {}, {}, {}, {}, {}
     for engine in engines:
         rtol = {"analytic": 1e-6, "mujoco": 1e-6}[engine] * (100 if quick else 1)
