@@ -70,7 +70,9 @@ class Case:
     """
 
     plant: PlantParams = field(default_factory=PlantParams)
-    friction: FrictionModel | None = None
+    # None (the default) becomes Coulomb at the plant's level in __post_init__, so the
+    # attribute is always a FrictionModel; the default depends on plant, hence no factory.
+    friction: FrictionModel = None  # type: ignore[assignment]
     controller: Controller = field(default_factory=PDController)
     observer: Observer | None = None
     x_r: float = 1.0
@@ -308,8 +310,9 @@ class Trajectory:
             data = np.column_stack(list(cols.values()))
             np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
         elif suffix == ".npz":
+            arrays: dict[str, Any] = cols  # savez's **kwds: no column is named allow_pickle
             with open(path, "wb") as fh:
-                np.savez(fh, **cols)
+                np.savez(fh, **arrays)
         elif suffix == ".nc":
             self.to_xarray().to_netcdf(path, engine="scipy")
         else:
@@ -353,11 +356,11 @@ class Trajectory:
             import xarray as xr
 
             with xr.open_dataset(path, engine="scipy") as ds:
-                return {"t": ds["t"].values, **{k: ds[k].values for k in ds.data_vars}}
+                return {"t": ds["t"].values, **{str(k): ds[k].values for k in ds.data_vars}}
         if suffix == ".parquet":
             import pandas as pd
 
             df = pd.read_parquet(path)
             return {k: df[k].to_numpy() for k in df.columns}
         data = np.genfromtxt(path, delimiter=",", names=True)
-        return {k: np.asarray(data[k]) for k in data.dtype.names}
+        return {k: np.asarray(data[k]) for k in data.dtype.names or ()}

@@ -32,9 +32,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -66,7 +66,7 @@ min(k_b, 1/dt), the fastest stable discrete decay, as for the tyre's stick term)
 # --------------------------------------------------------------------------- lanes
 def _structural(obj: Any) -> tuple:
     """Fields that are not numbers: they select code, so every lane must share them."""
-    out = []
+    out: list[tuple[Any, ...]] = []
     for f in dataclasses.fields(obj):
         val = getattr(obj, f.name)
         if isinstance(val, FrictionModel):
@@ -160,11 +160,23 @@ class ClosedLoop:
     control_dt: float | None = None
     physics_dt: float | None = None
     lanes: bool = False
-    road: Road | None = None
+    road: Road = field(default_factory=Road)  # None is taken too (the default road)
     v0: Any = 0.0
-    sensors: Sensors | None = None
-    actuator: Actuator | None = None
+    sensors: Sensors = field(default_factory=Sensors)  # None is taken too (ideal)
+    actuator: Actuator = field(default_factory=Actuator)  # None is taken too (ideal)
     estimator: Any = None
+
+    if TYPE_CHECKING:  # derived in __post_init__ (not fields at run time): for the checker
+        braking: bool = field(init=False)
+        extended: bool = field(init=False)
+        brake_rate: float = field(init=False)
+        scaled_traction: Callable[..., Any] = field(init=False)
+        dk: Any = field(init=False)
+        traction: Callable[..., Any] = field(init=False)
+        advance: Callable[..., Any] | None = field(init=False)
+        devices: bool = field(init=False)
+        _estimator_slot: int | None = field(init=False)
+        _level_cell: list[Any] | None = field(init=False)
 
     def __post_init__(self) -> None:
         if self.controller.sampled and self.control_dt is None:
@@ -178,10 +190,10 @@ class ClosedLoop:
             def force(vs, z, v, hold):
                 return fr.force(vs, z, v=v, hold=hold)
 
-            def advance(vs, z, dt):
+            def advance_lanes(vs, z, dt):
                 return fr.advance(vs, z, dt)
 
-            f, adv = force, (advance if fr.n_states else None)
+            f, adv = force, (advance_lanes if fr.n_states else None)
         else:
             f, adv = fr.scalar_force(), fr.scalar_advance()
         dk = stick_correction(fr, self.c, self.physics_dt)
@@ -329,9 +341,9 @@ class ClosedLoop:
         if not self.devices:
             return q
         v0 = self.v0 if n is None else np.broadcast_to(self.v0, shape)
-        extra = initial_state(
-            self.sensors, self.actuator, self.sample_dt, v0, shape, self.estimator
-        )
+        dt = self.sample_dt
+        assert dt is not None  # devices need a sampled law: __post_init__ refused it else
+        extra = initial_state(self.sensors, self.actuator, dt, v0, shape, self.estimator)
         return np.concatenate([q, extra], axis=-1)
 
     def mu_hat(self, q: Any) -> Any:
@@ -429,7 +441,7 @@ class ClosedLoop:
         y[:, 1] = self.v0
         if self.n_z:
             y[:, 3 : 3 + self.n_z] = self.friction.z0((n,))
-        if self.n_y > 3 + self.n_z:
+        if self.observer is not None and self.continuous:  # n_y > 3 + n_z: w in y
             y[:, -1] = self.observer.w0(y[:, 0], y[:, 1])
         return y
 
@@ -457,7 +469,7 @@ class ClosedLoop:
         dy[:, 2] = self.c * (hold - a)
         if self.n_z:
             dy[:, 3 : 3 + self.n_z] = self.friction.dz(y[:, 2], y[:, 3 : 3 + self.n_z])
-        if self.n_y > 3 + self.n_z:
+        if self.observer is not None and self.continuous:  # n_y > 3 + n_z: w in y
             dy[:, -1] = self.observer.dw(y[:, 0], v, y[:, -1], u)
         return dy
 

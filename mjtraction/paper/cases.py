@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import Any
 
 from ..case import Case
 
@@ -75,7 +76,9 @@ def paper_cases() -> tuple[PaperCase, ...]:
 
     Durations are what the outcomes need (a quick run keeps them: analytic runs are cheap).
     """
-    pd = dict(c=1.0, g_mu_max=1.0, friction="coulomb", controller="pd:G1=1,G2=1.414")
+    pd: dict[str, Any] = dict(
+        c=1.0, g_mu_max=1.0, friction="coulomb", controller="pd:G1=1,G2=1.414"
+    )
     obs = "soft-coulomb:scale={s:g},K1=0,K2=1"
     return (
         PaperCase(

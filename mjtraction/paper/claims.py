@@ -276,7 +276,7 @@ def _df_claims(rep: Reproduction) -> list[Claim]:
     derived = bool(np.all(is_stable(n_grid, plant, ctrl)))
     printed = bool(np.all(printed_slip_criterion(n_grid, plant, ctrl)))
     big = sorted((k for k in rep.extra if k.startswith("slip_")), key=lambda k: float(k[5:]))
-    outs = {float(k[5:]): outcome(rep.extra[k]) for k in big}
+    by_step = {float(k[5:]): outcome(rep.extra[k]) for k in big}
     claims.append(
         Claim(
             "Eq. (23)",
@@ -284,10 +284,10 @@ def _df_claims(rep: Reproduction) -> list[Claim]:
             "any step converges",
             f"criterion for N in [1e-6, 100] 1/s: printed (23) {'holds' if printed else 'fails'}"
             f", derived (c N + G3) G2 > G1 {'holds' if derived else 'fails'}; simulated "
-            + ", ".join(f"step {x:g}: {o}" for x, o in outs.items())
+            + ", ".join(f"step {x:g}: {o}" for x, o in by_step.items())
             + f" (u_max = {U_MAX:g})",
             "yes"
-            if derived and printed and outs and all(o == "converged" for o in outs.values())
+            if derived and printed and by_step and all(o == "converged" for o in by_step.values())
             else "no",
             "Erratum E3: the printed polynomial puts G3 in the s coefficient; at the paper's "
             "gains both forms hold.",
