@@ -447,3 +447,22 @@ def test_bad_input_in_a_chunk_is_not_retried(monkeypatch):
         sweep(BASE, GRID, executor=ex, chunk_size=2, retries=2, progress=False)
     (failed,) = info.value.failed
     assert failed["chunk"] == 1 and failed["attempts"] == 1 and ex.calls == [0, 1, 2]
+
+
+def test_grid_parameters_on_ones_own_observer():
+    # An observer of one's own (no friction model of its own): sweeping its fields, and the
+    # plant's, used to raise AttributeError ('... has no attribute friction'); its fields
+    # are set, plant.g_mu_max rescales the plant's friction only, and observer.scale (a
+    # friction level it does not have) is refused by name.
+    from own_models import LinearSlipObserver
+
+    from mjtraction import SlipController
+    from mjtraction.sweep import apply_params
+
+    base = Case(observer=LinearSlipObserver(), controller=SlipController())
+    assert apply_params(base, {"observer.k": 5.0}).observer.k == 5.0
+    case = apply_params(base, {"plant.g_mu_max": 2.0})
+    assert case.friction.level == 2.0 and case.observer == base.observer
+    assert apply_params(base, {"plant.c": 3.0}).observer.c == 3.0
+    with pytest.raises(ValueError, match=r"'observer.scale'.*allowed: k, K2, c$"):
+        apply_params(base, {"observer.scale": 0.5})

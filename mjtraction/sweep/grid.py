@@ -32,8 +32,15 @@ PARTS = ("plant", "friction", "controller", "observer")
 MAX_CASES = 1_000_000  # a 1000 × 1000 map: hours of simulation on a workstation
 
 
-def _fields(obj: object) -> list[str]:
+def _fields(obj: Any) -> list[str]:
     return [f.name for f in dataclasses.fields(obj)]
+
+
+def _observer_friction(obs: Any) -> FrictionModel | None:
+    """The observer's own friction model (a SlipObserver's, or one's own observer with a
+    ``friction`` field), None for an observer without one."""
+    fr = getattr(obs, "friction", None)
+    return fr if isinstance(fr, FrictionModel) else None
 
 
 def check_parameter(name: str, base: Case) -> None:
@@ -60,10 +67,11 @@ def check_parameter(name: str, base: Case) -> None:
         "observer": base.observer,
     }[part]
     allowed = _fields(target)
-    if part in ("friction", "observer"):
+    obs_fr = _observer_friction(base.observer) if part == "observer" else None
+    if part == "friction" or obs_fr is not None:
         allowed.append("scale")
-    if part == "observer":
-        allowed += [f for f in _fields(base.observer.friction) if f != "level"]
+    if obs_fr is not None:
+        allowed += [f for f in _fields(obs_fr) if f != "level"]
     if field not in allowed:
         raise ValueError(
             f"grid parameter {name!r}: {part} ({type(target).__name__}) has no field "
@@ -91,21 +99,30 @@ def apply_params(base: Case, params: Mapping[str, float]) -> Case:
                 if field == "g_mu_max":
                     ratio = plant.g_mu_max / old.g_mu_max
                     fr = fr.with_level(fr.level * ratio)
-                    if obs is not None:
-                        obs = dataclasses.replace(
-                            obs, friction=obs.friction.with_level(obs.friction.level * ratio)
-                        )
-                elif field == "c" and obs is not None and "observer.c" not in params:
-                    obs = dataclasses.replace(obs, c=plant.c)
+                    obs_fr = _observer_friction(obs)
+                    if obs is not None and obs_fr is not None:
+                        scaled = obs_fr.with_level(obs_fr.level * ratio)
+                        obs = dataclasses.replace(obs, **{"friction": scaled})
+                elif (
+                    field == "c"
+                    and obs is not None
+                    and "c" in _fields(obs)
+                    and "observer.c" not in params
+                ):
+                    obs = dataclasses.replace(obs, **{"c": plant.c})
             elif part == "friction":
                 fr = _set_friction(fr, field, value, plant.g_mu_max)
             elif part == "controller":
                 ctrl = dataclasses.replace(ctrl, **{field: value})
-            elif field in _fields(obs):
-                obs = dataclasses.replace(obs, **{field: value})
-            else:
-                friction = _set_friction(obs.friction, field, value, plant.g_mu_max)
-                obs = dataclasses.replace(obs, friction=friction)
+            else:  # the observer's: check_parameter made sure there is one, with that field
+                assert obs is not None
+                obs_fr = _observer_friction(obs)
+                if field in _fields(obs):
+                    obs = dataclasses.replace(obs, **{field: value})
+                else:  # scale, or a field of the observer's friction model
+                    assert obs_fr is not None
+                    friction = _set_friction(obs_fr, field, value, plant.g_mu_max)
+                    obs = dataclasses.replace(obs, **{"friction": friction})
         except ValueError as e:
             raise ValueError(f"grid parameter {name!r} = {value:g}: {e}") from None
     changes: dict[str, Any] = {"plant": plant, "friction": fr, "controller": ctrl, "observer": obs}
