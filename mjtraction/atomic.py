@@ -47,9 +47,9 @@ def atomic_paths(*paths: str | os.PathLike) -> Iterator[list[Path]]:
     try:
         for t in targets:
             t.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=t.parent, prefix=f".{t.name}.", suffix=t.suffix)
+            fd, name = tempfile.mkstemp(dir=t.parent, prefix=f".{t.name}.", suffix=t.suffix)
             os.close(fd)
-            temps.append(Path(tmp))
+            temps.append(Path(name))
         yield temps
         umask = os.umask(0)
         os.umask(umask)

@@ -34,7 +34,8 @@ class Kernel:
     def __init__(self, py: Callable[..., float], nargs: int) -> None:
         self.py = py
         self.nargs = nargs
-        functools.update_wrapper(self, py)
+        # py's name and doc on the Kernel (not itself callable: typeshed wants a callable)
+        functools.update_wrapper(self, py)  # type: ignore[arg-type]
 
     @functools.cached_property
     def lanes(self) -> np.ufunc:

@@ -166,6 +166,7 @@ class SlipObserver(Observer):
             for m in ("estimate", "rate", "update", "scalar_update")
         ):
             return None
-        if not self.friction._kernel_path():
+        fk = self.friction.force_kernel
+        if fk is None or not self.friction._kernel_path():
             return None
-        return self.K1, self.K2, self.c, self.friction.force_kernel.py, self.friction.params()
+        return self.K1, self.K2, self.c, fk.py, self.friction.params()

@@ -137,7 +137,7 @@ def make_road(spec: str | Road, **extra: float) -> Road:
     """A road from a SPEC (see the module doc); ``extra`` (grade, rolling, drag) are set on
     it. A Road passes through, with ``extra`` applied where given non-zero."""
     if isinstance(spec, Road):
-        changes = {k: v for k, v in extra.items() if v}
+        changes: dict[str, Any] = {k: v for k, v in extra.items() if v}
         return dataclasses.replace(spec, **changes) if changes else spec
     if not isinstance(spec, str) or not spec.strip():
         raise SpecError("road must be a non-empty string like 'uniform' or 'patch:start=10'")
@@ -161,7 +161,9 @@ def make_road(spec: str | Road, **extra: float) -> Road:
             )
         if "at" in keys:
             keys["start"] = keys.pop("at")
-        return Road(kind=name, **keys, **extra)
+        fields: dict[str, Any] = keys  # the spec's numbers, named as Road's fields
+        more: dict[str, Any] = extra
+        return Road(kind=name, **fields, **more)
     except SpecError:
         raise
     except ValueError as e:

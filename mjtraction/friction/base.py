@@ -172,8 +172,9 @@ class FrictionModel:
 
     def scalar_force(self) -> ScalarForce:
         """force(v_s, z, v, hold) -> a on floats: the kernel itself, or a wrapper of force()."""
-        if self._kernel_path():
-            return functools.partial(self.force_kernel.py, *self.params())
+        fk = self.force_kernel
+        if fk is not None and self._kernel_path():
+            return functools.partial(fk.py, *self.params())
         model = self
 
         def force(v_s: float, z: Any, v: float, hold: float) -> float:
@@ -184,8 +185,9 @@ class FrictionModel:
 
     def scalar_scaled_force(self) -> Callable[..., float]:
         """force(scale, v_s, z, v, hold) -> a on floats, the level × scale (a road)."""
-        if self._kernel_path() and self.kernel_fields[0] == "level":
-            py, level, rest = self.force_kernel.py, self.level, self.params()[1:]
+        fk = self.force_kernel
+        if fk is not None and self._kernel_path() and self.kernel_fields[0] == "level":
+            py, level, rest = fk.py, self.level, self.params()[1:]
 
             def force(s: float, v_s: float, z: Any, v: float, hold: float) -> float:
                 return py(level * s, *rest, v_s, z, v, hold)
@@ -203,8 +205,9 @@ class FrictionModel:
         """advance(v_s, z, dt) -> z on floats (None for a static model)."""
         if not self.n_states:
             return None
-        if self._kernel_path():
-            return functools.partial(self.advance_kernel.py, *self.params())
+        ak = self.advance_kernel
+        if ak is not None and self._kernel_path():
+            return functools.partial(ak.py, *self.params())
         model = self
 
         def advance(v_s: float, z: Any, dt: float) -> Any:

@@ -22,7 +22,7 @@ def critical_boundary(ds: xr.Dataset, along: str = "x_r") -> xr.Dataset:
     import xarray as xr
 
     if along not in ds.dims:
-        raise ValueError(f"{along!r} is not an axis of this sweep; axes: {', '.join(ds.dims)}")
+        raise ValueError(f"{along!r} is not an axis of this sweep; axes: {', '.join(map(str, ds.dims))}")
     ds = ds.sortby(along)
     conv = (ds["outcome"] == "converged").transpose(..., along)
     vals = ds[along].values
