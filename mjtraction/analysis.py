@@ -51,7 +51,7 @@ Outcome = Literal["converged", "diverged", "undecided"]
 
 
 # --------------------------------------------------------------------------- describing functions
-def _df_static(f: Callable[[float], float], amplitude: float) -> complex:
+def _df_static(f: Callable[[float], float | NDArray], amplitude: float) -> complex:
     # Odd, single-valued f: N = (4/πA) ∫_0^{π/2} f(A sin θ) sin θ dθ.
     val, _ = quad(
         lambda th: float(f(amplitude * math.sin(th))) * math.sin(th),

@@ -16,7 +16,7 @@ import math
 import os
 import time
 from collections.abc import Iterable, Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
@@ -74,7 +74,7 @@ def entries(
     controllers: dict[str, str], names: Sequence[str], engines: Sequence[str]
 ) -> list[Entry]:
     """The grid: each controller on each scenario of its kind, on each engine."""
-    out = []
+    out: list[Entry] = []
     for name in names:
         sc = scenarios.load(name)
         if sc.vehicle is not None:  # the four-wheel scenarios have their own brake
@@ -149,6 +149,7 @@ def bench(
         executor, close = _open_scheduler(scheduler, 30.0)
     elif own:
         executor = _new_pool(jobs or os.cpu_count() or 1)
+    assert executor is not None  # the caller's, the scheduler's or our own
     rows: list[dict[str, Any] | None] = [None] * len(grid)
     broken: list[int] = []
     try:
@@ -163,7 +164,7 @@ def bench(
             except BrokenProcessPool:
                 broken.append(i)
     except KeyboardInterrupt:
-        if own:
+        if own and isinstance(executor, ProcessPoolExecutor):  # own: our _new_pool
             _kill_pool(executor)
         raise
     finally:
@@ -184,7 +185,9 @@ def bench(
             }  # fmt: skip
         finally:
             pool.shutdown(wait=False, cancel_futures=True)
-    return rows
+    done = [r for r in rows if r is not None]
+    assert len(done) == len(rows)  # every entry ran, or failed twice (once alone) above
+    return done
 
 
 def rows_to_columns(rows: Iterable[dict[str, Any]]) -> dict[str, list[Any]]:

@@ -387,32 +387,38 @@ class ClosedLoop:
             self.controller.u_max,
         )
         memoryless = type(ctrl).update is Controller.update
-        law, update = ctrl.law, ctrl.update
+        law: Callable[..., Any] = ctrl.law
+        update: Callable[..., tuple[Any, Any]] = ctrl.update
         cell = self._level_cell
         if cell is not None:  # the estimator's Â, set by the devices' wrapper each sample
+            # uses_estimate: this law's update takes level= (the base signature does not)
+            update_level: Callable[..., tuple[Any, Any]] = ctrl.update
 
-            def update(t, x_r, x, v, v_s, q, dt):
-                return ctrl.update(t, x_r, x, v, v_s, q, dt, level=cell[0])
+            def update_estimated(t, x_r, x, v, v_s, q, dt):
+                return update_level(t, x_r, x, v, v_s, q, dt, level=cell[0])
 
-        if ctrl.kernel() is not None and not self.lanes:
-            fn, params = ctrl.kernel()
+            update = update_estimated
+        kern = ctrl.kernel()
+        if kern is not None and not self.lanes:
+            fn, params = kern
             law = functools.partial(fn, *params)
         if obs is None:
             uses_slip, nan = ctrl.uses_slip, math.nan
 
-            def sample(t, x, v, v_s, q, w):
+            def sample_law(t, x, v, v_s, q, w):
                 if memoryless:
                     u = law(x_r, x, v, v_s if uses_slip else 0.0)
                 else:
                     u, q = update(t, x_r, x, v, v_s if uses_slip else 0.0, q, dt)
                 return (u if u_max is None else saturate(u, u_max)), q, w, nan
 
-            return sample
+            return sample_law
         estimate = obs.estimate
         if self.lanes or dt is None:
 
             def advance_w(x, v, w, u, vh):
-                return obs.update(x, v, w, u, dt)
+                # dt None (continuous time) never gets here: those engines integrate dw
+                return obs.update(x, v, w, u, dt)  # type: ignore[arg-type]
 
         else:
             advance_w = obs.scalar_update(dt)

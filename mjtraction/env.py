@@ -29,7 +29,7 @@ deterministic: the environment has no randomness of its own (``seed`` is accepte
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
@@ -68,7 +68,10 @@ class TractionCartEnv(gymnasium.Env):
         backend, see mjtraction.render)
     """
 
-    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 50}
+    # gymnasium.Env declares metadata an instance attribute with a class default
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 50}  # noqa: RUF012
+    action_space: spaces.Box
+    _renderer: Any  # a mujoco.Renderer once render() made one (mujoco is untyped), or None
 
     def __init__(
         self,

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -180,7 +181,7 @@ def _march(model, th, amps, oms, z0, *, with_force: bool):
     s_int = np.zeros_like(amps)
     c_int = np.zeros_like(amps)
     sin_th, cos_th = np.sin(th), np.cos(th)
-    f_prev = model.force(amps * sin_th[0], z) if with_force else None
+    f_prev: Any = model.force(amps * sin_th[0], z) if with_force else None  # None: unused
     df_prev = np.zeros_like(amps)
     h_prev = 1.0
     for k in range(len(th) - 1):

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 import numpy as np
 
@@ -103,7 +104,7 @@ def closed_loop_ss(N: float, plant: PlantParams, controller: LinearLaw):
 
 @functools.cache
 def _nonlinearity_class():
-    ct = require_control()
+    ct: Any = require_control()  # python-control is untyped
 
     class FrictionNonlinearity(ct.DescribingFunctionNonlinearity):
         """A static friction model as python-control's describing-function nonlinearity.

@@ -33,6 +33,14 @@ LABELS = {
 }
 
 
+def _figure_of(ax: Axes) -> Figure:
+    """The figure ``ax`` is drawn in (the root one when ``ax`` is in a subfigure)."""
+    fig = ax.get_figure(root=True)
+    if fig is None:
+        raise ValueError("ax is not in a figure")
+    return fig
+
+
 def plot_trajectory(
     traj,
     axes: Sequence[Axes] | None = None,
@@ -49,7 +57,7 @@ def plot_trajectory(
     if axes is None:
         fig, axes = plt.subplots(len(PANELS), 1, sharex=True, figsize=(7, 9), layout="constrained")
     else:
-        fig = axes[0].figure
+        fig = _figure_of(axes[0])
     if len(axes) != len(PANELS):
         raise ValueError(f"axes must hold {len(PANELS)} axes ({', '.join(PANELS)})")
     label = label or traj.engine
@@ -90,7 +98,7 @@ def plot_describing_function(
     if ax is None:
         fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
     else:
-        fig = ax.figure
+        fig = _figure_of(ax)
     for name, n in gains.items():
         ax.loglog(amplitude, n, lw=1.5, label=f"N(A), {name}")
     ax.axhline(n_star, color="k", ls="--", lw=1, label=f"N* = G1/(c G2) = {n_star:.3g} 1/s")
@@ -123,7 +131,7 @@ def plot_near_critical(
     if axes is None:
         fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, layout="constrained")
     else:
-        fig = axes[0].figure
+        fig = _figure_of(axes[0])
     for engine, (lo, hi) in near.items():
         st = ENGINE_STYLE.get(engine, "-.")
         axes[0].plot(

@@ -141,7 +141,7 @@ def plot_proved_region(
     from .sweep import critical_boundary, plot_stability_map
 
     (axis,) = proved["x_r_max"].dims
-    fig = plot_stability_map(outcomes, x="x_r", y=axis, ax=ax, boundary=False, **map_options)
+    fig = plot_stability_map(outcomes, x="x_r", y=str(axis), ax=ax, boundary=False, **map_options)
     ax = fig.axes[0] if ax is None else ax
     legend = ax.get_legend()
     handles = list(legend.legend_handles) if legend is not None else []

@@ -121,15 +121,15 @@ def test_analysis_refuses_laws_without_the_gains():
     plant = PlantParams()
     for ctrl in (TorqueController(), BrakeController(), TractionControl()):
         for call in (
-            lambda: slip_loop_response(plant, ctrl, 1.0),
-            lambda: slip_loop_tf(plant, ctrl),
-            lambda: slip_loop_ss(plant, ctrl),
-            lambda: closed_loop_ss(1.0, plant, ctrl),
-            lambda: characteristic_polynomial(1.0, plant, ctrl),
-            lambda: is_stable(1.0, plant, ctrl),
-            lambda: critical_gain(plant, ctrl),
-            lambda: critical_amplitude(Coulomb(), plant, ctrl),
-            lambda: predict_limit_cycle(Coulomb(), plant, ctrl),
+            lambda c: slip_loop_response(plant, c, 1.0),
+            lambda c: slip_loop_tf(plant, c),
+            lambda c: slip_loop_ss(plant, c),
+            lambda c: closed_loop_ss(1.0, plant, c),
+            lambda c: characteristic_polynomial(1.0, plant, c),
+            lambda c: is_stable(1.0, plant, c),
+            lambda c: critical_gain(plant, c),
+            lambda c: critical_amplitude(Coulomb(), plant, c),
+            lambda c: predict_limit_cycle(Coulomb(), plant, c),
         ):
             with pytest.raises(ValueError, match=r"controller must be law \(18\)"):
-                call()
+                call(ctrl)

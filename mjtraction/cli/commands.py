@@ -7,6 +7,7 @@ import math
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from ..atomic import atomic_paths, check_output_path
 from ..case import SUFFIXES
@@ -81,8 +82,9 @@ def _simulate_cart4(args, out: Path, case, options: dict, vehicle, vehicle_opts:
     cols = res.columns()
     with atomic_path(out) as tmp:
         if out.suffix.lower() == ".npz":
+            arrays: dict[str, Any] = cols  # savez's **kwds: no column is named allow_pickle
             with open(tmp, "wb") as fh:
-                np.savez(fh, **cols)
+                np.savez(fh, **arrays)
         else:
             data = np.column_stack(list(cols.values()))
             np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")

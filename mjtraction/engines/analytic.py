@@ -100,7 +100,7 @@ def _solve(
     def runaway(t: float, y: NDArray) -> float:
         return RUNAWAY - np.max(np.abs(y))
 
-    runaway.terminal = True
+    runaway.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads the event's flag
     with np.errstate(invalid="ignore", over="ignore"):  # NaN is judged by the caller
         sol = solve_ivp(
             rhs,
@@ -178,6 +178,7 @@ def _sampled(
     output time is taken on the state at that time, as the fixed-step engines do.
     """
     dtc, T, tol = case.control_dt, case.duration, 1e-9
+    assert dtc is not None  # the caller runs this only for a sampled law
     n = len(t)
     y = np.empty((loop.n_y, n))
     u_out = np.empty(n)

@@ -111,7 +111,7 @@ def _step_size(case: Case, max_step: float) -> tuple[float, int, int | None]:
         ("output_dt", case.output_dt, per_out),
         ("control_dt", case.control_dt, per_ctrl),
     ):
-        if k is not None and abs(k * h - dt) > 1e-9 * dt:
+        if k is not None and dt is not None and abs(k * h - dt) > 1e-9 * dt:
             raise ValueError(
                 f"the batched analytic engine needs output_dt ({case.output_dt:g} s) and "
                 f"control_dt ({case.control_dt:g} s) to be whole multiples of one step; "
@@ -125,7 +125,7 @@ def _simulate_group(cases: Sequence[Case], max_step: float, bound: float) -> dic
     t = cases[0].t
     h, per_out, per_ctrl = _step_size(cases[0], max_step)
     n_lanes, n_t = len(cases), len(t)
-    out = {k: np.full((n_lanes, n_t), np.nan) for k in SIGNALS}
+    out: dict[str, NDArray] = {k: np.full((n_lanes, n_t), np.nan) for k in SIGNALS}
     runaway = np.full(n_lanes, np.nan)
     alive = np.ones(n_lanes, dtype=bool)
     y = loop.y0(n_lanes)

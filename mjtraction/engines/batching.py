@@ -103,7 +103,7 @@ def run_grouped(
         runaway = np.full(len(cases), np.nan)
         for idx in groups.values():
             res = run_group([cases[i] for i in idx])
-            for k in cols:
-                cols[k][idx] = res[k]
+            for name in cols:
+                cols[name][idx] = res[name]
             runaway[idx] = res["runaway_time"]
     return BatchResult(t=t, runaway_time=runaway, cases=cases, engine=engine, **cols)

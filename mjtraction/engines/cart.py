@@ -325,6 +325,8 @@ class Cart:
         The loop state is kept in locals while stepping and written back after.
         """
         m, d, s, loop = self.model, self.data, self._s, self.loop
+        ctrl: memoryview[float]  # float64 ('d') buffers: typeshed's default item is int
+        frictionloss: memoryview[float]
         qpos, qvel, ctrl = memoryview(d.qpos), memoryview(d.qvel), memoryview(d.ctrl)
         qfrc_c = memoryview(d.qfrc_constraint)
         ix, iv, iw, iact, r = self._ix, self._iv, self._iw, self._act, self.r

@@ -108,7 +108,7 @@ def _simulate_group(
         w = loop.w0(np.zeros(n))
         t = case0.t
         n_t = len(t)
-        out = {k: np.full((n, n_t), np.nan) for k in SIGNALS}
+        out: dict[str, NDArray] = {k: np.full((n, n_t), np.nan) for k in SIGNALS}
         runaway = np.full(n, np.nan)
         alive = np.ones(n, dtype=bool)
         u = np.zeros(n)
@@ -142,7 +142,7 @@ def _simulate_group(
             except mjbatch.SimulationError as e:  # those lanes kept their state: a divergence
                 runaway[e.ids] = t[min(n_t - 1, -(-i // out_every))]
                 alive[e.ids] = False
-            if z is not None:
+            if z is not None and loop.advance is not None:
                 z = np.where(alive[:, None], loop.advance(vs, z, physics_dt), z)
             if i % out_every == 0:
                 j = i // out_every

@@ -290,7 +290,7 @@ def _make(force, advance, law, o_force, injected, uses_slip, stick) -> Callable[
                 u = -u_max if u < -u_max else (u_max if u > u_max else u)
                 if has_obs:
                     o_hold = u / oc + o_dk * vh
-                    a_hat = j_obs(*op, vh, 0.0, v, o_hold)
+                    a_hat = j_obs(*op, vh, 0.0, v, o_hold)  # type: ignore[call-arg]  # numba
                     w = w + o_dt * slip_rate(oc, K1, K2, v, u, a_hat)
                 req = tq * u
             phase = phase + 1 if phase + 1 < every else 0
@@ -300,11 +300,11 @@ def _make(force, advance, law, o_force, injected, uses_slip, stick) -> Callable[
                 hold = tau * inv_tc
             if injected:
                 held = hold + dk * v_s if stick else hold
-                a = j_force(*fp, v_s, z, v, held)
+                a = j_force(*fp, v_s, z, v, held)  # type: ignore[call-arg]  # numba
                 f = mass * a
                 qfrc[iv] = base_v + f
                 qfrc[iw] = base_w - r * f
-            _mj_step(m, d)
+            _mj_step(m, d)  # type: ignore[call-arg]  # numba intrinsic: called with (m, d)
             if has_adv:
                 z = j_adv(*fp, v_s, z, dt)
             if k % out_every == 0:

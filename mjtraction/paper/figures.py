@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -35,17 +36,17 @@ def make_figures(rep: Reproduction, out: Path) -> dict[str, Path]:
 
     files: dict[str, Path] = {}
     for pc in rep.cases:
-        axes = None
+        panels = None
         fig = None
         for engine, traj in rep.runs.get(pc.key, {}).items():
             fig = plot_trajectory(
                 traj,
-                axes,
+                panels,
                 label=f"{engine} ({outcome(traj)})",
                 style=ENGINE_STYLE.get(engine, "-."),
                 title=f"{pc.figure}: {pc.title}",
             )
-            axes = fig.axes[:5]
+            panels = fig.axes[:5]
         if fig is not None:
             files[pc.key] = _save_png(fig, out / f"{pc.key}.png")
 
@@ -128,7 +129,7 @@ def make_videos(rep: Reproduction, out: Path, progress: bool = True) -> dict[str
 def _head(traj: Trajectory, seconds: float) -> Trajectory:
     """The first ``seconds`` of a trajectory (for tiny test videos)."""
     n = int(np.searchsorted(traj.t, traj.t[0] + seconds, side="right"))
-    cols = {k: (None if v is None else v[:n]) for k, v in traj.columns().items()}
+    cols: dict[str, Any] = {k: (None if v is None else v[:n]) for k, v in traj.columns().items()}
     cols.setdefault("v_s_hat", None)
     return Trajectory(
         **cols, case=traj.case.replace(duration=float(traj.t[n - 1])), engine=traj.engine

@@ -48,12 +48,18 @@ def _span(values: Sequence[NDArray | float]) -> tuple[float, float]:
 
 def chart_limits(trajs: Sequence[Trajectory]) -> ChartLimits:
     """Axis ranges that hold every trajectory given (one range for the cases compared)."""
-    xs, vs, us = [], [], []
+    xs: list[NDArray | float] = []
+    vs: list[NDArray | float] = []
+    us: list[NDArray | float] = []
     for tr in trajs:
         xs += [tr.x, tr.case.x_r, 0.0]
-        vs += [tr.v_s, 0.0] + ([tr.v_s_hat] if tr.v_s_hat is not None else [])
+        vs += [tr.v_s, 0.0]
+        if tr.v_s_hat is not None:
+            vs.append(tr.v_s_hat)
         lim = u_limit(tr)
-        us += [tr.u, 0.0] + ([-lim, lim] if lim is not None else [])
+        us += [tr.u, 0.0]
+        if lim is not None:
+            us += [-lim, lim]
     t0 = min(float(tr.t[0]) for tr in trajs)
     t1 = max(float(tr.t[-1]) for tr in trajs)
     return ChartLimits(

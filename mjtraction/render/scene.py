@@ -167,7 +167,7 @@ class CartScene:
         pad = max(2, size // 4)
         lines = [self.label] if self.label else []
         lines.append(f"t = {t:5.2f} s   x = {x:7.3f} m   v_s = {vs:+.3f} m/s")
-        y = pad
+        y: float = pad
         for text in lines:
             box = draw.textbbox((pad, y), text, font=font)
             draw.rectangle((box[0] - pad, box[1] - pad, box[2] + pad, box[3] + pad), fill=(0, 0, 0))

@@ -22,7 +22,8 @@ def critical_boundary(ds: xr.Dataset, along: str = "x_r") -> xr.Dataset:
     import xarray as xr
 
     if along not in ds.dims:
-        raise ValueError(f"{along!r} is not an axis of this sweep; axes: {', '.join(map(str, ds.dims))}")
+        axes = ", ".join(map(str, ds.dims))
+        raise ValueError(f"{along!r} is not an axis of this sweep; axes: {axes}")
     ds = ds.sortby(along)
     conv = (ds["outcome"] == "converged").transpose(..., along)
     vals = ds[along].values

@@ -88,8 +88,9 @@ def metrics_arrays(
     """
     x = np.atleast_2d(x)
     x_r = np.asarray(x_r, dtype=float).reshape(-1)
-    m = step_metrics(t, x, np.atleast_2d(v_s), np.atleast_2d(u), x_r)
-    return {"outcome": outcome_arrays(t, x, x_r, window=window, tol=tol), **m}
+    m = step_metrics(t, x, np.atleast_2d(v_s), np.atleast_2d(u), x_r)  # (lanes,) arrays
+    arrays = {k: np.asarray(v) for k, v in m.items()}
+    return {"outcome": outcome_arrays(t, x, x_r, window=window, tol=tol), **arrays}
 
 
 def _per_case(cases: Sequence[Case], engine: str, options: dict) -> dict[str, NDArray]:

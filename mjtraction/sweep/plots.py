@@ -49,12 +49,13 @@ def plot_stability_map(
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
+    from xarray import DataArray
 
-    if not hasattr(ds, "data_vars"):
+    if isinstance(ds, DataArray):
         ds = ds.to_dataset(name="outcome")
     if "outcome" not in ds:
         raise ValueError("plot_stability_map needs an 'outcome' variable")
-    dims = [d for d in ds["outcome"].dims if ds.sizes[d] > 1]
+    dims = [str(d) for d in ds["outcome"].dims if ds.sizes[d] > 1]
     x = x or (dims[0] if dims else None)
     y = y or next((d for d in dims if d != x), None)
     if x is None or y is None or len(dims) != 2 or {x, y} != set(dims):

@@ -149,7 +149,7 @@ def save_outputs(
     _check_dataset(ds)
     if (fig is None) != (plot is None):
         raise ValueError("give both fig and plot, or neither")
-    if fig is None:
+    if fig is None or plot is None:  # both None (checked above)
         return [save_results(ds, path)]
     import matplotlib.pyplot as plt
 

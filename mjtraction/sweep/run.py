@@ -193,7 +193,7 @@ class _Run:
         self.saved: set[int] = set()
         self.sent: dict[int, int] = {}  # submissions per chunk
         self.pending: dict[Future, Chunk] = {}
-        self.bar = None
+        self.bar: Any = None  # the tqdm bar (untyped), set before the chunks run
 
     @property
     def retried(self) -> int:
@@ -340,6 +340,7 @@ def _execute(run: _Run, todo: list[int], ex: Executor, own_workers: int | None) 
                 pools["main"].shutdown(wait=True)
                 while suspects:
                     alone(suspects.popleft())
+                assert own_workers  # suspects come only from our own pools
                 pools["main"] = _new_pool(own_workers)
                 continue
             while queue and len(run.pending) < window and not suspects:
@@ -489,4 +490,5 @@ def sweep(
             n_chunks=n,
             dataset=ds,
         )
+    assert ds is not None  # made above: no chunk failed
     return ds

@@ -189,7 +189,8 @@ class ChunkStore:
         path = self.path(index)
         if path.is_dir() and not any(path.iterdir()):
             path.rmdir()  # an empty folder in a chunk's place (reported on load)
-        arrays = {k: np.asarray(result[k]) for k in ("outcome", *METRICS)}
+        # Any: savez's **kwds (no chunk array is named allow_pickle)
+        arrays: dict[str, Any] = {k: np.asarray(result[k]) for k in ("outcome", *METRICS)}
         arrays["outcome"] = arrays["outcome"].astype(str)
         with atomic_path(path) as tmp, open(tmp, "wb") as fh:
             np.savez(fh, key=np.array(key), **arrays)

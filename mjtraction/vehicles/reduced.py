@@ -172,7 +172,7 @@ class Reduced4:
         def runaway(_t, y):
             return RUNAWAY - np.max(np.abs(y))
 
-        runaway.terminal = True
+        runaway.terminal = True  # type: ignore[attr-defined]  # solve_ivp reads the event's flag
         sol = solve_ivp(
             self.rhs,
             (0.0, float(t[-1])),
