@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,6 +30,9 @@ from .friction import FrictionModel, Hysteresis
 from .harmonic import harmonic_balance
 from .laws import LinearLaw, SlipController, linear_law
 from .params import PlantParams
+
+if TYPE_CHECKING:
+    from .case import Case, Trajectory
 
 __all__ = [
     "Outcome",
@@ -235,7 +238,7 @@ def outcome_arrays(
     return np.where(finite, res, "diverged")
 
 
-def outcome(traj, *, window: float = 0.2, tol: float = 0.01) -> Outcome:
+def outcome(traj: Trajectory, *, window: float = 0.2, tol: float = 0.01) -> Outcome:
     """Outcome of one trajectory.
 
     Cases with a certificate (:func:`certified_convergence`: analytic engine, Coulomb or
@@ -255,7 +258,7 @@ def outcome(traj, *, window: float = 0.2, tol: float = 0.01) -> Outcome:
 
 
 def critical_step(
-    case,
+    case: Case,
     engine: str = "analytic",
     *,
     rtol: float = 1e-4,

@@ -29,7 +29,6 @@ k_eff = 1/(c dt) zeroes the slip in one step (deadbeat sticking).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 from collections.abc import Callable, Sequence
@@ -41,6 +40,7 @@ from numpy.typing import NDArray
 
 from .devices import Actuator, Sensors, estimator_slot, initial_state, wrap_sample
 from .friction import FrictionModel, stick_correction
+from .lanes import scalar_or_array, stack, structure_key
 from .laws import Controller, saturate
 from .observer import Observer
 from .road import Road
@@ -61,68 +61,6 @@ BRAKE_RATE = 1000.0
 """k_b [1/s] of the regularised dry-friction brake b = clip(k_b·rω, −B, B): a locked wheel
 creeps at rω = (what holding needs)/k_b, about 1 mm/s at 1 g (fixed-step engines use
 min(k_b, 1/dt), the fastest stable discrete decay, as for the tyre's stick term)."""
-
-
-# --------------------------------------------------------------------------- lanes
-def _structural(obj: Any) -> tuple:
-    """Fields that are not numbers: they select code, so every lane must share them."""
-    out: list[tuple[Any, ...]] = []
-    for f in dataclasses.fields(obj):
-        val = getattr(obj, f.name)
-        if isinstance(val, FrictionModel):
-            out.append((f.name, type(val), _structural(val)))
-        elif val is not None and not isinstance(val, int | float):
-            out.append((f.name, val))
-    return tuple(out)
-
-
-def structure_key(case: Any) -> tuple:
-    """Cases with equal keys can share one set of lane models."""
-    obs = case.observer
-    return (
-        type(case.friction),
-        _structural(case.friction),
-        type(case.controller),
-        _structural(case.controller),
-        None if obs is None else (type(obs), _structural(obs)),
-        case.duration,
-        case.output_dt,
-        case.control_dt,
-        case.road,
-        case.sensors,
-        case.actuator,
-        case.estimator,
-    )
-
-
-def stack(objs: Sequence[Any]) -> Any:
-    """One instance of the objects' common dataclass whose differing fields are (N,) arrays.
-
-    Built without __post_init__: every object was validated when it was made. ``None`` in
-    u_max (no saturation) becomes inf so that mixed lanes still clip correctly; fields that
-    are not numbers must be equal in every lane (:func:`structure_key`).
-    """
-    cls = type(objs[0])
-    out = object.__new__(cls)
-    for f in dataclasses.fields(cls):
-        vals = [getattr(o, f.name) for o in objs]
-        if isinstance(vals[0], FrictionModel):
-            value = stack(vals)
-        elif f.name == "u_max":
-            arr = np.array([math.inf if v is None else v for v in vals], dtype=float)
-            value = None if all(v is None for v in vals) else _scalar_or_array(arr)
-        elif not isinstance(vals[0], int | float):
-            if any(v != vals[0] for v in vals):
-                raise ValueError(f"{cls.__name__}.{f.name} differs between lanes")
-            value = vals[0]
-        else:
-            value = _scalar_or_array(np.asarray(vals, dtype=float))
-        object.__setattr__(out, f.name, value)
-    return out
-
-
-def _scalar_or_array(arr: NDArray) -> float | NDArray:
-    return float(arr[0]) if np.all(arr == arr[0]) else arr
 
 
 # --------------------------------------------------------------------------- the loop
@@ -306,7 +244,7 @@ class ClosedLoop:
             physics_dt,
             lanes=True,
             road=cases[0].road,
-            v0=_scalar_or_array(np.array([k.v0 for k in cases], dtype=float)),
+            v0=scalar_or_array(np.array([k.v0 for k in cases], dtype=float)),
             sensors=cases[0].sensors,
             actuator=cases[0].actuator,
             estimator=cases[0].estimator,

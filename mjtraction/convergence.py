@@ -19,6 +19,7 @@ import functools
 import itertools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,6 +28,9 @@ from scipy.optimize import brentq
 
 from .friction import Coulomb, SoftCoulomb
 from .laws import PDController, SlipController
+
+if TYPE_CHECKING:
+    from .case import Case
 
 __all__ = [
     "Certificate",
@@ -200,7 +204,7 @@ def certificate_for(plant, friction, controller, observer, engine) -> Certificat
 
 
 def certified_convergence(
-    case, x: ArrayLike, v: ArrayLike, v_s: ArrayLike, engine: str = "analytic"
+    case: Case, x: ArrayLike, v: ArrayLike, v_s: ArrayLike, engine: str = "analytic"
 ) -> NDArray[np.bool_]:
     """True where the state (x [m], v [m/s], v_s [m/s]) provably converges to x_r.
 

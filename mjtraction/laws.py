@@ -118,6 +118,12 @@ class Controller:
             if getattr(self, g) <= 0:
                 raise ValueError(f"{self.name}.{g} must be > 0, got {getattr(self, g):g}")
 
+    def _period(self, dt: float | None) -> float:
+        """A sampled law's period dt [s]; None (continuous time) is refused by name."""
+        if dt is None:
+            raise ValueError(f"controller {self.name} is sampled: update needs its period dt [s]")
+        return dt
+
     @property
     def sampled(self) -> bool:
         """True for a law that needs a sample period (it has a state)."""
@@ -238,7 +244,9 @@ class TorqueController(Controller):
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "values", u)
 
-    def update(self, t, x_r, x, v, v_s, q, dt):
+    def update(
+        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
+    ) -> tuple[Any, Any]:
         if not self.times:
             return self.u + 0.0 * x, q
         u = np.interp(t, self.times, self.values)
@@ -269,7 +277,7 @@ class BrakeController(Controller):
         if self.u < 0:
             raise ValueError(f"brake.u (the brake's capacity) must be >= 0, got {self.u:g}")
 
-    def law(self, x_r, x, v, v_s):
+    def law(self, x_r: Any, x: Any, v: Any, v_s: Any) -> Any:
         return self.u + 0.0 * x
 
 

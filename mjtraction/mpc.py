@@ -120,7 +120,17 @@ class MPCController(Controller):
         phi = magic_formula(self.B, self.C, self.E, rho)
         return phi, math.cos(inner) * self.C / (1 + arg * arg) * darg
 
-    def update(self, t, x_r, x, v, v_s, q, dt, level=None):
+    def update(
+        self,
+        t: Any,
+        x_r: Any,
+        x: Any,
+        v: Any,
+        v_s: Any,
+        q: Any,
+        dt: float | None,
+        level: float | None = None,
+    ) -> tuple[Any, Any]:
         """One sample; ``level`` [m/s²]: an estimate of the road's level (the case's
         friction estimator) in place of the nominal ``level``."""
         if np.ndim(v) or np.ndim(v_s):  # lanes: one problem per lane
@@ -131,6 +141,7 @@ class MPCController(Controller):
                 u, qi = self.update(t, x_r, x[i], float(v[i]), float(v_s[i]), q[i], dt, li)
                 out[i], qn[i] = u, qi
             return out, qn
+        dt = self._period(dt)
         prob, p, u = _problem(int(self.horizon), float(dt), float(self.r))
         scale = max(abs(v), self.v_min)
         phi, dphi = self._shape(v_s / scale)

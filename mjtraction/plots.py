@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -19,6 +20,9 @@ if not os.environ.get("MPLBACKEND") and "ipykernel" not in sys.modules:
 import matplotlib.pyplot as plt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+
+if TYPE_CHECKING:
+    from .case import Trajectory
 
 __all__ = ["plot_describing_function", "plot_near_critical", "plot_outcome_map", "plot_trajectory"]
 
@@ -42,7 +46,7 @@ def _figure_of(ax: Axes) -> Figure:
 
 
 def plot_trajectory(
-    traj,
+    traj: Trajectory,
     axes: Sequence[Axes] | None = None,
     *,
     label: str | None = None,

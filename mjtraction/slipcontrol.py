@@ -92,7 +92,9 @@ class TractionControl(Controller):
         self._finite("request", "target", "Kp", "Ki", "v_min")
         self._positive("request", "target", "v_min")
 
-    def update(self, t, x_r, x, v, v_s, q, dt):
+    def update(
+        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
+    ) -> tuple[Any, Any]:
         e = self.target * np.maximum(np.abs(v), self.v_min) - v_s
         i = q[..., 0]
         u = np.clip(self.request + self.Kp * e + i, 0.0, self.request)
@@ -134,7 +136,9 @@ class ABS(Controller):
         self._finite("target", "capacity", "Kp", "Ki", "v_min", "v_stop")
         self._positive("target", "capacity", "v_min")
 
-    def update(self, t, x_r, x, v, v_s, q, dt):
+    def update(
+        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
+    ) -> tuple[Any, Any]:
         e = v_s + self.target * np.maximum(np.abs(v), self.v_min)
         i = np.clip(q[..., 0] + self.Ki * e * dt, 0.0, self.capacity)
         b = np.clip(self.Kp * e + i, 0.0, self.capacity)
@@ -190,7 +194,9 @@ class RuleBasedABS(Controller):
         q[..., 1] = math.nan  # no previous sample yet
         return q
 
-    def update(self, t, x_r, x, v, v_s, q, dt):
+    def update(
+        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
+    ) -> tuple[Any, Any]:
         b, w_prev = q[..., 0], q[..., 1]
         w = v + v_s  # rim speed rω [m/s]
         decel = np.where(np.isnan(w_prev), 0.0, (w_prev - w) / dt)
@@ -242,10 +248,20 @@ class SlidingMode(Controller):
         if self.c < 1:
             raise ValueError(f"smc.c must be >= 1, got {self.c:g}")
 
-    def law(self, x_r, x, v, v_s):
+    def law(self, x_r: Any, x: Any, v: Any, v_s: Any) -> Any:
         return self._drive(v, v_s, self.level)
 
-    def update(self, t, x_r, x, v, v_s, q, dt, level=None):
+    def update(
+        self,
+        t: Any,
+        x_r: Any,
+        x: Any,
+        v: Any,
+        v_s: Any,
+        q: Any,
+        dt: float | None,
+        level: float | None = None,
+    ) -> tuple[Any, Any]:
         """The law; ``level`` [m/s²]: the case's friction estimate in place of ``level``."""
         return self._drive(v, v_s, self.level if level is None else level), q
 
@@ -305,7 +321,10 @@ class ExtremumSeeking(Controller):
         q[..., 3] = math.nan
         return q
 
-    def update(self, t, x_r, x, v, v_s, q, dt):
+    def update(
+        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
+    ) -> tuple[Any, Any]:
+        dt = self._period(dt)
         rho_hat, i, h, v_prev = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
         acc = np.where(np.isnan(v_prev), 0.0, (v - v_prev) / dt)
         # high-pass: h tracks the acceleration's slow part; acc − h is the dithered part

@@ -111,7 +111,7 @@ class Adhesion(FrictionModel):
         rho = np.asarray(rho, dtype=float)
         return self.force(rho * self.v_min, v=np.full_like(rho, self.v_min))
 
-    def sliding(self, v_s):
+    def sliding(self, v_s: ArrayLike) -> Array:
         raise TypeError(
             "adhesion friction depends on the cart velocity as well as the slip velocity; "
             "it has no describing function of v_s alone"
@@ -162,7 +162,7 @@ class Coulomb(FrictionModel):
     def peak(self) -> float:
         return self.stiction * self.level
 
-    def sliding(self, v_s):
+    def sliding(self, v_s: ArrayLike) -> Array:
         return self.level * np.sign(np.asarray(v_s, dtype=float))
 
 
@@ -226,7 +226,7 @@ class Hysteresis(FrictionModel):
             k._hysteresis_upper.lanes(*p, v_s)
         )
 
-    def sliding(self, v_s):
+    def sliding(self, v_s: ArrayLike) -> Array:
         raise TypeError(
             "hysteresis friction has two branches; use mjtraction.analysis.describing_function, "
             "which follows the branch along the sinusoid"
