@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -28,8 +28,11 @@ from scipy.optimize import brentq
 from .convergence import certificate_for, certified_convergence, is_certified, slip_growing
 from .friction import FrictionModel, Hysteresis
 from .harmonic import harmonic_balance
-from .laws import Controller, SlipController
+from .laws import LinearLaw, SlipController, linear_law
 from .params import PlantParams
+
+if TYPE_CHECKING:
+    from .case import Case, Trajectory
 
 __all__ = [
     "Outcome",
@@ -51,7 +54,7 @@ Outcome = Literal["converged", "diverged", "undecided"]
 
 
 # --------------------------------------------------------------------------- describing functions
-def _df_static(f: Callable[[float], float], amplitude: float) -> complex:
+def _df_static(f: Callable[[float], float | NDArray], amplitude: float) -> complex:
     # Odd, single-valued f: N = (4/πA) ∫_0^{π/2} f(A sin θ) sin θ dθ.
     val, _ = quad(
         lambda th: float(f(amplitude * math.sin(th))) * math.sin(th),
@@ -125,15 +128,17 @@ def describing_function(
 
 # --------------------------------------------------------------------------- stability criteria
 def characteristic_polynomial(
-    N: float, plant: PlantParams, controller: Controller
+    N: float, plant: PlantParams, controller: LinearLaw
 ) -> NDArray[np.float64]:
     """Coefficients [1, a2, a1, a0] of the closed loop with a ≈ N·v_s (derived, see module doc)."""
+    linear_law(controller)
     g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
     return np.array([1.0, plant.c * N + g3, N * controller.G2, N * controller.G1])
 
 
-def is_stable(N: ArrayLike, plant: PlantParams, controller: Controller) -> NDArray[np.bool_]:
+def is_stable(N: ArrayLike, plant: PlantParams, controller: LinearLaw) -> NDArray[np.bool_]:
     """Routh-Hurwitz on the derived polynomial: eq. (20) for law (18), corrected (23) for (22)."""
+    linear_law(controller)
     N = np.asarray(N, dtype=float)
     g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
     a2, a1, a0 = plant.c * N + g3, N * controller.G2, N * controller.G1
@@ -145,12 +150,13 @@ def printed_slip_criterion(N: ArrayLike, plant: PlantParams, controller: SlipCon
     return np.asarray(N) * controller.G2 + controller.G3 > controller.G1 / plant.c
 
 
-def critical_gain(plant: PlantParams, controller: Controller) -> float:
+def critical_gain(plant: PlantParams, controller: LinearLaw) -> float:
     """The describing-function gain N* [1/s] on the stability boundary (nan if none).
 
     Law (18): N* = G1/(c G2), eq. (20). Law (22): N* = (G1/G2 − G3)/c, which is <= 0, so no
     boundary, whenever G2 G3 >= G1 (the paper's Figure 7 gains: 100 >= 1).
     """
+    linear_law(controller)
     g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
     if controller.G2 <= 0:
         return math.nan
@@ -158,14 +164,14 @@ def critical_gain(plant: PlantParams, controller: Controller) -> float:
     return n_star if n_star > 0 else math.nan
 
 
-def limit_cycle_frequency(plant: PlantParams, controller: Controller) -> float:
+def limit_cycle_frequency(plant: PlantParams, controller: LinearLaw) -> float:
     """Ω [rad/s] of the roots ±jΩ on the boundary: √(G1/c) for law (18), eq. (21)."""
     n_star = critical_gain(plant, controller)
     return math.sqrt(n_star * controller.G2) if n_star > 0 else math.nan
 
 
 def critical_amplitude(
-    model: FrictionModel, plant: PlantParams, controller: Controller, a_max: float = 1e6
+    model: FrictionModel, plant: PlantParams, controller: LinearLaw, a_max: float = 1e6
 ) -> float:
     """Slip amplitude A* [m/s] with N(A*) = N*: the predicted (unstable) limit cycle.
 
@@ -232,7 +238,7 @@ def outcome_arrays(
     return np.where(finite, res, "diverged")
 
 
-def outcome(traj, *, window: float = 0.2, tol: float = 0.01) -> Outcome:
+def outcome(traj: Trajectory, *, window: float = 0.2, tol: float = 0.01) -> Outcome:
     """Outcome of one trajectory.
 
     Cases with a certificate (:func:`certified_convergence`: analytic engine, Coulomb or
@@ -252,7 +258,7 @@ def outcome(traj, *, window: float = 0.2, tol: float = 0.01) -> Outcome:
 
 
 def critical_step(
-    case,
+    case: Case,
     engine: str = "analytic",
     *,
     rtol: float = 1e-4,

@@ -29,18 +29,18 @@ k_eff = 1/(c dt) zeroes the slip in one step (deadbeat sticking).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .devices import Actuator, Sensors, estimator_slot, initial_state, wrap_sample
 from .friction import FrictionModel, stick_correction
+from .lanes import scalar_or_array, stack, structure_key
 from .laws import Controller, saturate
 from .observer import Observer
 from .road import Road
@@ -61,68 +61,6 @@ BRAKE_RATE = 1000.0
 """k_b [1/s] of the regularised dry-friction brake b = clip(k_b·rω, −B, B): a locked wheel
 creeps at rω = (what holding needs)/k_b, about 1 mm/s at 1 g (fixed-step engines use
 min(k_b, 1/dt), the fastest stable discrete decay, as for the tyre's stick term)."""
-
-
-# --------------------------------------------------------------------------- lanes
-def _structural(obj: Any) -> tuple:
-    """Fields that are not numbers: they select code, so every lane must share them."""
-    out = []
-    for f in dataclasses.fields(obj):
-        val = getattr(obj, f.name)
-        if isinstance(val, FrictionModel):
-            out.append((f.name, type(val), _structural(val)))
-        elif val is not None and not isinstance(val, int | float):
-            out.append((f.name, val))
-    return tuple(out)
-
-
-def structure_key(case: Any) -> tuple:
-    """Cases with equal keys can share one set of lane models."""
-    obs = case.observer
-    return (
-        type(case.friction),
-        _structural(case.friction),
-        type(case.controller),
-        _structural(case.controller),
-        None if obs is None else (type(obs), _structural(obs)),
-        case.duration,
-        case.output_dt,
-        case.control_dt,
-        case.road,
-        case.sensors,
-        case.actuator,
-        case.estimator,
-    )
-
-
-def stack(objs: Sequence[Any]) -> Any:
-    """One instance of the objects' common dataclass whose differing fields are (N,) arrays.
-
-    Built without __post_init__: every object was validated when it was made. ``None`` in
-    u_max (no saturation) becomes inf so that mixed lanes still clip correctly; fields that
-    are not numbers must be equal in every lane (:func:`structure_key`).
-    """
-    cls = type(objs[0])
-    out = object.__new__(cls)
-    for f in dataclasses.fields(cls):
-        vals = [getattr(o, f.name) for o in objs]
-        if isinstance(vals[0], FrictionModel):
-            value = stack(vals)
-        elif f.name == "u_max":
-            arr = np.array([math.inf if v is None else v for v in vals], dtype=float)
-            value = None if all(v is None for v in vals) else _scalar_or_array(arr)
-        elif not isinstance(vals[0], int | float):
-            if any(v != vals[0] for v in vals):
-                raise ValueError(f"{cls.__name__}.{f.name} differs between lanes")
-            value = vals[0]
-        else:
-            value = _scalar_or_array(np.asarray(vals, dtype=float))
-        object.__setattr__(out, f.name, value)
-    return out
-
-
-def _scalar_or_array(arr: NDArray) -> float | NDArray:
-    return float(arr[0]) if np.all(arr == arr[0]) else arr
 
 
 # --------------------------------------------------------------------------- the loop
@@ -160,11 +98,23 @@ class ClosedLoop:
     control_dt: float | None = None
     physics_dt: float | None = None
     lanes: bool = False
-    road: Road | None = None
+    road: Road = field(default_factory=Road)  # None is taken too (the default road)
     v0: Any = 0.0
-    sensors: Sensors | None = None
-    actuator: Actuator | None = None
+    sensors: Sensors = field(default_factory=Sensors)  # None is taken too (ideal)
+    actuator: Actuator = field(default_factory=Actuator)  # None is taken too (ideal)
     estimator: Any = None
+
+    if TYPE_CHECKING:  # derived in __post_init__ (not fields at run time): for the checker
+        braking: bool = field(init=False)
+        extended: bool = field(init=False)
+        brake_rate: float = field(init=False)
+        scaled_traction: Callable[..., Any] = field(init=False)
+        dk: Any = field(init=False)
+        traction: Callable[..., Any] = field(init=False)
+        advance: Callable[..., Any] | None = field(init=False)
+        devices: bool = field(init=False)
+        _estimator_slot: int | None = field(init=False)
+        _level_cell: list[Any] | None = field(init=False)
 
     def __post_init__(self) -> None:
         if self.controller.sampled and self.control_dt is None:
@@ -178,10 +128,10 @@ class ClosedLoop:
             def force(vs, z, v, hold):
                 return fr.force(vs, z, v=v, hold=hold)
 
-            def advance(vs, z, dt):
+            def advance_lanes(vs, z, dt):
                 return fr.advance(vs, z, dt)
 
-            f, adv = force, (advance if fr.n_states else None)
+            f, adv = force, (advance_lanes if fr.n_states else None)
         else:
             f, adv = fr.scalar_force(), fr.scalar_advance()
         dk = stick_correction(fr, self.c, self.physics_dt)
@@ -294,7 +244,7 @@ class ClosedLoop:
             physics_dt,
             lanes=True,
             road=cases[0].road,
-            v0=_scalar_or_array(np.array([k.v0 for k in cases], dtype=float)),
+            v0=scalar_or_array(np.array([k.v0 for k in cases], dtype=float)),
             sensors=cases[0].sensors,
             actuator=cases[0].actuator,
             estimator=cases[0].estimator,
@@ -329,9 +279,9 @@ class ClosedLoop:
         if not self.devices:
             return q
         v0 = self.v0 if n is None else np.broadcast_to(self.v0, shape)
-        extra = initial_state(
-            self.sensors, self.actuator, self.sample_dt, v0, shape, self.estimator
-        )
+        dt = self.sample_dt
+        assert dt is not None  # devices need a sampled law: __post_init__ refused it else
+        extra = initial_state(self.sensors, self.actuator, dt, v0, shape, self.estimator)
         return np.concatenate([q, extra], axis=-1)
 
     def mu_hat(self, q: Any) -> Any:
@@ -375,32 +325,38 @@ class ClosedLoop:
             self.controller.u_max,
         )
         memoryless = type(ctrl).update is Controller.update
-        law, update = ctrl.law, ctrl.update
+        law: Callable[..., Any] = ctrl.law
+        update: Callable[..., tuple[Any, Any]] = ctrl.update
         cell = self._level_cell
         if cell is not None:  # the estimator's Â, set by the devices' wrapper each sample
+            # uses_estimate: this law's update takes level= (the base signature does not)
+            update_level: Callable[..., tuple[Any, Any]] = ctrl.update
 
-            def update(t, x_r, x, v, v_s, q, dt):
-                return ctrl.update(t, x_r, x, v, v_s, q, dt, level=cell[0])
+            def update_estimated(t, x_r, x, v, v_s, q, dt):
+                return update_level(t, x_r, x, v, v_s, q, dt, level=cell[0])
 
-        if ctrl.kernel() is not None and not self.lanes:
-            fn, params = ctrl.kernel()
+            update = update_estimated
+        kern = ctrl.kernel()
+        if kern is not None and not self.lanes:
+            fn, params = kern
             law = functools.partial(fn, *params)
         if obs is None:
             uses_slip, nan = ctrl.uses_slip, math.nan
 
-            def sample(t, x, v, v_s, q, w):
+            def sample_law(t, x, v, v_s, q, w):
                 if memoryless:
                     u = law(x_r, x, v, v_s if uses_slip else 0.0)
                 else:
                     u, q = update(t, x_r, x, v, v_s if uses_slip else 0.0, q, dt)
                 return (u if u_max is None else saturate(u, u_max)), q, w, nan
 
-            return sample
+            return sample_law
         estimate = obs.estimate
         if self.lanes or dt is None:
 
             def advance_w(x, v, w, u, vh):
-                return obs.update(x, v, w, u, dt)
+                # dt None (continuous time) never gets here: those engines integrate dw
+                return obs.update(x, v, w, u, dt)  # type: ignore[arg-type]
 
         else:
             advance_w = obs.scalar_update(dt)
@@ -429,7 +385,7 @@ class ClosedLoop:
         y[:, 1] = self.v0
         if self.n_z:
             y[:, 3 : 3 + self.n_z] = self.friction.z0((n,))
-        if self.n_y > 3 + self.n_z:
+        if self.observer is not None and self.continuous:  # n_y > 3 + n_z: w in y
             y[:, -1] = self.observer.w0(y[:, 0], y[:, 1])
         return y
 
@@ -457,7 +413,7 @@ class ClosedLoop:
         dy[:, 2] = self.c * (hold - a)
         if self.n_z:
             dy[:, 3 : 3 + self.n_z] = self.friction.dz(y[:, 2], y[:, 3 : 3 + self.n_z])
-        if self.n_y > 3 + self.n_z:
+        if self.observer is not None and self.continuous:  # n_y > 3 + n_z: w in y
             dy[:, -1] = self.observer.dw(y[:, 0], v, y[:, -1], u)
         return dy
 

@@ -39,12 +39,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .friction import FrictionModel
-from .laws import Controller, SlipController
+from .laws import LinearLaw, SlipController, linear_law
 from .params import PlantParams
 
 __all__ = [
@@ -180,7 +181,7 @@ def _march(model, th, amps, oms, z0, *, with_force: bool):
     s_int = np.zeros_like(amps)
     c_int = np.zeros_like(amps)
     sin_th, cos_th = np.sin(th), np.cos(th)
-    f_prev = model.force(amps * sin_th[0], z) if with_force else None
+    f_prev: Any = model.force(amps * sin_th[0], z) if with_force else None  # None: unused
     df_prev = np.zeros_like(amps)
     h_prev = 1.0
     for k in range(len(th) - 1):
@@ -288,7 +289,7 @@ def harmonic_balance(
 
 
 def slip_loop_response(
-    plant: PlantParams, controller: Controller, omega: ArrayLike
+    plant: PlantParams, controller: LinearLaw, omega: ArrayLike
 ) -> NDArray[np.complex128]:
     """G(jω) of the slip loop: the linear part the friction's N closes around [s].
 
@@ -304,8 +305,7 @@ def slip_loop_response(
     """
     if not isinstance(plant, PlantParams):
         raise ValueError(f"plant must be a PlantParams, got {plant!r}")
-    if not isinstance(controller, Controller):
-        raise ValueError(f"controller must be a Controller, got {controller!r}")
+    linear_law(controller)  # a clear error for laws without the gains G1, G2 (G3)
     w = np.asarray(omega, dtype=float)
     if np.any(~np.isfinite(w)) or np.any(w <= 0):
         raise ValueError("omega must be finite and > 0 [rad/s]")

@@ -112,7 +112,7 @@ def _step_size(case: Case, max_step: float) -> tuple[float, int, int | None]:
         ("output_dt", case.output_dt, per_out),
         ("control_dt", case.control_dt, per_ctrl),
     ):
-        if k is not None and abs(k * h - dt) > 1e-9 * dt:
+        if k is not None and dt is not None and abs(k * h - dt) > 1e-9 * dt:
             raise ValueError(
                 f"the batched analytic engine needs output_dt ({case.output_dt:g} s) and "
                 f"control_dt ({case.control_dt:g} s) to be whole multiples of one step; "

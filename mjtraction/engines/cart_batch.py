@@ -168,7 +168,7 @@ def _simulate_group(
                 runaway[e.ids], runaway_index[e.ids] = t[k], k
                 alive[e.ids] = False
                 ids = np.flatnonzero(alive)
-            if z is not None:
+            if z is not None and loop.advance is not None:
                 z_new = loop.advance(vs, z, physics_dt)
                 z = z_new if ids is None else np.where(alive[:, None], z_new, z)
             if i % out_every == 0:
