@@ -162,7 +162,7 @@ def _simulate_group(
                 if alive.sum() <= COMPACT * len(alive):  # drop the decided lanes' work
                     keep = np.flatnonzero(alive)
                     lanes = keep if lanes is None else lanes[keep]
-                    loop = ClosedLoop.of_cases([cases[i] for i in lanes])
+                    loop = ClosedLoop.of_cases([cases[int(i)] for i in lanes])
                     y, alive = y[keep], alive[keep]
                     q, w, u, vh = (_take(a, keep, len(done)) for a in (q, w, u, vh))
         if s == n_steps:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,6 +50,9 @@ class BatchResult:
         """Lane i as a per-case Trajectory (refused for a runaway lane: it has NaN)."""
         if self.x is None:
             raise ValueError("this batch kept metrics only (trajectories=False)")
+        # the signals are kept (or dropped) together: run_grouped
+        assert self.v is not None and self.v_s is not None and self.u is not None
+        assert self.f is not None and self.v_s_hat is not None
         if np.isfinite(self.runaway_time[i]):
             raise ValueError(
                 f"lane {i} ran away at t = {self.runaway_time[i]:.4g} s; it has no full trajectory"
@@ -91,7 +95,7 @@ def check_batch(cases: Sequence[Case], what: str) -> tuple[Case, ...]:
 
 def run_grouped(
     cases: tuple[Case, ...],
-    run_group: Callable[[list[Case]], dict[str, NDArray]],
+    run_group: Callable[[list[Case]], dict[str, Any]],
     engine: str,
 ) -> BatchResult:
     """Run each structure group of ``cases`` with ``run_group``; lanes back in case order.
@@ -101,24 +105,26 @@ def run_grouped(
     (a dict of (N,) arrays, or None).
     """
     groups: dict[tuple, list[int]] = {}
-    for i, k in enumerate(cases):
-        groups.setdefault(structure_key(k), []).append(i)
+    for i, case in enumerate(cases):
+        groups.setdefault(structure_key(case), []).append(i)
     t = cases[0].t
+    cols: dict[str, NDArray | None]
+    metrics: dict[str, NDArray] | None
     if len(groups) == 1:
         res = run_group(list(cases))
         cols, runaway = {k: res[k] for k in SIGNALS}, res["runaway_time"]
         metrics = res["metrics"]
     else:
-        cols: dict = {}
+        kept: dict[str, NDArray] = {}
         metrics = None
         runaway = np.full(len(cases), np.nan)
         for idx in groups.values():
             res = run_group([cases[i] for i in idx])
             for k in SIGNALS:
                 if res[k] is not None:
-                    if k not in cols:
-                        cols[k] = np.full((len(cases), len(t)), np.nan)
-                    cols[k][idx] = res[k]
+                    if k not in kept:
+                        kept[k] = np.full((len(cases), len(t)), np.nan)
+                    kept[k][idx] = res[k]
             if res["metrics"] is not None:
                 if metrics is None:
                     metrics = {
@@ -127,7 +133,7 @@ def run_grouped(
                 for k, a in res["metrics"].items():
                     metrics[k][idx] = a
             runaway[idx] = res["runaway_time"]
-        cols = {k: cols.get(k) for k in SIGNALS}
+        cols = {k: kept.get(k) for k in SIGNALS}
     return BatchResult(
         t=t, runaway_time=runaway, cases=cases, engine=engine, metrics=metrics, **cols
     )

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -80,7 +81,7 @@ class TrajectoryRecorder:
     def __init__(self, n: int, n_t: int) -> None:
         self.buf = {k: np.empty((n_t, n)) for k in SIGNALS}
 
-    def record(self, j: int, alive: NDArray, values: dict) -> None:
+    def record(self, j: int, alive: NDArray | None, values: dict) -> None:
         """Sample j of every lane (values: signal -> (N,) array, scalar, or None = NaN)."""
         for k in SIGNALS:
             val = values.get(k)
@@ -325,23 +326,25 @@ class Recorder:
 
     def exits(self, j, alive, x, v, v_s, lanes=None) -> NDArray:
         """Of the engine's present lanes, those that exit now (see :func:`decide`)."""
-        if not self.early_exit:
+        m = self.metrics
+        if m is None or not m.spec.early_exit:  # not self.early_exit
             return np.zeros(len(x), dtype=bool)
         if lanes is None:
-            new = self.metrics.exits(j, alive, x, v, v_s)
+            new = m.exits(j, alive, x, v, v_s)
         else:
             full_alive = np.zeros(self.n, dtype=bool)
             full_alive[lanes] = alive
             sc = lambda a: _scatter(self.n, lanes, a)  # noqa: E731
-            new = self.metrics.exits(j, full_alive, sc(x), sc(v), sc(v_s))[lanes]
+            new = m.exits(j, full_alive, sc(x), sc(v), sc(v_s))[lanes]
         if new.any():
             glob = np.flatnonzero(new) if lanes is None else lanes[new]
             self.nan_from[glob] = j + 1  # an exited lane's trajectory ends at its exit
         return new
 
-    def finish(self, runaway_time: NDArray, runaway_index: NDArray) -> dict:
+    def finish(self, runaway_time: NDArray, runaway_index: NDArray) -> dict[str, Any]:
+        """The SIGNALS ((N, n_t) arrays, or None each), "metrics" (or None), runaway_time."""
         nan_from = np.minimum(self.nan_from, runaway_index)
-        out = {k: None for k in SIGNALS}
+        out: dict[str, Any] = {k: None for k in SIGNALS}
         if self.traj is not None:
             out.update(self.traj.finish(nan_from))
         if self.metrics is not None:  # a run that stopped early (all lanes done) saw no NaN

@@ -12,7 +12,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +23,9 @@ from ..errors import Diverged, SimulationError
 from ..metrics import step_metrics
 from .grid import Grid, apply_params
 from .results import METRICS
+
+if TYPE_CHECKING:
+    from ..engines.batching import BatchResult
 
 __all__ = [
     "SWEEP_ENGINES",
@@ -116,16 +119,20 @@ def run_engine(cases: Sequence[Case], engine: str, options: dict) -> dict[str, N
     if engine == "analytic":
         from ..engines.analytic_batch import simulate_batch
 
-        r = simulate_batch(cases, **options)
-        return {"t": r.t, "x": r.x, "v_s": r.v_s, "u": r.u}
+        return _kept(simulate_batch(cases, **options))
     if engine == "mujoco":
         from ..engines.cart_batch import simulate_batch_mujoco
 
-        r = simulate_batch_mujoco(cases, **options)
-        return {"t": r.t, "x": r.x, "v_s": r.v_s, "u": r.u}
+        return _kept(simulate_batch_mujoco(cases, **options))
     if engine in ("analytic-per-case", "mujoco-per-case"):
         return _per_case(cases, engine.removesuffix("-per-case"), options)
     raise ValueError(f"unknown sweep engine {engine!r}; allowed: {', '.join(SWEEP_ENGINES)}")
+
+
+def _kept(r: BatchResult) -> dict[str, NDArray]:
+    """t, x, v_s, u of a batched run that kept its trajectories (run_engine's do)."""
+    assert r.x is not None and r.v_s is not None and r.u is not None  # trajectories=True
+    return {"t": r.t, "x": r.x, "v_s": r.v_s, "u": r.u}
 
 
 def check_options(engine: str, options: Mapping[str, Any]) -> None:
@@ -186,11 +193,12 @@ def run_chunk(
         from ..engines.recording import StreamSpec
 
         spec = StreamSpec(window=window, tol=tol)
-        r = simulate_batch(cases, engine, **options, metrics=spec, trajectories=False)
-        return {k: r.metrics[k] for k in ("outcome", *METRICS)}
-    r = run_engine(cases, engine, dict(options))
+        m = simulate_batch(cases, engine, **options, metrics=spec, trajectories=False).metrics
+        assert m is not None  # metrics=spec asked for them
+        return {k: m[k] for k in ("outcome", *METRICS)}
+    sig = run_engine(cases, engine, dict(options))
     x_r = np.array([k.x_r for k in cases])
-    return metrics_arrays(r["t"], r["x"], r["v_s"], r["u"], x_r, window=window, tol=tol)
+    return metrics_arrays(sig["t"], sig["x"], sig["v_s"], sig["u"], x_r, window=window, tol=tol)
 
 
 class SerialExecutor(Executor):
