@@ -56,8 +56,6 @@ __all__ = ["Cart", "simulate_mujoco"]
 
 SETTLE_TIME = 0.3  # [s] the cart sinks into its soft contacts before t = 0
 WARNINGS_EVERY = _compiled.CHUNK  # physics steps between checks of MuJoCo's warning counters
-OPTIONS: tuple[str, ...] = ("contact", "physics_dt", "physical", "integrator", "native")
-OPTIONS += ("control_dt", "compiled", "wheel_contacts")
 
 _BAD_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
