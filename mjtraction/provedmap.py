@@ -17,21 +17,36 @@ first-harmonic estimate, no bound (at the paper's case: 2.21 m against the simul
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .absolute import lure_loop
 from .analysis import critical_amplitude, critical_gain
-from .regions import prove_step
+from .regions import default_slip_ranges, prove_step
 
 if TYPE_CHECKING:
     import xarray as xr
 
     from .case import Case
 
-__all__ = ["plot_proved_region", "predicted_step", "predicted_steps", "proved_steps"]
+__all__ = [
+    "FAST_SEARCH",
+    "ProvedMap",
+    "key_numbers",
+    "plot_proved_region",
+    "predicted_step",
+    "predicted_steps",
+    "proved_map",
+    "proved_steps",
+]
+
+FAST_SEARCH = {"points": 7, "span": (0.1, 10.0)}
+"""A coarser slip-range scan (7 values over v_ref·[0.1, 10], then the same golden section):
+on law (18) over G2 = 0.5..4 and law (22) at |u| <= 10 its proved steps equal the default
+scan's (25 values over v_ref·[0.02, 50]) to 1.1e-6 relative, at a third of the LMIs."""
 
 
 def _cases(base: Case, axis: str, values: ArrayLike) -> tuple[np.ndarray, list[Case]]:
@@ -51,14 +66,21 @@ def _cases(base: Case, axis: str, values: ArrayLike) -> tuple[np.ndarray, list[C
 
 
 def proved_steps(
-    base: Case, axis: str, values: ArrayLike, *, criterion: str = "popov", **search
+    base: Case,
+    axis: str,
+    values: ArrayLike,
+    *,
+    criterion: str = "popov",
+    fast: bool = False,
+    **search,
 ) -> xr.Dataset:
     """The largest proved step x_r_max [m] for each value of ``axis`` (e.g. "controller.G2").
 
     Data variables over ``axis``: x_r_max (0 where nothing is proved), q [s], slip range
     v_range [m/s], drive range u_range [m/s²], sector bounds k1, k2 [1/s] and the LMI
-    margin. ``search`` goes to :func:`mjtraction.regions.prove_step`. Every proved step
-    |x_r| <= x_r_max converges (the certificate's level set shrinks with x_r).
+    margin. ``search`` goes to :func:`mjtraction.regions.prove_step`; ``fast``: the
+    :data:`FAST_SEARCH` scan of slip ranges. Every proved step |x_r| <= x_r_max converges
+    (the certificate's level set shrinks with x_r).
     """
     import xarray as xr
 
@@ -67,7 +89,12 @@ def proved_steps(
         k: [] for k in ("x_r_max", "q", "v_range", "u_range", "k1", "k2", "margin")
     }
     for case in cases:
-        cert = prove_step(case.plant, case.friction, case.controller, criterion=criterion, **search)
+        extra = dict(search)
+        if fast and "slip_ranges" not in extra:
+            extra["slip_ranges"] = default_slip_ranges(
+                case.plant, case.friction, case.controller, **FAST_SEARCH
+            )
+        cert = prove_step(case.plant, case.friction, case.controller, criterion=criterion, **extra)
         row = (
             dict.fromkeys(cols, math.nan) | {"x_r_max": 0.0}
             if cert is None
@@ -174,3 +201,130 @@ def plot_proved_region(
     handles.append(Line2D([], [], color="k", lw=1.5, label="simulated boundary"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     return fig
+
+
+@dataclass(frozen=True)
+class ProvedMap:
+    """Law (18) over step × G2: the simulated outcomes, the proved and predicted steps.
+
+    outcomes: the sweep Dataset (x_r × controller.G2); proved: :func:`proved_steps`;
+    predicted: :func:`predicted_steps`; engine: the simulated map's engine.
+    """
+
+    outcomes: xr.Dataset
+    proved: xr.Dataset
+    predicted: xr.DataArray
+    engine: str
+
+    AXIS: ClassVar[str] = "controller.G2"
+
+    def frame(self):
+        """One row per G2 (pandas): proved step [m] and its certificate (q [s], slip range
+        [m/s], drive range [m/s²]), the predicted step [m], the simulated boundary's bracket
+        [m] (last converged step, first failed one: inf if none failed) and its midpoint."""
+        import pandas as pd
+
+        from .sweep import critical_boundary
+
+        b = critical_boundary(self.outcomes.squeeze(), along="x_r")
+        g = self.proved[self.AXIS].values
+        sel = {self.AXIS: g}
+        return pd.DataFrame(
+            {
+                "G2": g,
+                "proved_x_r": self.proved["x_r_max"].values,
+                "q": self.proved["q"].values,
+                "slip_range": self.proved["v_range"].values,
+                "drive_range": self.proved["u_range"].values,
+                "predicted_x_r": self.predicted.values,
+                "simulated_lower": b["lower"].sel(sel).values,
+                "simulated_upper": b["upper"].sel(sel).values,
+                "simulated_x_r": b["estimate"].sel(sel).values,
+            }
+        )
+
+    def markdown(self) -> str:
+        """The table of :meth:`frame` in Markdown (steps [m], 3 significant digits)."""
+        rows = [
+            f"| G2 [1/s] | proved x_r [m] ({self.proved.attrs.get('criterion', '')}) "
+            f"| predicted (DF) [m] | simulated ({self.engine}) [m] |",
+            "|---|---|---|---|",
+        ]
+        for r in self.frame().itertuples():
+            sim = (
+                f"{r.simulated_lower:.3g} to {r.simulated_upper:.3g}"
+                if math.isfinite(r.simulated_upper)
+                else f"> {r.simulated_lower:.3g}"
+            )
+            rows.append(f"| {r.G2:.3g} | {r.proved_x_r:.3g} | {r.predicted_x_r:.3g} | {sim} |")
+        return "\n".join(rows) + "\n"
+
+    def plot(self, *, ax=None, **map_options):
+        """:func:`plot_proved_region` of this map (labels and title filled in)."""
+        map_options.setdefault(
+            "labels", {"x_r": "step command x_r [m]", self.AXIS: "velocity gain G2 [1/s]"}
+        )
+        map_options.setdefault(
+            "title",
+            f"law (18), {self.proved.attrs.get('friction', '')}: proved / predicted / "
+            f"simulated ({self.engine})",
+        )
+        return plot_proved_region(self.outcomes, self.proved, self.predicted, ax=ax, **map_options)
+
+
+def proved_map(
+    steps: ArrayLike,
+    G2: ArrayLike,
+    *,
+    friction: str = "coulomb",
+    engine: str = "analytic",
+    criterion: str = "popov",
+    fast: bool = True,
+    outcomes: xr.Dataset | None = None,
+    **sweep_options,
+) -> ProvedMap:
+    """Law (18) (G1 = 1, c = 1) over ``steps`` [m] × ``G2`` [1/s]: the outcome map
+    (:func:`mjtraction.sweep.pd_step_map` on ``engine``, or ``outcomes`` if given, a sweep
+    over the same axes), the proved steps (``fast``: the :data:`FAST_SEARCH` scan) and the
+    describing function's predicted steps. ``sweep_options`` go to the sweep."""
+    from .case import Case
+    from .sweep import pd_step_map
+
+    if outcomes is None:
+        outcomes = pd_step_map(engine, steps=steps, G2=G2, friction=friction, **sweep_options)
+    g2 = np.asarray(outcomes[ProvedMap.AXIS].values, dtype=float)
+    base = Case.from_specs(friction=friction, controller="pd")
+    proved = proved_steps(base, ProvedMap.AXIS, g2, criterion=criterion, fast=fast)
+    predicted = predicted_steps(base, ProvedMap.AXIS, g2)
+    return ProvedMap(outcomes, proved, predicted, engine)
+
+
+def key_numbers(friction: str = "coulomb", *, u_max: float = 10.0, fast: bool = True) -> dict:
+    """The proved and predicted steps [m] at the paper's gains: law (18) (G1 = 1,
+    G2 = 1.414) and law (22) (G1 = 1, G2 = 4, G3 = 25, |u| <= ``u_max``) on ``friction``.
+
+    Keys: pd_proved, pd_predicted, slip_proved (0 where nothing is proved), and the
+    certificates pd_cert, slip_cert (None where nothing is proved)."""
+    from .case import Case
+
+    out: dict = {}
+    for key, spec in (
+        ("pd", dict(controller="pd")),
+        ("slip", dict(controller="slip", u_max=u_max)),
+    ):
+        case = Case.from_specs(friction=friction, **spec)
+        search = (
+            {
+                "slip_ranges": default_slip_ranges(
+                    case.plant, case.friction, case.controller, **FAST_SEARCH
+                )
+            }
+            if fast
+            else {}
+        )
+        cert = prove_step(case.plant, case.friction, case.controller, **search)
+        out[f"{key}_cert"] = cert
+        out[f"{key}_proved"] = 0.0 if cert is None else cert.x_r_max
+        if key == "pd":
+            out["pd_predicted"] = predicted_step(case)
+    return out

@@ -42,6 +42,7 @@ from .absolute import LureLoop, Sector, friction_sector, lure_loop
 
 __all__ = [
     "LyapunovCertificate",
+    "default_slip_ranges",
     "lmi_matrix",
     "prove_step",
     "require_cvxpy",
@@ -299,6 +300,20 @@ def _golden(attempt, centre: float, ratio: float, best, n: int = 12):
     return best
 
 
+def default_slip_ranges(
+    plant, friction, controller, points: int = 25, span: tuple[float, float] = (0.02, 50.0)
+) -> NDArray:
+    """The slip ranges V [m/s] :func:`prove_step` scans: ``points`` values log-spaced over
+    v_ref·span, v_ref = c K G2/G1 (the describing function's amplitude scale)."""
+    if not (isinstance(points, int) and points >= 1):
+        raise ValueError(f"points must be an integer >= 1, got {points!r}")
+    lo, hi = (float(x) for x in span)
+    if not (0 < lo <= hi and math.isfinite(hi)):
+        raise ValueError(f"span must be (low, high) with 0 < low <= high, got {span!r}")
+    v_ref = plant.c * friction.level * max(controller.G2, 1e-3) / max(controller.G1, 1e-9)
+    return v_ref * np.geomspace(lo, hi, points)
+
+
 def prove_step(
     plant,
     friction,
@@ -317,8 +332,7 @@ def prove_step(
     """
     loop = lure_loop(plant, controller)
     if slip_ranges is None:
-        v_ref = plant.c * friction.level * max(controller.G2, 1e-3) / max(controller.G1, 1e-9)
-        slip_ranges = v_ref * np.geomspace(0.02, 50.0, 25)
+        slip_ranges = default_slip_ranges(plant, friction, controller)
     vs = np.asarray(slip_ranges, dtype=float)
     us = np.asarray(_u_ranges(loop.u_max) if u_ranges is None else u_ranges, dtype=float)
     if vs.ndim != 1 or vs.size < 1 or not np.all(vs > 0):

@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import SimulationError
-from . import bench, commands
+from . import bench, commands, stability
 from .options import UsageError, add_case_options
 
 __all__ = ["UsageError", "build_parser", "main"]
@@ -205,6 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_case_options(p, duration=30.0)
     p.add_argument("--criterion", choices=("popov", "circle"), default="popov")
     p.set_defaults(func=commands.cmd_prove)
+    stability.add_parsers(sub)
 
     p = sub.add_parser(
         "view",

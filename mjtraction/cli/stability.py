@@ -1,0 +1,123 @@
+"""The stability commands: proved-map (proved / predicted / simulated boundaries of law 18,
+:mod:`mjtraction.provedmap`) and atlas (the critical steps four ways and over MuJoCo's
+contact settings, :mod:`mjtraction.atlas`)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+from pathlib import Path
+
+from ..atomic import atomic_paths, check_output_path
+from .options import UsageError
+
+__all__ = ["add_parsers", "cmd_proved_map"]
+
+MAX_MAP_CASES = 20_000  # a proved map larger than this is a sweep's job (mjtraction sweep)
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser(
+        "proved-map",
+        help="law (18) over step × G2: proved, predicted and simulated boundaries",
+        description="The outcome map of law (18) (G1 = 1, c = 1) over step × G2 on an engine, "
+        "with the steps proved to converge (Lyapunov certificates, extra mjtraction[analysis]) "
+        "and the describing function's predicted critical step drawn on it "
+        "(docs/stability.md). Writes the figure and, if asked, the table per G2 (CSV, "
+        "Markdown), all or none; the paths are checked before any work.",
+    )
+    p.add_argument("--out", required=True, metavar="FILE.png", help="the figure")
+    p.add_argument("--csv", default=None, metavar="FILE.csv", help="the table per G2")
+    p.add_argument("--markdown", default=None, metavar="FILE.md", help="the table in Markdown")
+    p.add_argument(
+        "--friction",
+        choices=("coulomb", "soft-coulomb", "hysteresis"),
+        default="coulomb",
+        help="static friction of the plant (default: %(default)s)",
+    )
+    p.add_argument(
+        "--steps", default="0.25:8:32", metavar="a:b:n", help="step axis [m] (default: %(default)s)"
+    )
+    p.add_argument(
+        "--gains", default="0.5:4:15", metavar="a:b:n", help="G2 axis [1/s] (default: %(default)s)"
+    )
+    p.add_argument(
+        "--criterion",
+        choices=("popov", "circle"),
+        default=None,
+        help="default: popov, circle for hysteresis (friction with memory)",
+    )
+    p.add_argument("--engine", choices=("analytic", "mujoco"), default="analytic")
+    p.add_argument("--full-search", action="store_true", help="the 25-point slip-range scan")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_proved_map)
+
+
+def _suffix(path: str | None, suffix: str, flag: str) -> None:
+    if path is not None and Path(path).suffix.lower() != suffix:
+        raise UsageError(f"{flag} must end in {suffix}, got {path!r}")
+
+
+def _axis(text: str, name: str, flag: str):
+    from ..sweep import Grid
+
+    try:
+        ((_, values),) = Grid.parse([f"{name}={text}"]).axes
+    except ValueError as e:
+        raise UsageError(f"{flag}: {e}") from None
+    if len(values) < 2 or min(values) <= 0:
+        raise UsageError(f"{flag} needs at least two values, all > 0, got {text!r}")
+    return values
+
+
+def cmd_proved_map(args: argparse.Namespace) -> int:
+    _suffix(args.out, ".png", "--out")
+    _suffix(args.csv, ".csv", "--csv")
+    _suffix(args.markdown, ".md", "--markdown")
+    steps = _axis(args.steps, "x_r", "--steps")
+    gains = _axis(args.gains, "controller.G2", "--gains")
+    if len(steps) * len(gains) > MAX_MAP_CASES:
+        raise UsageError(
+            f"--steps × --gains is {len(steps) * len(gains)} cases; at most {MAX_MAP_CASES}"
+        )
+    criterion = args.criterion or ("circle" if args.friction == "hysteresis" else "popov")
+    if criterion == "popov" and args.friction == "hysteresis":
+        raise UsageError("hysteresis has memory: the Popov criterion does not apply; use circle")
+    if importlib.util.find_spec("cvxpy") is None:
+        raise UsageError('proved regions need cvxpy: pip install "mjtraction[analysis]"')
+    outs = [args.out] + [p for p in (args.csv, args.markdown) if p is not None]
+    if len(set(map(str, map(Path, outs)))) < len(outs):
+        raise UsageError("--out, --csv and --markdown must be different files")
+    for flag, path in (("--out", args.out), ("--csv", args.csv), ("--markdown", args.markdown)):
+        if path is not None:
+            check_output_path(path, flag)
+
+    from ..provedmap import proved_map
+
+    m = proved_map(
+        steps,
+        gains,
+        friction=args.friction,
+        engine=args.engine,
+        criterion=criterion,
+        fast=not args.full_search,
+        progress=not args.no_progress,
+    )
+    table = m.markdown()
+    fig = m.plot()
+    import matplotlib.pyplot as plt
+
+    try:
+        with atomic_paths(*outs) as temps:
+            fig.savefig(temps[0], dpi=110)
+            i = 1
+            if args.csv is not None:
+                m.frame().to_csv(temps[i], index=False)
+                i += 1
+            if args.markdown is not None:
+                Path(temps[i]).write_text(table, encoding="utf-8")
+    finally:
+        plt.close(fig)
+    print(table, end="")
+    print(f"wrote {', '.join(outs)}")
+    return 0
