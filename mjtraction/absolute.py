@@ -14,7 +14,10 @@ G(s) = C (sI − A)⁻¹ (−B) = (c s² + G2 s + G1) / (s² (s + G3)), the slip
 δ = k2 − k1, around the loop closed with k1: G_T = G / (1 + k1 G) (loop transformation).
 
 - **Circle criterion** (any φ in the sector, time-varying or with memory): G_T Hurwitz and
-  1/δ + Re G_T(jω) > 0 for all ω (strictly, also as ω → ∞).
+  1/δ + Re G_T(jω) > 0 for all ω (strictly, also as ω → ∞). With k2 = ∞ (1/δ = 0) it is
+  the non-strict form: G_T strictly positive real, i.e. Hurwitz, Re G_T(jω) > 0 for every
+  finite ω and lim ω² Re G_T(jω) > 0 (Khalil, Nonlinear Systems, Lemma 6.1 and Thm 7.1; for
+  law (18) that is k1 > G2/c² when G2² >= 2 G1 c, else k1 > 4 G1²/(G2 (4 G1 c − G2²))).
 - **Popov criterion** (time-invariant, memoryless φ): G_T Hurwitz and, for some q >= 0,
   1/δ + Re[(1 + jωq) G_T(jω)] > 0 for all ω, the limit ω → ∞ being 1/δ + q c (G_T ~ c/s).
 
@@ -225,7 +228,10 @@ def popov_margin(
     system G (input w, negative feedback w = −φ(y)); G_T is ``control.feedback(sys,
     sector.lower)``, its frequency response python-control's ``frequency_response`` on
     ``omega`` (default 1e-4..1e4 rad/s, 4001 log points), plus the limit ω → ∞, where
-    Z → q C B (relative degree >= 1): margin 1 if 1/δ + q C B > 0, else 0.
+    Z → q C B (relative degree >= 1): margin 1 if 1/δ + q C B > 0, else 0. For the circle
+    criterion with an unbounded sector (1/δ = 0, q = 0) the limit is the non-strict one,
+    strict positive realness: margin 1 there if C B > 0 and lim ω² Re G_T = −C A B > 0; the
+    grid's margin Re Z/|Z| then falls towards 0 at high ω (like 1/ω), so its size says little.
     """
     ct = require_control()
     if not (q >= 0 and math.isfinite(q)):
@@ -240,7 +246,11 @@ def popov_margin(
     z = (1.0 + 1j * w * q) * np.asarray(gt.frequency_response(w).complex).ravel()
     inv = 0.0 if math.isinf(sector.upper) else 1.0 / sector.width
     vals = (inv + z.real) / (inv + np.abs(z))
-    tail = 1.0 if inv + q * float((gt.C @ gt.B).item()) > 0 else 0.0
+    cb = float((gt.C @ gt.B).item())
+    if inv == 0.0 and q == 0.0:  # non-strict circle: Re G_T ~ −C A B/ω², CB > 0 (module doc)
+        tail = 1.0 if cb > 0 and -float((gt.C @ gt.A @ gt.B).item()) > 0 else 0.0
+    else:
+        tail = 1.0 if inv + q * cb > 0 else 0.0
     k = int(np.argmin(vals))
     if tail < vals[k]:
         return tail, math.inf, hurwitz

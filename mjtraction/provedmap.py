@@ -273,8 +273,8 @@ class ProvedMap:
 
 
 def proved_map(
-    steps: ArrayLike,
-    G2: ArrayLike,
+    steps: ArrayLike | None,
+    G2: ArrayLike | None,
     *,
     friction: str = "coulomb",
     engine: str = "analytic",

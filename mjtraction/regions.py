@@ -22,6 +22,21 @@ give W >= ξᵀPξ, so the level set {W <= ρ} lies in {ξᵀPξ <= ρ}, which l
 sectors hold, W decreases, the set is invariant and ξ → 0. A step from rest, ξ0 = (−x_r, 0, 0),
 has W(ξ0) = P11 x_r² (v_s = 0: no integral term), so every |x_r| <= √(ρ/P11) is proved.
 
+**Non-strict circle criterion** (q = 0, friction sector [k1, ∞]: Coulomb, hysteresis). With
+1/δ = 0 the friction's ψ-diagonal of M is 0, so M ≺ 0 is infeasible; M ≼ 0 needs its friction
+column to vanish, P B_a + τ_a C_aᵀ = 0, and then W' = [ξ; ψ_u]ᵀ M_r [ξ; ψ_u] − 2τ_a·0 with
+M_r (M without that row and column) ≺ 0: W' < 0 for ξ ≠ 0 whenever ψ_a v_s >= 0, i.e.
+φ(t) v_s(t) >= k1 v_s(t)² at each instant. That needs no memorylessness (hysteresis: the force
+is between its branches, with the sign of v_s; the ideal stick at v_s = 0 gives
+ψ_a v_s = 0), and holds for a set-valued force at v_s = 0. Without saturation it is the
+Kalman-Yakubovich-Popov lemma's LMI for G_T strictly positive real (Khalil, Lemma 6.3):
+G_T Hurwitz, Re G_T(jω) > 0 for all ω, and lim ω² Re G_T(jω) = −C_a A_T (−B_a) > 0 (the
+relative degree is 1, C_a(−B_a) = c > 0). The equality is imposed in floating point:
+:func:`verify` sets P01 = c P02, P11 = c P12, τ_a = c P22 − P12 and computes the residual r
+it leaves exactly (rationals; ~1e-17·|P|). Then W' <= −λ|ξ|² + 2|r| |ψ_a| |ξ| (λ = −λmax(M_r),
+|ψ_a| <= K + k1 V): W decreases outside a ball of radius 2|r|(K + k1 V)/λ, about 1e-15 m,
+which is what "converges" means for this certificate (:attr:`LyapunovCertificate.residual`).
+
 The saturation gets no Popov term (its y_u(0) = G1 x_r ≠ 0 would add to W(ξ0)); the
 friction's is valid for the ideal Coulomb law too (set-valued at v_s = 0: there v_s' = 0
 almost everywhere, so W stays absolutely continuous with the same derivative). The LMI is
@@ -71,7 +86,9 @@ class LyapunovCertificate:
     u_range: U [m/s²] (inf without a torque limit); P: (3, 3) [s⁻⁴·…, ξ-weighted];
     q: Popov multiplier [s] (0: circle); tau: S-procedure multipliers (friction, saturation);
     level: ρ, the largest level set inside both slabs; margin: −λmax(M)/‖M‖₂ [-] (> 1e-12);
-    x_r_max: the largest proved step √(ρ/P11) [m]; criterion: 'circle' or 'popov'.
+    x_r_max: the largest proved step √(ρ/P11) [m]; criterion: 'circle' or 'popov';
+    residual: max |P B_a + τ_a C_aᵀ| (exact, the non-strict circle criterion's equality;
+    0 otherwise).
     """
 
     loop: LureLoop
@@ -84,6 +101,12 @@ class LyapunovCertificate:
     margin: float
     x_r_max: float
     criterion: str
+    residual: float = 0.0
+
+    @property
+    def spr(self) -> bool:
+        """The non-strict circle criterion (unbounded sector, module doc): P B_a = −τ_a C_aᵀ."""
+        return self.criterion == "circle" and math.isinf(self.sector.upper)
 
     def proves(self, x_r: ArrayLike) -> NDArray[np.bool_]:
         """True where the step from rest |x_r| [m] is inside the certified level set."""
@@ -155,10 +178,18 @@ def verify(cert: LyapunovCertificate) -> LyapunovCertificate | None:
     ρ = min over the slabs of bound²/(h P⁻¹ hᵀ) and x_r_max = √(ρ/P11) from P itself.
     """
     P = 0.5 * (cert.P + cert.P.T)
+    tau = cert.tau
+    residual = 0.0
+    keep = slice(None)
+    if cert.spr:
+        P, tau, residual = _spr_project(cert.loop.c, P, tau)
+        keep = [i for i in range(3 + len(tau)) if i != 3]  # drop the friction's ψ row/col
     lam_p = np.linalg.eigvalsh(P)
-    if not (lam_p[0] > 0 and cert.q >= 0 and min(cert.tau) >= 0):
+    if not (lam_p[0] > 0 and cert.q >= 0 and min(tau) >= 0):
         return None
-    M = lmi_matrix(cert.loop, cert.sector, cert.u_range, P, cert.q, cert.tau)
+    M = lmi_matrix(cert.loop, cert.sector, cert.u_range, P, cert.q, tau)
+    if cert.spr:
+        M = M[np.ix_(keep, keep)]
     lam_m = np.linalg.eigvalsh(M)
     margin = -float(lam_m[-1]) / float(np.max(np.abs(lam_m)))
     if not margin > MIN_MARGIN:
@@ -168,11 +199,29 @@ def verify(cert: LyapunovCertificate) -> LyapunovCertificate | None:
         b * b / float(h @ Pinv @ h) for h, b in _slabs(cert.loop, cert.sector, cert.u_range)
     )
     x_r_max = math.sqrt(level / P[0, 0]) if math.isfinite(level) else math.inf
-    return replace(cert, P=P, level=level, margin=margin, x_r_max=x_r_max)
+    return replace(
+        cert, P=P, tau=tuple(tau), level=level, margin=margin, x_r_max=x_r_max, residual=residual
+    )
+
+
+def _spr_project(c: float, P: NDArray, tau) -> tuple[NDArray, tuple[float, ...], float]:
+    """P and τ_a made to satisfy P B_a + τ_a C_aᵀ = 0 (B_a = (0, 1, −c), C_a = e3):
+    P01 = c P02, P11 = c P12, τ_a = c P22 − P12; returns (P, τ, the exact max residual,
+    computed in rationals: what rounding the three products leaves, ~1e-17·|P|)."""
+    from fractions import Fraction
+
+    P = P.copy()
+    P[0, 1] = P[1, 0] = c * P[0, 2]
+    P[1, 1] = c * P[1, 2]
+    tau_a = c * P[2, 2] - P[1, 2]
+    F = [[Fraction(float(x)) for x in row] for row in P]
+    fc, ft = Fraction(c), Fraction(tau_a)
+    r = [F[i][1] - fc * F[i][2] + (ft if i == 2 else 0) for i in range(3)]
+    return P, (tau_a, *tuple(tau)[1:]), float(max(abs(x) for x in r))
 
 
 @functools.lru_cache(maxsize=16)
-def _problem(n_ch: int, u_slab: bool, popov: bool, polish: bool):
+def _problem(n_ch: int, u_slab: bool, popov: bool, polish: bool, spr: bool = False):
     """A parametrised cvxpy problem, compiled once per structure: minimise P11 (the largest
     step), or with ``polish`` maximise the margin t of M ≼ −t I with P11 capped."""
     cp = require_cvxpy()
@@ -196,7 +245,12 @@ def _problem(n_ch: int, u_slab: bool, popov: bool, polish: bool):
     M = cp.bmat([[AT.T @ P + P @ AT, m12], [m12.T, m22]])
     n = 3 + n_ch
     t = cp.Variable() if polish else 1e-7
-    cons = [0.5 * (M + M.T) << -t * np.eye(n), P >> 1e-7 * np.eye(3)]
+    weight = np.eye(n)
+    cons = [P >> 1e-7 * np.eye(3)]
+    if spr:  # the friction's ψ column of M vanishes: P B_a + τ_a C_aᵀ = 0 (module doc)
+        weight[3, 3] = 0.0
+        cons.append(P @ B[:, 0] + tau[0] * C[0, :] == 0)
+    cons.append(0.5 * (M + M.T) << -t * weight)
     for i in range(1 + u_slab):
         row = cp.reshape(rows[i], (1, 3), order="C")
         cons.append(cp.bmat([[cp.reshape(bounds2[i], (1, 1), order="C"), row], [row.T, P]]) >> 0)
@@ -221,8 +275,9 @@ def solve_lmi(
     u_range: U [m/s²] >= u_max (default u_max: no saturation inside the region);
     polish: with a P11 cap (the best P11 times 1 + 1e-3, say), maximise the margin of
     M ≺ 0 instead, for a certificate that rounding cannot break.
-    The circle criterion with an unbounded sector (coulomb, hysteresis) has no strictly
-    feasible LMI (its ψ-block of M is 0; frequency domain: Re G_T(jω) → 0 as ω → ∞): None.
+    The circle criterion with an unbounded sector (coulomb, hysteresis) is its non-strict
+    form (module doc): M's friction column is set to zero, P B_a + τ_a C_aᵀ = 0, and the
+    rest of M must be ≺ 0 (KYP: G_T strictly positive real).
     """
     if criterion not in ("circle", "popov"):
         raise ValueError(f"criterion must be 'circle' or 'popov', got {criterion!r}")
@@ -233,13 +288,14 @@ def solve_lmi(
         raise ValueError(f"u_range must be >= u_max = {loop.u_max:g} [m/s²], got {u_range!r}")
     if math.isinf(sector.v_max):
         raise ValueError("the sector must hold on a finite slip range v_max")
-    if criterion == "circle" and math.isinf(sector.upper):
-        return None
+    spr = criterion == "circle" and math.isinf(sector.upper)
     cp = require_cvxpy()
     ch, AT = _channels(loop, sector, U)
     n_ch = len(ch)
     slabs = _slabs(loop, sector, U)
-    prob, P, q, tau, par = _problem(n_ch, len(slabs) == 2, criterion == "popov", polish is not None)
+    prob, P, q, tau, par = _problem(
+        n_ch, len(slabs) == 2, criterion == "popov", polish is not None, spr
+    )
     B = np.stack([c[0] for c in ch], 1)
     C = np.stack([c[1] for c in ch], 0)
     E1 = np.zeros((n_ch, n_ch))
@@ -284,19 +340,31 @@ def _u_ranges(u_max: float) -> tuple[float, ...]:
 
 def _golden(attempt, centre: float, ratio: float, best, n: int = 12):
     """Golden-section search of log(argument) in centre·[1/ratio, ratio] for the largest
-    x_r_max; returns the best certificate seen (``best`` if none beats it)."""
+    x_r_max (n + 2 attempts, each interior point reused); returns the best certificate
+    seen (``best`` if none beats it)."""
     lo, hi = math.log(centre / ratio), math.log(centre * ratio)
     g = (math.sqrt(5) - 1) / 2
+
+    def score(c) -> float:
+        return c.x_r_max if c is not None else -1.0
+
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    ca, cb = attempt(math.exp(a)), attempt(math.exp(b))
     for _ in range(n):
-        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-        ca, cb = attempt(math.exp(a)), attempt(math.exp(b))
         for c in (ca, cb):
             if c is not None and c.x_r_max > best.x_r_max:
                 best = c
-        if (ca.x_r_max if ca else -1.0) >= (cb.x_r_max if cb else -1.0):
-            hi = b
+        if score(ca) >= score(cb):
+            hi, b, cb = b, a, ca
+            a = hi - g * (hi - lo)
+            ca = attempt(math.exp(a))
         else:
-            lo = a
+            lo, a, ca = a, b, cb
+            b = lo + g * (hi - lo)
+            cb = attempt(math.exp(b))
+    for c in (ca, cb):
+        if c is not None and c.x_r_max > best.x_r_max:
+            best = c
     return best
 
 

@@ -140,8 +140,9 @@ def test_observer_map_entries_match_independent_runs(rep):
 def test_report_html_embeds_every_figure_and_notes_the_gl_failure(rep):
     pngs = sorted(p for k, p in rep.files.items() if p.suffix == ".png")
     # Figures 5-9, one describing-function figure per friction studied, the observer map
-    # and the law (18) sweep maps.
-    assert len(pngs) == len(paper_cases()) + len(rep.settings.df_frictions) + 2
+    # and the law (18) sweep maps, and the proved-region map (with cvxpy, the test extra).
+    assert rep.proved  # cvxpy is in the test extra: the section ran
+    assert len(pngs) == len(paper_cases()) + len(rep.settings.df_frictions) + 2 + 1
     page = rep.files["report_html"].read_text(encoding="utf-8")
     assert page.count('src="data:image/png;base64,') == len(pngs)
     md = rep.files["report_md"].read_text(encoding="utf-8")
@@ -674,3 +675,28 @@ def test_report_shows_a_video_as_a_captioned_player_with_a_link(rep, tmp_path):
     player = r'<figure><video controls src="fig6b.mp4"></video>\s*<figcaption>(.*?)</fig'
     fig = re.search(player, html)
     assert fig and '<a href="fig6b.mp4">fig6b: diverging' in fig.group(1)
+
+
+def test_proved_section_numbers_match_independent_proofs_and_runs(rep):
+    # The proved-region section: its key numbers recomputed here with the default
+    # (25-point) search, not the report's 7-point one (they agree to 1.1e-6, measured), and
+    # the simulated column is the describing-function study's critical step.
+    from mjtraction.provedmap import predicted_step
+    from mjtraction.regions import prove_step
+
+    text = rep.files["report_md"].read_text(encoding="utf-8")
+    section = text.split("## Beyond the paper: proved", 1)[1].split("\n## ", 1)[0]
+    rows = [r for r in section.splitlines() if r.startswith("| law (")]
+    cells = [[c.strip() for c in re.split(r"(?<!\\)\|", r)[1:-1]] for r in rows]
+    pd = Case.from_specs(controller="pd")
+    cert = prove_step(pd.plant, pd.friction, pd.controller)
+    assert float(cells[0][1]) == pytest.approx(cert.x_r_max, rel=5e-3)  # 3 digits printed
+    assert float(cells[0][2]) == pytest.approx(predicted_step(pd), rel=5e-3)
+    assert float(cells[0][3]) == pytest.approx(rep.df["coulomb"].critical["analytic"], rel=5e-3)
+    slip = Case.from_specs(controller="slip", u_max=10.0)
+    cert22 = prove_step(slip.plant, slip.friction, slip.controller)
+    assert float(cells[1][1]) == pytest.approx(cert22.x_r_max, rel=5e-3)
+    assert (
+        "proved_map.png" in section
+        and (rep.files["proved_map"].parent / "proved_map.csv").is_file()
+    )

@@ -86,8 +86,6 @@ def cmd_proved_map(args: argparse.Namespace) -> int:
     if importlib.util.find_spec("cvxpy") is None:
         raise UsageError('proved regions need cvxpy: pip install "mjtraction[analysis]"')
     outs = [args.out] + [p for p in (args.csv, args.markdown) if p is not None]
-    if len(set(map(str, map(Path, outs)))) < len(outs):
-        raise UsageError("--out, --csv and --markdown must be different files")
     for flag, path in (("--out", args.out), ("--csv", args.csv), ("--markdown", args.markdown)):
         if path is not None:
             check_output_path(path, flag)

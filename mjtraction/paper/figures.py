@@ -92,6 +92,9 @@ def make_figures(rep: Reproduction, out: Path) -> dict[str, Path]:
                 title=f"law (18), {engine}: outcome over G2 × step",
             )
         files["pd_map"] = _save_png(fig, out / "pd_map.png")
+    from .proved import write_files
+
+    files.update(write_files(rep, out, _save_png))
     if rep.bench:
         from ..benchmark import plot_benchmark, rows_to_columns
 

@@ -34,6 +34,8 @@ from ..atomic import write_text
 from .cases import OBSERVER_OVER, OBSERVER_UNDER, STEP_ABOVE, U_MAX
 from .claims import fmt
 from .figures import VIDEO_CASES
+from .proved import figure_text as proved_figure_text
+from .proved import proved_context
 from .study import Reproduction, settling_time
 
 __all__ = [
@@ -58,6 +60,7 @@ TITLES = {
     "df": "Describing function vs simulation",
     "map": "Where the observer fails: step × observer friction level",
     "pd_maps": "Stability maps at scale: law (18) over step × G2",
+    "proved": "Beyond the paper: proved, predicted and simulated stability boundaries",
     "bench": "Beyond the paper: traction and braking controllers × scenarios",
     "videos": "Videos",
     "timings": "Timings",
@@ -244,6 +247,8 @@ def _figures(rep: Reproduction, out: Path) -> dict[str, Any]:
         "Controllers × scenarios on the MuJoCo cart: the headline metric over the best run "
         "of each scenario (1 = best; blank: the controller does not apply).",
     )
+    if rep.proved:
+        text["proved_map"] = proved_figure_text(rep.proved)
     return {
         key: {"src": rep.files[key].relative_to(out).as_posix(), "alt": alt, "caption": cap}
         for key, (alt, cap) in text.items()
@@ -264,6 +269,7 @@ def report_context(rep: Reproduction, out: Path, final: Path | None = None) -> d
         if (k != "notes" or rep.notes)
         and (k != "pd_maps" or rep.pd_maps)
         and (k != "bench" or rep.bench)
+        and (k != "proved" or rep.proved)
     ]
     xc = rep.df["coulomb"].critical.get("analytic", math.nan)
     t6 = rep.runs["fig6a"].get("analytic")
@@ -319,6 +325,7 @@ def report_context(rep: Reproduction, out: Path, final: Path | None = None) -> d
         "bench_table": _bench_table(rep),
         "bench_figure": figs.get("bench"),
         "bench_runs": len(rep.bench),
+        **proved_context(rep, figs, xc),
     }
 
 

@@ -184,6 +184,7 @@ class Reproduction:
     extra: dict[str, Trajectory]
     pd_maps: dict = field(default_factory=dict)  # engine -> sweep Dataset of law (18)
     bench: list = field(default_factory=list)  # rows of mjtraction.benchmark (MuJoCo)
+    proved: dict = field(default_factory=dict)  # mjtraction.paper.proved.run_proved
     claims: list[Claim] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
@@ -353,6 +354,12 @@ def run_studies(
     pd_maps = run_pd_maps(settings, errors, progress)
     timings["law (18) maps (sweep)"] = time.perf_counter() - t0
 
+    from .proved import run_proved
+
+    t0 = time.perf_counter()
+    proved = run_proved(pd_maps, errors)
+    timings["proved regions (LMI)"] = time.perf_counter() - t0
+
     bench_rows: list = []
     if settings.bench and "mujoco" in engines:
         from .. import benchmark
@@ -376,5 +383,6 @@ def run_studies(
         extra,
         pd_maps=pd_maps,
         bench=bench_rows,
+        proved=proved,
         timings=timings,
     )
