@@ -126,15 +126,73 @@ def test_sector_closed_forms_and_refusals():
         solve_lmi(loop, friction_sector(Coulomb(), 1.0), 5.0)
 
 
-def test_circle_with_unbounded_sector_proves_nothing_and_says_so():
-    """Coulomb's sector [K/V, ∞]: Re G_T(jω) → 0 as ω → ∞, so the strict circle test fails
-    in both domains; Popov (q > 0: Z → q c) holds for the same sector."""
+def _k_spr(c: float, G1: float, G2: float) -> float:
+    """The least k1 making G_T of law (18) strictly positive real, in closed form.
+
+    G_T = N/(s³ + k N) with N = c s² + G2 s + G1 (G3 = 0); Re[N(jω) D(jω)*] = k|N|² − G2 ω⁴,
+    so Re G_T > 0 at every ω iff k > G2 / min_x [(c − G1 x)² + G2² x] (x = 1/ω² >= 0): the
+    minimum is c² at x = 0 when G2² >= 2 G1 c, else G2² c/G1 − G2⁴/(4 G1²) at
+    x = (2 G1 c − G2²)/(2 G1²). (The limit ω² Re G_T = k c² − G2 is the x = 0 end.)"""
+    if G2 * G2 >= 2 * G1 * c:
+        return G2 / c**2
+    return 4 * G1**2 / (G2 * (4 * G1 * c - G2 * G2))
+
+
+@pytest.mark.parametrize(
+    ("c", "G1", "G2"), [(1.0, 1.0, 1.414), (1.0, 1.0, 0.8), (2.0, 1.0, 2.5), (1.0, 2.0, 1.0)]
+)
+@pytest.mark.parametrize("friction", [Coulomb(), Hysteresis()], ids=lambda f: f.name)
+def test_non_strict_circle_criterion_holds_exactly_beyond_the_closed_form(friction, c, G1, G2):
+    """The unbounded sector [k1(V), ∞] of Coulomb (k1 = K/V) and hysteresis
+    (k1 = K e^{1 − V/v_p}/v_p): the non-strict circle criterion holds iff k1 > k_spr (closed
+    form above), in the frequency domain and as a verified LMI certificate; checked 0.3 %
+    either side of the V where k1(V) = k_spr (the LMI's feasibility is sharp to the solver's
+    tolerance, about 1e-8 relative; 0.3 % keeps well clear of it)."""
+    plant = PlantParams(c=c)
+    loop = lure_loop(plant, PDController(G1=G1, G2=G2))
+    k = _k_spr(c, G1, G2)
+    K = friction.level
+    if isinstance(friction, Coulomb):
+        v_star = K / k
+    else:
+        v_star = friction.v_peak * (1.0 - math.log(k * friction.v_peak / K))
+    for f, holds in ((0.997, True), (1.003, False)):
+        sector = friction_sector(friction, f * v_star)
+        assert (sector.lower > k) == holds
+        assert frequency_test(loop, sector, "circle").holds == holds
+        cert = solve_lmi(loop, sector, criterion="circle")
+        assert (cert is not None) == holds
+        if cert is not None:
+            assert cert.spr and cert.residual < 1e-13 * np.abs(cert.P).max()
+            # the equality the proof rests on, recomputed: P B_a + τ_a C_aᵀ ≈ 0
+            r = cert.P @ loop.B_a + cert.tau[0] * loop.C_a
+            assert np.abs(r).max() < 1e-13 * np.abs(cert.P).max()
+
+
+def test_non_strict_circle_is_weaker_than_popov_on_coulomb():
+    """Coulomb at the paper's gains (k_spr = 1.414): at V = 0.5 (k1 = 2) both criteria prove,
+    at V = 1 (k1 = 1 < k_spr) only Popov does (its q c term makes the limit strict), and the
+    circle's largest proved step is below Popov's."""
+    plant, ctrl = PlantParams(), PDController()
+    loop = lure_loop(plant, ctrl)
+    for v, circle in ((0.5, True), (1.0, False)):
+        sector = friction_sector(Coulomb(), v)
+        assert frequency_test(loop, sector, "circle").holds == circle
+        assert (solve_lmi(loop, sector, criterion="circle") is not None) == circle
+        assert frequency_test(loop, sector, "popov").holds
+        assert solve_lmi(loop, sector, criterion="popov") is not None
+    c_cert = prove_step(plant, Coulomb(), ctrl, criterion="circle")
+    p_cert = prove_step(plant, Coulomb(), ctrl, criterion="popov")
+    assert 0.5 < c_cert.x_r_max < p_cert.x_r_max
+
+
+def test_hysteresis_refuses_popov_but_proves_by_the_circle_criterion():
+    hs = friction_sector(Hysteresis(), 0.2)
     loop = lure_loop(PlantParams(), PDController())
-    sector = friction_sector(Coulomb(), 0.5)
-    assert not frequency_test(loop, sector, "circle").holds
-    assert solve_lmi(loop, sector, criterion="circle") is None
-    assert frequency_test(loop, sector, "popov").holds
-    assert solve_lmi(loop, sector, criterion="popov") is not None
+    with pytest.raises(ValueError, match="memoryless"):
+        solve_lmi(loop, hs, criterion="popov")
+    cert = prove_step(PlantParams(), Hysteresis(), PDController(), criterion="circle")
+    assert cert is not None and cert.criterion == "circle" and cert.x_r_max > 0.5
 
 
 @pytest.mark.parametrize("v_max", [0.4, 0.8, 1.2, 1.6, 2.5])
@@ -168,8 +226,10 @@ def test_verify_rejects_a_tampered_certificate():
         dict(friction="soft-coulomb", controller="pd"),
         dict(friction="coulomb", controller="pd"),
         dict(friction="coulomb", controller="slip", u_max=10.0),
+        dict(friction="hysteresis", controller="pd"),
+        dict(friction="hysteresis", controller="slip", u_max=10.0),
     ],
-    ids=["soft-pd", "coulomb-pd", "coulomb-slip-saturating"],
+    ids=["soft-pd", "coulomb-pd", "coulomb-slip-saturating", "hysteresis-pd", "hysteresis-slip"],
 )
 def test_lyapunov_function_decreases_along_the_simulated_run(spec):
     """At 0.98 of the proved step, the simulated run (analytic engine, per case, rtol 1e-10)
@@ -177,7 +237,8 @@ def test_lyapunov_function_decreases_along_the_simulated_run(spec):
     the integration error (1e-7 relative); the run converges. The law-(22) case saturates
     (U > u_max) and still obeys the bound."""
     case = Case.from_specs(**spec, duration=60.0)
-    cert = prove_step(case.plant, case.friction, case.controller)
+    criterion = "circle" if spec["friction"] == "hysteresis" else "popov"  # memory: circle
+    cert = prove_step(case.plant, case.friction, case.controller, criterion=criterion)
     assert cert is not None and cert.x_r_max > 0.5
     case = case.replace(x_r=0.98 * cert.x_r_max)
     tr = simulate(case, "analytic", rtol=1e-10, atol=1e-12)
@@ -186,7 +247,7 @@ def test_lyapunov_function_decreases_along_the_simulated_run(spec):
     y_u = -loop.G1 * e - loop.G2 * tr.v - loop.G3 * tr.v_s
     assert np.max(np.abs(tr.v_s)) <= cert.sector.v_max
     assert np.max(np.abs(y_u)) <= cert.u_range * (1 + 1e-9)
-    if spec.get("u_max"):
+    if spec.get("u_max") and spec["friction"] == "coulomb":
         assert np.max(np.abs(y_u)) > loop.u_max  # the proof covers a saturating run
     w = cert.value(e, tr.v, tr.v_s, case.friction)
     assert w[0] <= cert.level * (1 + 1e-9)
@@ -202,16 +263,19 @@ def _map(base, axis, gains, steps, engine, **options):
     return outcome_arrays(res.t, res.x, x_r).reshape(len(gains), len(steps))
 
 
-@pytest.mark.parametrize("friction", ["coulomb", "soft-coulomb"])
+@pytest.mark.parametrize("friction", ["coulomb", "soft-coulomb", "hysteresis"])
 def test_no_analytic_divergence_inside_the_proved_region_of_law_18(friction):
     """Law (18), 12 G2 values × 40 steps (0.2..8 m) plus each row's proved step itself, on
     the batched analytic engine: every step inside the proved region converges, and the
-    map does diverge outside it (the check could fail)."""
+    map does diverge outside it (the check could fail). Hysteresis (memory): the
+    non-strict circle criterion."""
     base = Case.from_specs(friction=friction, controller="pd", duration=60.0)
     gains = np.linspace(0.5, 4.0, 12)
-    proved = proved_steps(base, "controller.G2", gains)["x_r_max"].values
-    assert np.all(proved > 0.5)
-    steps = np.linspace(0.2, 8.0, 40)
+    criterion = "circle" if friction == "hysteresis" else "popov"
+    proved = proved_steps(base, "controller.G2", gains, criterion=criterion)["x_r_max"].values
+    assert np.all(proved > (0.3 if friction == "hysteresis" else 0.5))
+    # hysteresis's proved steps are smaller: twice as many steps, so as many fall inside
+    steps = np.linspace(0.1, 8.0, 80) if friction == "hysteresis" else np.linspace(0.2, 8.0, 40)
     out = _map(base, "controller.G2", gains, steps, "analytic")
     inside = steps[None, :] <= proved[:, None]
     assert inside.sum() > 50
