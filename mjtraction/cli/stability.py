@@ -11,7 +11,7 @@ from pathlib import Path
 from ..atomic import atomic_paths, check_output_path
 from .options import UsageError
 
-__all__ = ["add_parsers", "cmd_proved_map"]
+__all__ = ["add_parsers", "cmd_atlas", "cmd_proved_map"]
 
 MAX_MAP_CASES = 20_000  # a proved map larger than this is a sweep's job (mjtraction sweep)
 
@@ -51,6 +51,32 @@ def add_parsers(sub) -> None:
     p.add_argument("--full-search", action="store_true", help="the 25-point slip-range scan")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_proved_map)
+
+    p = sub.add_parser(
+        "atlas",
+        help="law (18)'s critical step and the observer boundary four ways and over "
+        "MuJoCo's contact settings",
+        description="The critical step of law (18) and the observer boundary (law 22 on a 2x "
+        "overestimating observer) by the describing function, the analytic engine, MuJoCo "
+        "with injected friction and MuJoCo's native contact; native contact again with one "
+        "setting changed at a time (impratio, solref time constant, cone, noslip iterations, "
+        "time step). Each number is a critical-step bisection on runs. Writes DIR/atlas.csv, "
+        "DIR/atlas.md and DIR/atlas.png, all or none (docs/atlas.md). About 5 minutes on one "
+        "core with the defaults; --quick: one change per setting, law (18) only.",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (made if absent)")
+    p.add_argument("--quick", action="store_true", help="a small atlas (tests, a first look)")
+    for name, unit in (("impratio", "[-]"), ("solref", "[s]"), ("dt", "[s]")):
+        p.add_argument(f"--{name}", default=None, metavar="V1,V2,...", help=f"values {unit}")
+    p.add_argument("--cone", default=None, metavar="elliptic,pyramidal")
+    p.add_argument("--noslip", default=None, metavar="N1,N2,...", help="noslip iterations")
+    p.add_argument("--rtol", type=float, default=None, help="critical steps' relative bracket")
+    p.add_argument(
+        "--boundaries", default=None, metavar="law18,observer", help="which boundaries (both)"
+    )
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_atlas)
 
 
 def _suffix(path: str | None, suffix: str, flag: str) -> None:
@@ -118,4 +144,60 @@ def cmd_proved_map(args: argparse.Namespace) -> int:
         plt.close(fig)
     print(table, end="")
     print(f"wrote {', '.join(outs)}")
+    return 0
+
+
+def _list(text: str | None, flag: str, kind):
+    if text is None:
+        return None
+    try:
+        vals = tuple(kind(v.strip()) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise UsageError(f"{flag}: expected comma-separated values, got {text!r}") from None
+    if not vals:
+        raise UsageError(f"{flag}: no values in {text!r}")
+    return vals
+
+
+def cmd_atlas(args: argparse.Namespace) -> int:
+    from ..atlas import AtlasSettings, atlas_frame, markdown_tables, plot_atlas, run_atlas
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {args.out!r} is a file; give a folder")
+    if not out.exists():
+        check_output_path(out, "--out")  # its parent exists and takes a new entry
+    else:
+        check_output_path(out / "atlas.csv", "--out")
+    if not 1 <= args.jobs <= 64:
+        raise UsageError(f"--jobs must be in 1..64, got {args.jobs}")
+    changes = {
+        "impratio": _list(args.impratio, "--impratio", float),
+        "solref": _list(args.solref, "--solref", float),
+        "dt": _list(args.dt, "--dt", float),
+        "cone": _list(args.cone, "--cone", str),
+        "noslip": _list(args.noslip, "--noslip", int),
+        "boundaries": _list(args.boundaries, "--boundaries", str),
+        "rtol": args.rtol,
+    }
+    changes = {k: v for k, v in changes.items() if v is not None}
+    try:
+        settings = AtlasSettings.quick(**changes) if args.quick else AtlasSettings(**changes)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    rows = run_atlas(settings, progress=not args.no_progress, workers=args.jobs)
+    table = markdown_tables(rows)
+    fig = plot_atlas(rows)
+    import matplotlib.pyplot as plt
+
+    paths = [out / "atlas.csv", out / "atlas.md", out / "atlas.png"]
+    try:
+        with atomic_paths(*paths) as (csv, md, png):
+            atlas_frame(rows).to_csv(csv, index=False)
+            Path(md).write_text(table, encoding="utf-8")
+            fig.savefig(png, dpi=110)
+    finally:
+        plt.close(fig)
+    print(table, end="")
+    print(f"wrote {', '.join(map(str, paths))}")
     return 0

@@ -39,6 +39,7 @@ __all__ = [
 ]
 
 CONTACTS = ("injected", "native")
+CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
 INTEGRATORS = {
     "Euler": mujoco.mjtIntegrator.mjINT_EULER,
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
@@ -66,6 +67,7 @@ class NativeContact:
     solref: (time constant [s], damping ratio [-]) of the contact; the time constant is
         raised to 2·dt when smaller (MuJoCo's own stability floor)
     solimp: (d0, dwidth, width [m], midpoint, power) impedance of the contact
+    cone: friction cone, 'elliptic' (|f_t| <= μ f_n, the MJCF's) or 'pyramidal'
     """
 
     condim: int = 3
@@ -73,8 +75,11 @@ class NativeContact:
     noslip_iterations: int = 0
     solref: tuple[float, float] = (0.01, 1.0)
     solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.001, 0.5, 2.0)
+    cone: str = "elliptic"
 
     def __post_init__(self) -> None:
+        if self.cone not in CONES:
+            raise ValueError(f"cone must be one of {', '.join(CONES)}, got {self.cone!r}")
         if self.condim not in (3, 4, 6):
             raise ValueError(f"condim must be 3, 4 or 6 for frictional contact, got {self.condim}")
         check_positive("impratio", self.impratio)
@@ -226,6 +231,7 @@ def build_model(
     if contact == "native":
         opt.impratio = native.impratio
         opt.noslip_iterations = int(native.noslip_iterations)
+        opt.cone = CONES[native.cone]
     else:
         opt.noslip_iterations = 0
     if u_max is not None:  # the torque limit is the motor's, in the MJCF
