@@ -309,8 +309,9 @@ def markdown_tables(rows: Sequence[AtlasRow]) -> str:
 
 
 def plot_atlas(rows: Sequence[AtlasRow], *, axes=None):
-    """One panel per boundary: a horizontal bar per way and per native setting, the
-    native default dotted, the analytic value dashed. Returns the figure."""
+    """One panel per boundary: a row per way and per native setting, each critical step a
+    dot with its bisection bracket [x, (1 + rtol) x] as a bar to its right; the analytic
+    value dashed, the native default dotted. Returns the figure."""
     import matplotlib.pyplot as plt
 
     bounds = [b for b in BOUNDARIES if any(r.boundary == b for r in rows)]
@@ -325,9 +326,11 @@ def plot_atlas(rows: Sequence[AtlasRow], *, axes=None):
         mine = [r for r in rows if r.boundary == b]
         labels = [_WAYS[r.way] if r.way != "native" else f"native: {_label(r)}" for r in mine]
         vals = [r.critical_step if math.isfinite(r.critical_step) else math.nan for r in mine]
-        y = range(len(mine))
-        ax.barh(y, vals, color=[colours[r.way] for r in mine])
-        ax.set_yticks(list(y), labels, fontsize=8)
+        y = list(range(len(mine)))
+        for yi, r, v in zip(y, mine, vals, strict=True):
+            ax.errorbar(v, yi, xerr=[[0.0], [v * r.rtol]], fmt="o", color=colours[r.way], capsize=3)
+        ax.set_yticks(y, labels, fontsize=8)
+        ax.grid(axis="x", alpha=0.3)
         ax.invert_yaxis()
         for r in mine:
             if r.way == "analytic":
@@ -336,8 +339,9 @@ def plot_atlas(rows: Sequence[AtlasRow], *, axes=None):
                 ax.axvline(r.critical_step, color="k", ls=":", lw=1)
         finite = [v for v in vals if math.isfinite(v)]
         if finite:
-            lo, hi = min(finite), max(finite)
-            ax.set_xlim(max(0.0, lo - 0.15 * (hi - lo + 0.1 * hi)), hi + 0.1 * (hi - lo + 0.1 * hi))
+            lo, hi = min(finite), max(finite) * (1 + max(r.rtol for r in mine))
+            pad = 0.08 * (hi - lo) + 1e-3 * hi
+            ax.set_xlim(lo - pad, hi + pad)
         ax.set_xlabel(_TITLES[b])
         ax.set_title(b.replace("law18", "law (18)").replace("observer", "law (22) + 2x observer"))
     fig.suptitle("Critical steps four ways and over MuJoCo's native contact settings")

@@ -3,8 +3,6 @@ per-case runs, the native settings reaching MuJoCo, bad input refused before any
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import pandas as pd
 import pytest
@@ -88,7 +86,7 @@ def test_quick_atlas_cli_sample_matches_independent_runs(tmp_path, capsys):
     _brackets(case2, get[("native", "dt", "0.002")], 1e-2, contact="native", physics_dt=2e-3)
     md = (tmp_path / "a" / "atlas.md").read_text()
     assert "| MuJoCo, native contact |" in md and "cone = pyramidal" in md
-    assert math.isnan(float(t[t.way == "df"]["change"].iloc[0]))
+    assert t[t.way == "df"]["change"].iloc[0] == ""  # no change for a non-native way (NaN)
 
 
 @pytest.mark.parametrize(
