@@ -44,7 +44,13 @@ BOUNDARIES = ("law18", "observer")
 OBSERVER_SCALE = 2.0  # the observer's friction level over the true one (the paper's 2x)
 WAYS = ("df", "analytic", "injected", "native")
 SETTINGS = ("impratio", "solref", "cone", "noslip", "dt")
-DEFAULT_NATIVE = {"impratio": 100.0, "solref": 0.01, "cone": "elliptic", "noslip": 0, "dt": 1e-3}
+DEFAULT_NATIVE: dict[str, Any] = {
+    "impratio": 100.0,
+    "solref": 0.01,
+    "cone": "elliptic",
+    "noslip": 0,
+    "dt": 1e-3,
+}
 
 
 @dataclass(frozen=True)
@@ -85,7 +91,7 @@ class AtlasSettings:
     @classmethod
     def quick(cls, **changes) -> AtlasSettings:
         """One non-default value per setting, law (18) only, rtol 1e-2 (tests)."""
-        base = dict(
+        base: dict[str, Any] = dict(
             impratio=(10.0,),
             solref=(0.02,),
             cone=("pyramidal",),
@@ -142,7 +148,7 @@ def native_options(setting: str = "", value: Any = None) -> dict:
     the defaults): contact, native (a NativeContact), physics_dt."""
     from .engines.cartmodel import NativeContact
 
-    s = dict(DEFAULT_NATIVE)
+    s: dict[str, Any] = dict(DEFAULT_NATIVE)
     if setting:
         if setting not in SETTINGS:
             raise ValueError(f"setting must be one of {SETTINGS}, got {setting!r}")
@@ -183,7 +189,8 @@ def run_job(boundary: str, way: str, setting: str, value: Any, rtol: float) -> A
 
         return AtlasRow(boundary, way, "", None, predicted_step(atlas_case(boundary)))
     if way == "analytic":
-        case, engine, opts = atlas_case(boundary, 0.01), "analytic", {}
+        opts: dict[str, Any] = {}
+        case, engine = atlas_case(boundary, 0.01), "analytic"
     elif way == "injected":
         case, engine, opts = atlas_case(boundary), "mujoco", {"contact": "injected"}
     else:
@@ -289,11 +296,11 @@ def markdown_tables(rows: Sequence[AtlasRow]) -> str:
     for setting, value in seen:
         cells = []
         for b in bounds:
-            v = get.get((b, "native", setting, value))
+            v, v_ref = get.get((b, "native", setting, value)), ref[b]
             if v is None:
                 cells.append("—")
-            elif setting and ref[b]:
-                cells.append(f"{v:.4g} ({v / ref[b] - 1:+.1%})")
+            elif setting and v_ref:
+                cells.append(f"{v:.4g} ({v / v_ref - 1:+.1%})")
             else:
                 cells.append(f"{v:.4g}")
         label = _label(AtlasRow("", "native", setting, value, 0.0))

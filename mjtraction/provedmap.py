@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -44,7 +44,7 @@ __all__ = [
     "proved_steps",
 ]
 
-FAST_SEARCH = {"points": 7, "span": (0.1, 10.0)}
+FAST_SEARCH: dict[str, Any] = {"points": 7, "span": (0.1, 10.0)}
 """A coarser slip-range scan (7 values over v_ref·[0.1, 10], then the same golden section):
 on law (18) over G2 = 0.5..4 and law (22) at |u| <= 10 its proved steps equal the default
 scan's (25 values over v_ref·[0.02, 50]) to 1.1e-6 relative, at a third of the LMIs."""
@@ -90,7 +90,7 @@ def proved_steps(
         k: [] for k in ("x_r_max", "q", "v_range", "u_range", "k1", "k2", "margin")
     }
     for case in cases:
-        extra = dict(search)
+        extra: dict[str, Any] = dict(search)
         if fast and "slip_ranges" not in extra:
             extra["slip_ranges"] = default_slip_ranges(
                 case.plant, case.friction, case.controller, **FAST_SEARCH
@@ -314,7 +314,7 @@ def key_numbers(friction: str = "coulomb", *, u_max: float = 10.0, fast: bool = 
         ("slip", dict(controller="slip", u_max=u_max)),
     ):
         case = Case.from_specs(friction=friction, **spec)
-        search = (
+        search: dict[str, Any] = (
             {
                 "slip_ranges": default_slip_ranges(
                     case.plant, case.friction, case.controller, **FAST_SEARCH

@@ -180,7 +180,7 @@ def verify(cert: LyapunovCertificate) -> LyapunovCertificate | None:
     P = 0.5 * (cert.P + cert.P.T)
     tau = cert.tau
     residual = 0.0
-    keep = slice(None)
+    keep: list[int] | None = None  # None: every row and column
     if cert.spr:
         P, tau, residual = _spr_project(cert.loop.c, P, tau)
         keep = [i for i in range(3 + len(tau)) if i != 3]  # drop the friction's ψ row/col
@@ -188,7 +188,7 @@ def verify(cert: LyapunovCertificate) -> LyapunovCertificate | None:
     if not (lam_p[0] > 0 and cert.q >= 0 and min(tau) >= 0):
         return None
     M = lmi_matrix(cert.loop, cert.sector, cert.u_range, P, cert.q, tau)
-    if cert.spr:
+    if keep is not None:
         M = M[np.ix_(keep, keep)]
     lam_m = np.linalg.eigvalsh(M)
     margin = -float(lam_m[-1]) / float(np.max(np.abs(lam_m)))
