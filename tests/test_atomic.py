@@ -54,7 +54,7 @@ def test_several_outputs_are_replaced_all_or_none(tmp_path, monkeypatch):
         (lambda d: d / "missing" / "x.csv", "does not exist"),
         (lambda d: d, "is a folder"),
         (lambda d: ((d / "f").write_text("") and None) or d / "f" / "x.csv", "not a folder"),
-        (lambda d: d / ("x" * 250 + ".csv"), "cannot be written"),
+        (lambda d: d / ("x" * 252 + ".csv"), "256 bytes long"),
     ],
 )
 def test_unusable_paths_are_found_before_any_work(tmp_path, make, match):

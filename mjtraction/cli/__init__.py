@@ -1,4 +1,9 @@
-"""The ``mjtraction`` command line. Exit status: 0 ok, 1 simulation failure, 2 bad input.
+"""The ``mjtraction`` command line. Exit status: 0 ok, 1 simulation failure, 2 bad input,
+130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
+
+SIGTERM is turned into :class:`Terminated` (a KeyboardInterrupt) in the main thread, so it
+takes the path Ctrl-C takes: every ``finally`` runs, temp files are removed, targets stay as
+they were (or absent), a sweep saves its finished chunks.
 
 Each subcommand is a ``cmd_<name>(args)`` function in :mod:`.commands` plus a parser block in
 :func:`build_parser`; :mod:`.options` holds the options every case command shares.
@@ -7,15 +12,23 @@ Each subcommand is a ``cmd_<name>(args)`` function in :mod:`.commands` plus a pa
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import re
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 
 from ..errors import SimulationError
 from . import bench, commands
 from .options import UsageError, add_case_options
 
-__all__ = ["UsageError", "build_parser", "main"]
+__all__ = ["Terminated", "UsageError", "build_parser", "main"]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the main thread is so that cleanup runs (exit status 143)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -234,11 +247,43 @@ def _join_negative_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
+@contextlib.contextmanager
+def _sigterm_raises(seen: list[int]) -> Iterator[None]:
+    """While inside: SIGTERM raises Terminated (once; a second one kills at once) and is
+    noted in ``seen``. Only in the main thread (elsewhere signals cannot be set). A forked
+    child (a pool worker) that inherited the handler dies of SIGTERM as it would have."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pid = os.getpid()
+
+    def handler(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        if os.getpid() != pid:
+            os.kill(os.getpid(), signal.SIGTERM)
+            return
+        seen.append(signum)
+        raise Terminated("terminated (SIGTERM)")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
+    seen: list[int] = []
     try:
-        return args.func(args)
+        with _sigterm_raises(seen):
+            code = args.func(args)
+        return 143 if seen else code  # a sweep reports its SIGTERM as an interruption
+    except KeyboardInterrupt:
+        what = "terminated (SIGTERM)" if seen else "interrupted"
+        print(f"mjtraction {args.command}: {what}; outputs left as they were", file=sys.stderr)
+        return 143 if seen else 130
     except (UsageError, ValueError) as e:
         print(f"mjtraction {args.command}: error: {e}", file=sys.stderr)
         return 2
