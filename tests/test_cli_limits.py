@@ -85,3 +85,15 @@ def test_a_long_converging_run_converges():
     traj = simulate(Case(duration=600.0, output_dt=0.05))
     assert np.all(np.isfinite(traj.x)) and outcome(traj) == "converged"
     assert abs(traj.x[-1] - 1.0) < 1e-12
+
+
+@pytest.mark.parametrize("speed", ["1e-6", "1e-300"])
+def test_a_video_of_too_many_frames_is_refused_before_any_work(speed, no_work, tmp_path, capsys):
+    # found by tests/test_fuzz_commands.py: 0.5 s at 1 fps and --speed 1e-6 is 500,001
+    # frames (it rendered for hours); 1e-300 overflowed in NumPy ("Maximum allowed size")
+    out = tmp_path / "v.mp4"
+    argv = ["video", "--duration", "0.5", "--fps", "1", "--speed", speed, "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--speed" in err and "frames" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []

@@ -259,6 +259,8 @@ def cmd_video(args: argparse.Namespace) -> int:
     )
     case, options = case_and_options(args)
     second = _compare_case(args, case, options) if args.compare is not None else None
+    for c in (case,) if second is None else (case, second[0]):
+        _check_frames(c.duration, settings.fps, settings.speed)
     try:
         use_gl(args.gl)  # before anything imports mujoco: it reads MUJOCO_GL at import
     except RenderError as e:
@@ -285,6 +287,20 @@ def cmd_video(args: argparse.Namespace) -> int:
         return 1
     print(f"{said}, {traj.t[-1]:g} s at {settings.speed:g}× speed)")
     return 0
+
+
+MAX_FRAMES = 36_000  # 20 minutes at 30 fps: minutes of rendering at 960×432
+
+
+def _check_frames(duration: float, fps: int, speed: float) -> None:
+    """Refuse before any work a video of more than MAX_FRAMES frames (duration·fps/speed + 1:
+    a tiny --speed would render for hours, or overflow)."""
+    frames = duration * fps / speed  # finite > 0 inputs; may overflow to inf
+    if not frames + 1 <= MAX_FRAMES:
+        raise UsageError(
+            f"--duration {duration:g} s at --fps {fps} and --speed {speed:g} makes "
+            f"{frames + 1:.3g} frames; at most {MAX_FRAMES} (raise --speed or lower --fps)"
+        )
 
 
 class _CompareParser(argparse.ArgumentParser):
