@@ -13,7 +13,7 @@ from ..atomic import save_figure
 from ..case import Case, Trajectory
 from .study import Reproduction
 
-__all__ = ["VIDEO_CASES", "make_figures", "make_videos"]
+__all__ = ["VIDEO_CASES", "make_figures", "make_videos", "render_videos", "video_trajectories"]
 
 VIDEO_CASES = (("fig6b", "diverging"), ("fig7", "converging"))  # (case key, what it shows)
 
@@ -114,20 +114,31 @@ def make_videos(rep: Reproduction, out: Path, progress: bool = True) -> dict[str
 
     Raises RenderError when no GL backend works (the caller notes it in the report).
     """
+    return render_videos(video_trajectories(rep.runs, rep.settings), rep.settings, out)
+
+
+def video_trajectories(runs: dict[str, dict[str, Trajectory]], settings) -> dict[str, Trajectory]:
+    """The runs the videos show: per VIDEO_CASES key its MuJoCo run (else analytic), cut
+    to 2 s in quick mode."""
+    out = {}
+    for key, _what in VIDEO_CASES:
+        traj = runs.get(key, {}).get("mujoco") or runs.get(key, {}).get("analytic")
+        if traj is not None:
+            out[key] = _head(traj, 2.0) if settings.quick else traj
+    return out
+
+
+def render_videos(trajs: dict[str, Trajectory], settings, out: Path) -> dict[str, Path]:
+    """Write ``out``/KEY.mp4 for each trajectory at the settings' video size and fps
+    (a plain function of plain data: the reproduction runs it in a background process)."""
     from ..render import VideoSettings, write_video
 
-    size = rep.settings.video_size
-    settings = VideoSettings(width=size[0], height=size[1], fps=rep.settings.fps)
-    files = {}
-    for key, _what in VIDEO_CASES:
-        runs = rep.runs.get(key, {})
-        traj = runs.get("mujoco") or runs.get("analytic")
-        if traj is None:
-            continue
-        if rep.settings.quick:
-            traj = _head(traj, 2.0)
-        files[f"video_{key}"] = write_video(traj, out / f"{key}.mp4", settings)
-    return files
+    size = settings.video_size
+    video = VideoSettings(width=size[0], height=size[1], fps=settings.fps)
+    return {
+        f"video_{key}": write_video(traj, Path(out) / f"{key}.mp4", video)
+        for key, traj in trajs.items()
+    }
 
 
 def _head(traj: Trajectory, seconds: float) -> Trajectory:

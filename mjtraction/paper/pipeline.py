@@ -7,15 +7,17 @@ a folder that appears whole or not at all (:mod:`.outdir`).
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 from .. import __version__
 from .claims import judge_claims
-from .figures import make_figures, make_videos
+from .figures import make_figures
 from .outdir import building, check_out_dir
 from .report import write_report
 from .study import Reproduction, Settings, run_studies
@@ -24,10 +26,15 @@ __all__ = ["reproduce", "run_reproduction"]
 
 
 def run_reproduction(
-    settings: Settings | None = None, progress: bool = True, tick: Callable | None = None
+    settings: Settings | None = None,
+    progress: bool = True,
+    tick: Callable | None = None,
+    after_cases: Callable | None = None,
 ) -> Reproduction:
-    """Run the paper's cases, the describing-function study, the maps; judge the claims."""
-    rep = run_studies(settings, progress=progress, tick=tick)
+    """Run the paper's cases, the describing-function study, the maps; judge the claims.
+
+    after_cases: as :func:`.study.run_studies`'s."""
+    rep = run_studies(settings, progress=progress, tick=tick, after_cases=after_cases)
     rep.claims = judge_claims(rep)
     return rep
 
@@ -46,6 +53,60 @@ def _write_manifest(rep: Reproduction, out: Path) -> Path:
         "files": names,
     }
     return write_text(out / "manifest.json", json.dumps(doc, indent=1, default=float) + "\n")
+
+
+class _Videos:
+    """The two videos, rendered in a background process while the studies run.
+
+    Rendering (OpenGL on the CPU and H.264) is serial, and so are the paper cases and the
+    describing-function study that follow: on a machine with two cores the videos cost
+    next to nothing beside them. ``start(runs)`` forks one worker of the sweep's kind (it
+    dies with the parent) once the paper cases exist; ``result()`` waits for it and returns
+    (files, error or None, seconds the rendering took). A worker that dies or raises is an
+    error the report notes, as a missing GL backend is; leaving the block early kills it.
+    """
+
+    def __init__(self, settings: Settings, out: Path, enabled: bool) -> None:
+        self.settings, self.out = settings, out
+        self.enabled = enabled and settings.videos
+        self.pool: Any = None
+        self.future: Any = None
+
+    def start(self, runs: dict) -> None:
+        if not self.enabled:
+            return
+        from ..sweep.run import _new_pool
+        from .figures import render_videos, video_trajectories
+
+        self.pool = _new_pool(1)
+        trajs = video_trajectories(runs, self.settings)
+        self.future = self.pool.submit(_timed, render_videos, trajs, self.settings, self.out)
+
+    def result(self) -> tuple[dict, str | None, float]:
+        if self.future is None:  # never started (no paper case ran): render here
+            return {}, "the paper cases did not run", 0.0
+        try:
+            files, seconds = self.future.result()
+            return files, None, seconds
+        except Exception as e:  # RenderError, a dead worker (BrokenProcessPool), ...
+            return {}, f"{type(e).__name__}: {e}", math.nan
+
+    def __enter__(self) -> _Videos:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.pool is not None:
+            from ..sweep.run import _kill_pool
+
+            if exc[0] is None:
+                self.pool.shutdown()
+            else:
+                _kill_pool(self.pool)
+
+
+def _timed(fn: Callable, *args: Any) -> tuple[Any, float]:
+    t0 = time.perf_counter()
+    return fn(*args), time.perf_counter() - t0
 
 
 def reproduce(
@@ -70,25 +131,21 @@ def reproduce(
             use_gl(settings.gl)
         except RenderError as e:
             gl_error = str(e)
-    with building(final) as tmp:
-        rep = run_reproduction(settings, progress=progress)
+    with building(final) as tmp, _Videos(settings, tmp, gl_error is None) as videos:
+        rep = run_reproduction(settings, progress=progress, after_cases=videos.start)
         for key, err in rep.errors.items():
             notes.append(f"{key} did not run: {err}")
         t0 = time.perf_counter()
         rep.files.update(make_figures(rep, tmp))
         rep.timings["figures"] = time.perf_counter() - t0
         if settings.videos:
-            from ..render import RenderError
-
             t0 = time.perf_counter()
             if gl_error is None:
-                try:
-                    rep.files.update(make_videos(rep, tmp, progress))
-                except RenderError as e:
-                    gl_error = str(e)
+                files, gl_error, rep.timings["videos (background)"] = videos.result()
+                rep.files.update(files)
             if gl_error is not None:
                 notes.append(f"Videos not rendered: {gl_error}")
-            rep.timings["videos"] = time.perf_counter() - t0
+            rep.timings["videos (waited for)"] = time.perf_counter() - t0
         else:
             notes.append("Videos not requested in this run.")
         rep.notes = notes

@@ -353,11 +353,16 @@ def run_pd_maps(settings: Settings, errors: dict[str, str], progress: bool) -> d
 
 
 def run_studies(
-    settings: Settings | None = None, progress: bool = True, tick: Callable | None = None
+    settings: Settings | None = None,
+    progress: bool = True,
+    tick: Callable | None = None,
+    after_cases: Callable[[dict[str, dict[str, Trajectory]]], None] | None = None,
 ) -> Reproduction:
     """Run the paper's cases, the describing-function study, the maps (claims left empty).
 
-    progress: show a tqdm bar; tick: called once per finished task (no arguments).
+    progress: show a tqdm bar; tick: called once per finished task (no arguments);
+    after_cases: called with the paper cases' runs (key -> engine -> trajectory) as soon
+    as they exist (the reproduction starts its videos there, in the background).
     """
     from tqdm.auto import tqdm
 
@@ -388,6 +393,8 @@ def run_studies(
                 errors[f"{pc.key}-{engine}"] = f"{type(e).__name__}: {e}"
             step(f"{pc.key} {engine}")
     timings["paper cases"] = time.perf_counter() - t0
+    if after_cases is not None:
+        after_cases(runs)
 
     t0 = time.perf_counter()
     df = {f: run_df_study(f, engines, settings.quick, errors, step) for f in settings.df_frictions}
