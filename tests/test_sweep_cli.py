@@ -78,11 +78,13 @@ def no_sweep(monkeypatch):
 
 
 def _long_name(tmp_path, suffix):
-    # legal alone (<= NAME_MAX), too long once the atomic write's temp name adds ~10 chars
+    # One byte over NAME_MAX. (This was a legal NAME_MAX-byte name, refused because the
+    # atomic write's temp name added ~10 bytes; temp names are now shortened to fit, so
+    # such a name is written: tests/test_atomic.py. The refusal is for a name too long.)
     import os
 
     limit = os.pathconf(tmp_path, "PC_NAME_MAX")
-    return tmp_path / ("m" * (limit - len(suffix)) + suffix)
+    return tmp_path / ("m" * (limit + 1 - len(suffix)) + suffix)
 
 
 @pytest.mark.parametrize(
@@ -113,7 +115,7 @@ def _long_name(tmp_path, suffix):
         ),
         (lambda p: ["--out", str(p / "no" / "m.nc")], "does not exist"),
         (lambda p: ["--out", str(p / "d.nc")], "is a folder"),
-        (lambda p: ["--out", str(_long_name(p, ".nc"))], "cannot be written"),
+        (lambda p: ["--out", str(_long_name(p, ".nc"))], "bytes long"),
     ],
 )
 def test_outputs_checked_before_work(tmp_path, capsys, no_sweep, paths, needle):
