@@ -426,15 +426,19 @@ def sweep(
         check_parameter(name, base)
     check_cases(base, grid, engine, options)
     n = n_chunks(grid.size, chunk_size)
+    close: Callable[[], None] = lambda: None  # noqa: E731
+    own_workers = None
+    if executor is None and scheduler is not None:  # before the store: no store if refused
+        executor, close = _open_scheduler(scheduler, connect_timeout)
     saver = None
     if store is not None:
         fp = sweep_fingerprint(base, grid.axes, engine, options, window, tol, chunk_size)
         meta = {"engine": engine, "grid": [list(a) for a in grid.axes], "chunk_size": chunk_size}
-        saver = ChunkStore(store, fp, {**meta, "n_chunks": n})
-    close: Callable[[], None] = lambda: None  # noqa: E731
-    own_workers = None
-    if executor is None and scheduler is not None:
-        executor, close = _open_scheduler(scheduler, connect_timeout)
+        try:
+            saver = ChunkStore(store, fp, {**meta, "n_chunks": n})
+        except BaseException:
+            close()
+            raise
     run = _Run(grid, base, engine, options, window, tol, chunk_size, retries, saver)
     try:
         todo = run.resume()
