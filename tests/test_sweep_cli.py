@@ -78,11 +78,11 @@ def no_sweep(monkeypatch):
 
 
 def _long_name(tmp_path, suffix):
-    # legal alone (<= NAME_MAX), too long once the atomic write's temp name adds ~10 chars
+    # one byte over NAME_MAX (a name of NAME_MAX bytes is written: the temp name is shortened)
     import os
 
     limit = os.pathconf(tmp_path, "PC_NAME_MAX")
-    return tmp_path / ("m" * (limit - len(suffix)) + suffix)
+    return tmp_path / ("m" * (limit + 1 - len(suffix)) + suffix)
 
 
 @pytest.mark.parametrize(
@@ -113,7 +113,7 @@ def _long_name(tmp_path, suffix):
         ),
         (lambda p: ["--out", str(p / "no" / "m.nc")], "does not exist"),
         (lambda p: ["--out", str(p / "d.nc")], "is a folder"),
-        (lambda p: ["--out", str(_long_name(p, ".nc"))], "cannot be written"),
+        (lambda p: ["--out", str(_long_name(p, ".nc"))], "the file system allows"),
     ],
 )
 def test_outputs_checked_before_work(tmp_path, capsys, no_sweep, paths, needle):
@@ -157,6 +157,18 @@ def test_unreachable_scheduler_exits_2_naming_it(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "tcp://127.0.0.1:1" in err and "within 2 s" in err
     assert not (tmp_path / "m.nc").exists()
+
+
+def test_unreachable_scheduler_makes_no_store(tmp_path, capsys):
+    """Refused input leaves nothing behind: the scheduler is reached before the store is
+    made (found by tests/test_fuzz_commands.py: a manifest.json was left after exit 2)."""
+    pytest.importorskip("distributed")
+    store = tmp_path / "store"
+    argv = ["sweep", "--grid", "x_r=1,2", "--scheduler", "tcp://127.0.0.1:1"]
+    argv += ["--connect-timeout", "0.2", "--store", str(store), "--no-progress"]
+    rc = main([*argv, "--out", str(tmp_path / "m.csv")])
+    assert rc == 2 and "tcp://127.0.0.1:1" in capsys.readouterr().err
+    assert not store.exists() and not (tmp_path / "m.csv").exists()
 
 
 @pytest.mark.parametrize(
