@@ -7,7 +7,9 @@ finished one leaves all of its outputs (all or none); no example runs longer tha
 ``LIMIT_S`` (a SIGALRM guard fails it, so a hang fails the test instead of blocking).
 
 Commands run in-process through ``mjtraction.cli.main``; values are drawn mostly outside
-their ranges or tiny (durations of seconds, grids of a few cases, videos of a few frames of
+their ranges or tiny, except for sweep, whose examples are mostly (70 %) valid sweeps that
+really run (so the run, store and output paths are fuzzed too, not only the checks) and whose
+files are read back (durations of seconds, grids of a few cases, videos of a few frames of
 64×48 px). Videos render for real with MUJOCO_GL=egl when this process can still select it
 (mujoco not yet imported with another backend) and a GL context opens; otherwise the
 renderer is replaced by a stub that writes the file through the same atomic path, after
@@ -209,53 +211,166 @@ def test_critical_step_never_tracebacks_or_hangs(args, tmp_path_factory, capsys)
 
 
 # ------------------------------------------------------------------ sweep
-GRIDS = pick(
-    ["x_r=1,2", "controller.G2=1:3:2", "x_r=log:0.1:1:2", "friction.scale=0.5,1", "x_r=1,2,3"],
-    ["x_r=", "foo=1", "x_r=1:2:1000000000", "plant.c=2e4", "x_r=nan,1", "controller.G9=1,2",
-     "x_r=1:2:0", "observer.K2=1,2"],
-)  # fmt: skip
+# Mostly (SWEEP_VALID) a valid sweep that really runs: 1-6 cases of 0.5-3 s on a random
+# valid base case, grid axes of every form the CLI takes (v1,v2 / a:b:n / log:a:b:n) over
+# parameters that case has, every result suffix, --plot on two axes, --store (sometimes
+# resumed by a second run), --chunk-size; otherwise the same with one thing broken. A sweep
+# that finishes must leave files that read back with the grid's shape.
+SWEEP_VALID = 0.7
+CONTROLLERS = {  # SPEC: its sweepable fields with a valid range each
+    "pd": {"G1": (0.5, 3), "G2": (0.5, 5), "u_max": (2, 20)},
+    "pd:G1=1,G2=2": {"G1": (0.5, 3), "G2": (0.5, 5)},
+    "slip": {"G1": (0.5, 3), "G2": (1, 8), "G3": (5, 40)},
+    "slip:G3=10": {"G3": (5, 40), "u_max": (2, 20)},
+    "torque:u=0.5": {"u": (0.1, 2)},
+}
+FRICTIONS = {
+    "coulomb": {"scale": (0.3, 1.5)},
+    "coulomb:scale=0.8": {"scale": (0.3, 1.5)},
+    "soft-coulomb": {"scale": (0.3, 1.5), "sharpness": (10, 200)},
+    "soft-coulomb:scale=0.8,sharpness=50": {"sharpness": (10, 200)},
+    "lugre": {"scale": (0.5, 1.5)},
+}
+PLANT = {"x_r": (0.2, 5), "plant.c": (1, 3), "plant.g_mu_max": (0.5, 2)}
+OBSERVER = {"observer.K2": (0.5, 2), "observer.scale": (0.5, 1.2)}
+BROKEN_GRIDS = ["x_r=", "foo=1", "x_r=1:2:1000000000", "plant.c=2e4", "x_r=nan,1",
+                "controller.G9=1,2", "x_r=1:2:0", "observer.K2=1,2", "x_r=1,1",
+                "x_r=log:-1:1:2", "x_r=1:2", "plant.c=0.5,1", "friction.scale=-1,1",
+                "duration=1,2", "x_r=1:2:1.5", "=1,2", "x_r=a,b"]  # fmt: skip
+BREAKS = ("out", "plot", "grid", "twice", "option", "one-axis-plot", "store-file",
+          "scheduler", "native")  # fmt: skip
 
 
 @st.composite
-def sweep_args(draw):
-    args = ["sweep", *draw(case_args()), "--no-progress"]
-    for g in draw(st.lists(GRIDS, min_size=1, max_size=2)):
-        args += ["--grid", g]
-    args += ["--workers", draw(pick(["1"], ["0", "-3"]))]
+def axis_values(draw, lo: float, hi: float, most: int) -> tuple[str, int]:
+    """One axis's VALUES text in [lo, hi]: 1 to ``most`` distinct points, and how many."""
+    n = draw(st.integers(1, most))
+    form = draw(st.sampled_from(["list", "lin", "log"]))
+    ks = draw(st.lists(st.integers(0, 20), min_size=n, max_size=n, unique=True))
+    vals = [lo + k * (hi - lo) / 20 for k in ks]
+    if form == "list" or n == 1:
+        return ",".join(f"{v:g}" for v in vals), n
+    a, b = sorted(vals[:2])
+    return f"{'log:' if form == 'log' else ''}{a:g}:{b:g}:{n}", n
+
+
+@st.composite
+def valid_sweep(draw):
+    """(argv without outputs, {axis: points}, engine): a small sweep that should run."""
+    engine = draw(st.sampled_from(["analytic"] * 4 + ["mujoco"]))
+    durations = ["0.5", "1"] if engine == "mujoco" else ["0.5", "1", "2", "3"]
+    args = ["sweep", "--duration", draw(st.sampled_from(durations)), "--no-progress"]
+    if engine == "mujoco":
+        args += ["--engine", "mujoco"]
+    elif draw(st.integers(0, 4)) == 0:
+        args += ["--output-dt", draw(st.sampled_from(["0.01", "0.02", "0.05"]))]
     for opt, values in (
-        ("--chunk-size", ["1", "2", "0", "-1"]),
-        ("--retries", ["0", "1", "-1"]),
-        ("--connect-timeout", ["0", "-1", "nan", "0.2"]),
+        ("--step", ["0.5", "1", "2", "5"]),
+        ("--c", ["1", "1.5", "2"]),
+        ("--g-mu-max", ["0.5", "1", "2"]),
+        ("--u-max", ["5", "10", "50"]),
     ):
-        if draw(st.integers(0, 2)) == 0:
+        if draw(st.integers(0, 3)) == 0:
             args += [opt, draw(st.sampled_from(values))]
-    if draw(st.integers(0, 9)) == 0:
-        args += ["--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "0.2"]
+    ctrl = draw(st.sampled_from(sorted(CONTROLLERS)))
+    fric = draw(st.sampled_from(sorted(FRICTIONS)))
+    args += ["--controller", ctrl, "--friction", fric]
+    params = dict(PLANT)
+    params |= {f"controller.{k}": r for k, r in CONTROLLERS[ctrl].items()}
+    params |= {f"friction.{k}": r for k, r in FRICTIONS[fric].items()}
+    if draw(st.integers(0, 5)) == 0:
+        args += ["--observer", "soft-coulomb:scale=0.8,K2=1"]
+        params |= OBSERVER
+    names = draw(st.lists(st.sampled_from(sorted(params)), min_size=1, max_size=2, unique=True))
+    shape = {}
+    for name in names:
+        text, n = draw(axis_values(*params[name], most=min(3, 6 // math.prod(shape.values()))))
+        args += ["--grid", f"{name}={text}"]
+        shape[name] = n
+    if draw(st.booleans()):
+        args += ["--chunk-size", draw(st.sampled_from(["1", "2", "4", "256"]))]
+    args += ["--workers", "1"]
+    if draw(st.integers(0, 3)) == 0:
+        args += ["--retries", draw(st.sampled_from(["0", "1"]))]
+    return args, shape, engine
+
+
+def _break(draw, args: list[str], what: str) -> list[str]:
+    if what == "grid":
+        i = args.index("--grid")
+        return [*args[: i + 1], draw(st.sampled_from(BROKEN_GRIDS)), *args[i + 2 :]]
+    if what == "twice":
+        i = args.index("--grid")
+        return [*args, "--grid", args[i + 1].split("=")[0] + "=7,8"]
+    if what == "option":
+        opt, value = draw(st.sampled_from([
+            ("--duration", "-1"), ("--duration", "nan"), ("--duration", "0"), ("--c", "0.5"),
+            ("--c", "inf"), ("--step", "nan"), ("--g-mu-max", "-1"), ("--u-max", "0"),
+            ("--chunk-size", "0"), ("--chunk-size", "-1"), ("--workers", "0"),
+            ("--workers", "-3"), ("--retries", "-1"), ("--connect-timeout", "nan"),
+            ("--connect-timeout", "0"), ("--output-dt", "0"), ("--output-dt", "5"),
+            ("--controller", "pd:G1=nan"), ("--friction", "coulomb:scale=-1"),
+            ("--friction", "bogus"), ("--observer", "coulomb:K9=1"), ("--contact", "injected"),
+        ]))  # fmt: skip
+        return [*args, opt, value]
+    if what == "scheduler":
+        return [*args, "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "0.2"]
+    if what == "native":
+        return [*args, "--engine", "mujoco", "--contact", "native"]
     return args
 
 
+@st.composite
+def sweep_example(draw):
+    """(argv without outputs, shape, engine, broken: what is broken or None, out kind,
+    out suffix, plot kind or None, store: None/'dir'/'resume'/'file')."""
+    broken = None if draw(st.integers(0, 9)) < 10 * SWEEP_VALID else draw(st.sampled_from(BREAKS))
+    args, shape, engine = draw(valid_sweep())
+    args = _break(draw, args, broken)
+    out_kind = draw(st.sampled_from(PATH_KINDS[1:])) if broken == "out" else "ok"
+    suffix = draw(st.sampled_from([".csv", ".nc", ".parquet", ".CSV"]))
+    two = sum(n > 1 for n in shape.values()) == 2
+    plot = None
+    if broken == "plot":
+        plot = draw(st.sampled_from(PATH_KINDS[1:]))
+    elif broken == "one-axis-plot" or (two and draw(st.booleans())):
+        plot = "ok"
+    store = "file" if broken == "store-file" else draw(st.sampled_from([None, "dir", "resume"]))
+    return args, shape, engine, broken, out_kind, suffix, plot, store
+
+
+def check_sweep_files(argv, shape: dict[str, int], out: Path, plot: Path | None):
+    """A finished sweep's files read back with the grid's axes and size."""
+    from mjtraction.sweep import load_results
+    from mjtraction.sweep.results import OUTCOMES
+
+    ds = load_results(out)
+    assert dict(ds.sizes) == shape, (argv, dict(ds.sizes))
+    assert set(ds["outcome"].values.ravel()) <= set(OUTCOMES), (argv, ds["outcome"].values)
+    if plot is not None:
+        assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", (argv, "--plot is no PNG")
+    return ds
+
+
 @FUZZ
-@given(
-    args=sweep_args(),
-    out_kind=PATHS,
-    out_suffix=st.sampled_from([".csv", ".nc", ".parquet"]),
-    plot_kind=st.one_of(st.none(), PATHS),
-    store=st.sampled_from([None, None, "dir", "file"]),
-)
-def test_sweep_never_tracebacks_or_hangs(
-    args, out_kind, out_suffix, plot_kind, store, tmp_path_factory, capsys
-):
+@given(example=sweep_example())
+def test_sweep_never_tracebacks_or_hangs(example, tmp_path_factory, capsys):
+    import numpy as np
+
+    args, shape, engine, broken, out_kind, suffix, plot_kind, store = example
+    hypothesis.event(f"sweep: {broken or 'valid'}")
     root = tmp_path_factory.mktemp("fuzz")
     (root / "o").mkdir()
-    out = make_path(root / "o", out_kind, out_suffix)
+    out = make_path(root / "o", out_kind, suffix)
     args = [*args, "--out", str(out)]
     outputs = [out]
+    plot = None
     if plot_kind is not None:
         (root / "p").mkdir()
         plot = make_path(root / "p", plot_kind, ".png")
         args += ["--plot", str(plot)]
         outputs.append(plot)
-    if store == "dir":
+    if store in ("dir", "resume"):
         args += ["--store", str(root / "store")]
     elif store == "file":
         (root / "storefile").write_text("")
@@ -263,6 +378,31 @@ def test_sweep_never_tracebacks_or_hangs(
     before = _files(root)
     code, err = run(args, capsys)
     check(args, code, err, outputs, root, before)
+    if code == 2:
+        assert not (root / "store").exists(), (args, "bad input made a store")
+    if broken is None and code != 0:
+        hypothesis.event(f"valid sweep exit {code}")
+    if code != 0:
+        return
+    hypothesis.event(f"ran {engine} sweep, {math.prod(shape.values())} cases")
+    ds = check_sweep_files(args, shape, out, plot)
+    if store in ("dir", "resume"):
+        assert (root / "store" / "manifest.json").is_file(), (args, "no manifest in --store")
+    if store == "resume":  # the same sweep again reuses every stored chunk, same results
+        again = out.with_name("again" + suffix)
+        argv2 = [a if a != str(out) else str(again) for a in args]
+        argv2 = [a for a in argv2 if a != str(plot)]
+        if plot is not None:
+            argv2.remove("--plot")
+        before = _files(root)
+        code2, err2 = run(argv2, capsys)
+        check(argv2, code2, err2, [again], root, before)
+        assert code2 == 0, (argv2, err2)
+        ds2 = check_sweep_files(argv2, shape, again, None)
+        for k in ds.data_vars:
+            a, b = ds[k].values, ds2[k].values
+            nan = a.dtype.kind == "f"
+            assert np.array_equal(a, b, equal_nan=nan), (argv2, k, a, b)
 
 
 # ------------------------------------------------------------------ video
