@@ -9,8 +9,8 @@ finished one leaves all of its outputs (all or none); no example runs longer tha
 Commands run in-process through ``mjtraction.cli.main``; values are drawn mostly outside
 their ranges or tiny, except for sweep, whose examples are mostly (70 %) valid sweeps that
 really run (so the run, store and output paths are fuzzed too, not only the checks) and whose
-files are read back (durations of seconds, grids of a few cases, videos of a few frames of
-64×48 px). Videos render for real with MUJOCO_GL=egl when this process can still select it
+files are read back. Durations are seconds, grids a few cases, videos a few frames of
+64×48 px. Videos render for real with MUJOCO_GL=egl when this process can still select it
 (mujoco not yet imported with another backend) and a GL context opens; otherwise the
 renderer is replaced by a stub that writes the file through the same atomic path, after
 every argument check (those all run before rendering), and the test says so in its name.
