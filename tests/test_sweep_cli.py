@@ -161,6 +161,18 @@ def test_unreachable_scheduler_exits_2_naming_it(tmp_path, capsys):
     assert not (tmp_path / "m.nc").exists()
 
 
+def test_unreachable_scheduler_makes_no_store(tmp_path, capsys):
+    """Refused input leaves nothing behind: the scheduler is reached before the store is
+    made (found by tests/test_fuzz_commands.py: a manifest.json was left after exit 2)."""
+    pytest.importorskip("distributed")
+    store = tmp_path / "store"
+    argv = ["sweep", "--grid", "x_r=1,2", "--scheduler", "tcp://127.0.0.1:1"]
+    argv += ["--connect-timeout", "0.2", "--store", str(store), "--no-progress"]
+    rc = main([*argv, "--out", str(tmp_path / "m.csv")])
+    assert rc == 2 and "tcp://127.0.0.1:1" in capsys.readouterr().err
+    assert not store.exists() and not (tmp_path / "m.csv").exists()
+
+
 @pytest.mark.parametrize(
     "extra, needle",
     [
