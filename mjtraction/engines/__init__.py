@@ -77,7 +77,7 @@ ENGINES: dict[str, Engine] = {
             "the reduced model (15)-(17), SciPy per case, Rosenbrock batches",
             0.01,
             ("method", "rtol", "atol", "max_step"),
-            ("max_step", "bound"),
+            ("max_step", "bound", "compiled"),
             _analytic,
             _analytic_batch,
         ),

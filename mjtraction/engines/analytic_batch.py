@@ -40,12 +40,18 @@ from numpy.typing import NDArray
 
 from ..case import Case
 from ..closedloop import RUNAWAY, ClosedLoop
+from . import analytic_compiled
 from .batching import BatchResult, check_batch, run_grouped
 from .recording import Recorder, StreamSpec, check_outputs
 
 __all__ = ["ros2_step", "simulate_batch"]
 
 GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+
+MAX_STEP = 0.0025
+"""Default ROS2 step [s]. Measured on the benchmark's 1,000 cases of law (18) (Coulomb,
+30 s, scripts/bench_sweep.py) against per-case LSODA: 10 ms flips 6 outcomes, 5 ms 1,
+4 ms and 2.5 ms none; 2.5 ms keeps a margin, affordable with the compiled step."""
 
 
 def ros2_step(loop: ClosedLoop, t: float, y: NDArray, h: float, u: NDArray | None) -> NDArray:
@@ -127,11 +133,17 @@ def _simulate_group(
     bound: float,
     metrics: StreamSpec | None = None,
     trajectories: bool = True,
+    compiled: bool | None = None,
 ) -> dict:
     loop = ClosedLoop.of_cases(cases)
     t = cases[0].t
     h, per_out, per_ctrl = _step_size(cases[0], max_step)
     n_lanes, n_t = len(cases), len(t)
+    fast = _use_compiled(loop, compiled)
+    if fast:
+        fn, args = analytic_compiled.build(loop, n_lanes)
+        bad = np.zeros(n_lanes, dtype=bool)
+        held = np.zeros(n_lanes)
     rec = Recorder(cases, t, metrics, trajectories)
     runaway = np.full(n_lanes, np.nan)
     runaway_index = np.full(n_lanes, n_t)
@@ -142,11 +154,14 @@ def _simulate_group(
     u = vh = None
 
     n_steps = (n_t - 1) * per_out
-    for s in range(n_steps + 1):
+    s = 0
+    while True:
         ts = s * h
         if per_ctrl is not None and s % per_ctrl == 0:
             u, q, w, vh = loop.sample(ts, y[:, 0], y[:, 1], y[:, 2], q, w)
             u = np.broadcast_to(u, (len(y),))
+            if fast:
+                held[:] = u
             if loop.observer is None:
                 vh = None
         if s % per_out == 0:
@@ -159,7 +174,7 @@ def _simulate_group(
                 alive &= ~done
                 if not alive.any():
                     break
-                if alive.sum() <= COMPACT * len(alive):  # drop the decided lanes' work
+                if not fast and alive.sum() <= COMPACT * len(alive):  # drop decided lanes
                     keep = np.flatnonzero(alive)
                     lanes = keep if lanes is None else lanes[keep]
                     loop = ClosedLoop.of_cases([cases[i] for i in lanes])
@@ -167,19 +182,42 @@ def _simulate_group(
                     q, w, u, vh = (_take(a, keep, len(done)) for a in (q, w, u, vh))
         if s == n_steps:
             break
+        if fast:  # up to the next sample or output, all within this output interval
+            m = per_out - s % per_out
+            if per_ctrl is not None:
+                m = min(m, per_ctrl - s % per_ctrl)
+            fn(*args, y, alive, bad, held, h, m, bound)
+            if bad.any():
+                runaway[bad] = t[min(n_t - 1, s // per_out + 1)]
+                runaway_index[bad] = min(n_t - 1, s // per_out + 1)
+                alive &= ~bad
+                bad[:] = False
+            s += m
+            continue
         y_new = ros2_step(loop, ts, y, h, u)
-        bad = alive & ~(
+        bad_ = alive & ~(
             np.all(np.isfinite(y_new), axis=1) & (np.max(np.abs(y_new), axis=1) <= bound)
         )
-        if bad.any():
-            glob = np.flatnonzero(bad) if lanes is None else lanes[bad]
+        if bad_.any():
+            glob = np.flatnonzero(bad_) if lanes is None else lanes[bad_]
             runaway[glob] = t[min(n_t - 1, s // per_out + 1)]
             runaway_index[glob] = min(n_t - 1, s // per_out + 1)
-            alive &= ~bad
+            alive &= ~bad_
         y = np.where(alive[:, None], y_new, y)
+        s += 1
     out = rec.finish(runaway, runaway_index)
     out["t"] = t
     return out
+
+
+def _use_compiled(loop: ClosedLoop, compiled: bool | None) -> bool:
+    """The ``compiled`` option: None = where the structure allows, True = required."""
+    if compiled is False:
+        return False
+    reason = analytic_compiled.why_not(loop)
+    if reason is not None and compiled:
+        raise ValueError(f"compiled=True: this loop cannot run compiled ({reason})")
+    return reason is None
 
 
 # Compact the lane arrays (rebuild the loop on the lanes left) once early exit has left at
@@ -197,10 +235,11 @@ def _take(a, keep: NDArray, n: int):
 def simulate_batch(
     cases: Sequence[Case],
     *,
-    max_step: float = 0.01,
+    max_step: float = MAX_STEP,
     bound: float = RUNAWAY,
     metrics: StreamSpec | None = None,
     trajectories: bool = True,
+    compiled: bool | None = None,
 ) -> BatchResult:
     """Simulate many cases of the analytic model together (ROS2, fixed step).
 
@@ -211,13 +250,18 @@ def simulate_batch(
     metrics: a :class:`~.recording.StreamSpec` to compute the outcome and step metrics as
         the run goes (``BatchResult.metrics``), optionally with early exit of decided lanes;
     trajectories: keep the full (N, n) signals (False: metrics only, O(N) memory).
+    compiled: step the lanes with the numba-compiled ROS2 step (:mod:`.analytic_compiled`,
+        bit-identical to the NumPy step): None (default) where the loop's structure allows
+        (built-in friction models, laws and observer), True to require it, False: NumPy.
     """
     check_outputs(metrics, trajectories)
     cases = check_batch(cases, "simulate_batch")
     if not (math.isfinite(max_step) and max_step > 0):
         raise ValueError(f"max_step must be finite and > 0, got {max_step!r}")
+    if compiled not in (None, True, False):
+        raise ValueError(f"compiled must be None, True or False, got {compiled!r}")
     return run_grouped(
         cases,
-        lambda group: _simulate_group(group, max_step, bound, metrics, trajectories),
+        lambda group: _simulate_group(group, max_step, bound, metrics, trajectories, compiled),
         engine="analytic-batch",
     )
