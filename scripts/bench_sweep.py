@@ -42,7 +42,11 @@ def _clock(fn):
     return out, time.perf_counter() - t0
 
 
-def bench_analytic(n_steps: int, n_g2: int, duration: float) -> dict:
+def bench_analytic(n_steps: int, n_g2: int, duration: float, reps: int = 3) -> dict:
+    """Per-case LSODA loop (once: minutes) vs the batched engine, compiled (default) and
+    NumPy, at 2.5 ms (the default step) and 10 ms, interleaved ``reps`` times each (min and
+    median), each with its outcome agreement with the loop; the compile (first call of the
+    structure in this process) is timed apart."""
     base = Case.from_specs(friction="coulomb", controller="pd", duration=duration)
     grid = Grid.of(
         {"controller.G2": np.linspace(0.5, 4.0, n_g2), "x_r": np.linspace(0.5, 8.0, n_steps)}
@@ -58,22 +62,40 @@ def bench_analytic(n_steps: int, n_g2: int, duration: float) -> dict:
                 pass  # runaway: NaN row, "diverged"
         return xs
 
+    _, t_compile = _clock(lambda: simulate_batch(cases[:2], compiled=True))
     x_ref, t_loop = _clock(loop)
-    res, t_batch = _clock(lambda: simulate_batch(cases))
-    _, t_pool = _clock(lambda: sweep(base, grid, progress=False))
     x_r = np.array([c.x_r for c in cases])
     o_ref = outcome_arrays(base.t, x_ref, x_r)
-    o_bat = outcome_arrays(res.t, res.x, x_r)
-    return {
+    runs = {
+        "compiled_2.5ms": dict(compiled=True, max_step=0.0025),
+        "numpy_2.5ms": dict(compiled=False, max_step=0.0025),
+        "compiled_10ms": dict(compiled=True, max_step=0.01),
+        "numpy_10ms": dict(compiled=False, max_step=0.01),
+    }
+    times: dict = {k: [] for k in runs}
+    last: dict = {}
+    for _ in range(reps):  # interleaved: A, B, C, D, A, B, ...
+        for k, opts in runs.items():
+            last[k], dt_k = _clock(lambda o=opts: simulate_batch(cases, **o))
+            times[k].append(dt_k)
+    _, t_pool = _clock(lambda: sweep(base, grid, progress=False))
+    out = {
         "cases": len(cases),
         "duration_s": duration,
+        "reps_interleaved": reps,
         "per_case_loop_s": t_loop,
-        "batched_s": t_batch,
+        "compile_s (first call, excluded)": t_compile,
         "sweep_process_pool_s": t_pool,
-        "speedup_batched": t_loop / t_batch,
         "speedup_sweep_pool": t_loop / t_pool,
-        "outcome_mismatches": int((o_ref != o_bat).sum()),
     }
+    for k, ts in times.items():
+        out[f"{k}_s_min"] = min(ts)
+        out[f"{k}_s_median"] = float(np.median(ts))
+        out[f"{k}_speedup_min_time"] = t_loop / min(ts)
+        out[f"{k}_speedup_median_time"] = t_loop / float(np.median(ts))
+        o_k = outcome_arrays(base.t, last[k].x, x_r)
+        out[f"{k}_outcome_mismatches"] = int((o_k != o_ref).sum())
+    return out
 
 
 def bench_mujoco_step(n_carts: int, n_steps: int, dt: float, reps: int = 3) -> dict:
