@@ -262,7 +262,7 @@ def _make(force, dz, n_fp, law, n_lp, uses_slip, o_force, n_op) -> Callable[...,
         for i in range(y.shape[0]):
             if not alive[i]:
                 continue
-            fp = to_fixed_tuple(FP[i], n_fp)
+            fp = to_fixed_tuple(FP[i], n_fp)  # type: ignore[call-arg,var-annotated]  # numba
             lp = to_fixed_tuple(LP[i], n_lp)
             op = to_fixed_tuple(OP[i], n_op)
             c, x_r, u_max = consts[i, 0], consts[i, 1], consts[i, 2]
