@@ -8,14 +8,15 @@ Boundaries (both found by :func:`mjtraction.analysis.critical_step`, bisection o
   slip observer with an overestimated friction level (:data:`OBSERVER_SCALE` × the true one,
   K1 = 0, K2 = 1, soft Coulomb model), the paper's Figure 8-9 failure (120 s runs).
 
-Ways: ``df`` (the describing function's predicted step, :func:`mjtraction.provedmap.
-predicted_step`; law 18 only: no describing-function analysis of the observer loop exists
-here), ``analytic`` (the reduced model, soft Coulomb for the observer case), ``injected``
-(MuJoCo with the package's friction through the passive callback) and ``native`` (MuJoCo's
-own contact friction, μ = g·μmax/g: a regularised Coulomb cone, creep and no true stiction,
-google-deepmind/mujoco#3328). Native contact is then varied one setting at a time around
-:class:`mjtraction.engines.cartmodel.NativeContact`'s defaults: impratio, the solref time
-constant, the cone, noslip iterations and the time step.
+Ways: ``df`` (the describing function's predicted step: :func:`mjtraction.provedmap.
+predicted_step` for law 18, :func:`mjtraction.observerdf.observer_boundary_prediction` for the
+observer, a two-nonlinearity harmonic balance that underestimates that boundary about
+threefold, docs/analysis.md), ``analytic`` (the reduced model, soft Coulomb for the observer
+case), ``injected`` (MuJoCo with the package's friction through the passive callback) and
+``native`` (MuJoCo's own contact friction, μ = g·μmax/g: a regularised Coulomb cone, creep
+and no true stiction, google-deepmind/mujoco#3328). Native contact is then varied one
+setting at a time around :class:`mjtraction.engines.cartmodel.NativeContact`'s defaults:
+impratio, the solref time constant, the cone, noslip iterations and the time step.
 
 Compute (:func:`run_atlas`, rows), then write (:func:`atlas_frame`, :func:`markdown_tables`),
 then plot (:func:`plot_atlas`).
@@ -166,8 +167,7 @@ def _jobs(settings: AtlasSettings) -> list[tuple[str, str, str, Any]]:
     """(boundary, way, setting, value) of every entry, the cheap ones first."""
     jobs = []
     for b in settings.boundaries:
-        if b == "law18":
-            jobs.append((b, "df", "", None))
+        jobs.append((b, "df", "", None))
         jobs += [(b, "analytic", "", None), (b, "injected", "", None), (b, "native", "", None)]
         for name in SETTINGS:
             for v in getattr(settings, name):
@@ -185,9 +185,17 @@ def run_job(boundary: str, way: str, setting: str, value: Any, rtol: float) -> A
     from .analysis import critical_step
 
     if way == "df":
-        from .provedmap import predicted_step
+        case = atlas_case(boundary)
+        if boundary == "law18":
+            from .provedmap import predicted_step
 
-        return AtlasRow(boundary, way, "", None, predicted_step(atlas_case(boundary)))
+            return AtlasRow(boundary, way, "", None, predicted_step(case))
+        from .observerdf import observer_boundary_prediction
+
+        step = observer_boundary_prediction(
+            case.plant, case.controller, case.observer, case.friction
+        )
+        return AtlasRow(boundary, way, "", None, step)
     if way == "analytic":
         opts: dict[str, Any] = {}
         case, engine = atlas_case(boundary, 0.01), "analytic"
