@@ -139,8 +139,11 @@ def test_observer_map_entries_match_independent_runs(rep):
 
 def test_observer_boundary_is_bisected_and_brackets_independent_runs(rep):
     # Quick mode: 3× fails inside the grid (5 converges, 50 does not), so its boundary is
-    # bisected to 5 %; independent runs (built here, not by the map) converge at the lower
-    # end and fail at the boundary. The levels that never fail have no boundary.
+    # bisected to 5 % on the batched engine; independent per-case LSODA runs (built here,
+    # not by the map) converge just below the lower end and fail just above the boundary.
+    # "Just": 1 %, the two integrators' disagreement at a boundary (the default map's
+    # bisections on both put 2× at 28.9 and 29.1, 3× at 10.23 and 10.31: <= 0.8 %).
+    # The levels that never fail have no boundary.
     m = rep.obs_map
     i = int(np.argmax(m.scales))
     assert m.scales[i] == 3.0 and np.isfinite(m.boundary[i])
@@ -163,8 +166,8 @@ def test_observer_boundary_is_bisected_and_brackets_independent_runs(rep):
         except Exception:
             return "diverged"
 
-    assert run(m.lower[i]) == "converged"
-    assert run(m.boundary[i]) != "converged"
+    assert run(m.lower[i] / 1.01) == "converged"
+    assert run(m.boundary[i] * 1.01) != "converged"
     claim = next(c for c in rep.claims if "overestimated: unstable" in c.claim)
     assert f"3× fails from step {m.boundary[i]:.3g}" in claim.reproduced
 
