@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from ..case import Case
 from ..closedloop import RUNAWAY, ClosedLoop
-from . import callback
+from . import callback, cart_batch_compiled
 from .batching import BatchResult, check_batch, run_grouped
 from .cart import _BAD_WARNINGS, Cart
 from .recording import Recorder, StreamSpec, check_outputs
@@ -70,6 +70,7 @@ def _simulate_group(
     wheel_contacts: bool = False,
     metrics: StreamSpec | None = None,
     trajectories: bool = True,
+    compiled: bool | None = None,
 ) -> dict:
     if (
         not cases[0].road.trivial
@@ -87,6 +88,23 @@ def _simulate_group(
     case0 = cases[0]
     out_every = ref.output_every
     ctrl_every = ref.control_every
+    c_lane = np.array([c.c for c in carts])[which]
+    loop = ClosedLoop.of_cases(cases, c=c_lane, physics_dt=physics_dt)
+    t = case0.t
+    rec = Recorder(cases, t, metrics, trajectories, certify=False)
+    warn_ids = [int(wid) for wid in _BAD_WARNINGS]
+    if compiled is not False:
+        reason = cart_batch_compiled.why_not(loop)
+        if reason is None:
+            with callback.exclusive():
+                runaway, runaway_index = cart_batch_compiled.run_lanes(
+                    carts, which, loop, rec, t, bound=bound, nthread=nthread, warn_ids=warn_ids
+                )
+            out = rec.finish(runaway, runaway_index)
+            out["t"] = t
+            return out
+        if compiled:
+            raise ValueError(f"compiled=True, but these cases cannot run compiled: {reason}")
     with callback.exclusive():
         b = mjbatch.Batch(model, n, nthread)
         if len(carts) > 1:  # per-lane plants: copy the model fields in which a lane differs
@@ -113,24 +131,19 @@ def _simulate_group(
         ix, iv, iw, iact = ref._ix, ref._iv, ref._iw, ref._act
         mass = np.array([c.mass for c in carts])[which]
         tq = np.array([c.torque_per_u for c in carts])[which]
-        c_lane = np.array([c.c for c in carts])[which]
         lo = np.array([c._ctrl_lo for c in carts])[which]
         hi = np.array([c._ctrl_hi for c in carts])[which]
         r = ref.r
-        loop = ClosedLoop.of_cases(cases, c=c_lane, physics_dt=physics_dt)
         z = loop.z0(n) if loop.n_z else None
         q = loop.q0(n)
         w = loop.w0(np.zeros(n))
-        t = case0.t
         n_t = len(t)
-        rec = Recorder(cases, t, metrics, trajectories, certify=False)
         runaway = np.full(n, np.nan)
         runaway_index = np.full(n, n_t)
         alive = np.ones(n, dtype=bool)
         u = np.zeros(n)
         hold = np.zeros(n)
         vh = np.full(n, np.nan)
-        warn_ids = [int(wid) for wid in _BAD_WARNINGS]
         ids = None  # the lanes that step (None: all)
         for i in range((n_t - 1) * out_every + 1):
             ts = i * physics_dt
@@ -196,6 +209,7 @@ def simulate_batch_mujoco(
     wheel_contacts: bool = False,
     metrics: StreamSpec | None = None,
     trajectories: bool = True,
+    compiled: bool | None = None,
 ) -> BatchResult:
     """Simulate many cases on the MuJoCo cart together (friction injected).
 
@@ -209,6 +223,9 @@ def simulate_batch_mujoco(
     metrics, trajectories: what to keep, as :func:`~.analytic_batch.simulate_batch`'s
         (early exit here decides diverged lanes only: the convergence certificate is the
         analytic model's).
+    compiled: None (default): the compiled loop (:mod:`.cart_batch_compiled`) where the
+        cases' pieces are built-in kernels, else the NumPy loop; False: always NumPy;
+        True: compiled or a ValueError saying why not.
     """
     check_outputs(metrics, trajectories)
     if control_dt is not None:
@@ -222,6 +239,8 @@ def simulate_batch_mujoco(
         nthread = len(os.sched_getaffinity(0))
     if not (math.isfinite(bound) and bound > 0):
         raise ValueError(f"bound must be finite and > 0, got {bound!r}")
+    if compiled not in (None, True, False):
+        raise ValueError(f"compiled must be None, True or False, got {compiled!r}")
     if wheel_contacts not in (True, False):
         raise ValueError(f"wheel_contacts must be True or False, got {wheel_contacts!r}")
     return run_grouped(
@@ -235,6 +254,7 @@ def simulate_batch_mujoco(
             wheel_contacts=bool(wheel_contacts),
             metrics=metrics,
             trajectories=trajectories,
+            compiled=compiled,
         ),
         engine="mujoco-batch",
     )

@@ -1,0 +1,407 @@
+"""The batched MuJoCo engine's closed loop compiled by numba, ``mj_step`` called per lane.
+
+:func:`mjtraction.engines.cart_batch._simulate_group` steps N carts in a ``mujoco.batch``
+Batch and does the closed loop's work between steps in NumPy, about twenty array
+operations per physics step. With the contact-free injected cart a cart-step of MuJoCo is
+about 1.5 µs, and one ``Batch.step()`` call per physics step alone (no control work at
+all) reaches only about 76 % of ``mujoco.rollout``'s rate (scripts/bench_sweep.py's model,
+N = 256, 2 threads), against about 100 % for ``Batch.step(nstep=T)``: the per-call cost,
+not the physics. So the compiled loop owns the time loop, as rollout does: lane after lane
+(lane-major), each lane's whole run in one numba function that calls MuJoCo's C
+``mj_resetData``/``mj_forward``/``mj_step`` on one MjData per thread, the threads
+(Python threads, the function releases the GIL) taking interleaved lanes.
+
+Each step is the NumPy path's step, statement for statement, on one lane: the state read
+(x, v, v_s = r ω − v), the runaway check (|x|, |v|, |v_s| < bound and MuJoCo's bad
+warnings, before the step), the law (its kernel) and the observer (eqs. 24-25, the
+observer friction's kernel) at control steps, τ = clip(τ_u u, lo, hi), hold = τ/τ_u/c, the
+traction a = force(v_s, z, v, hold + Δk·v_s) (the stick correction), qfrc_applied = (+m a,
+−r m a), ``mj_step``, the friction state's step, and the output sample (trajectory buffers
+and/or the running metrics of :class:`~.recording.MetricsRecorder`, the diverged early
+exit of :func:`~.recording.decide`). The kernels are the ones the NumPy path's ufuncs are
+compiled from, so the numbers are the same floating-point operations; tests/
+test_batch_compiled.py checks bit-identity with the NumPy path (friction × law × observer,
+trajectories and metrics, diverging lanes).
+
+Lanes are independent (MuJoCo's results are bit-identical across threads and MjData
+reuse: mj_resetData, the home pose, mj_forward, as Batch.reset + forward), so the order
+does not change any number. Not covered (the NumPy path runs them): friction models not
+defined by scalar kernels or with more than one state, laws without a kernel (user laws,
+stateful laws), observers without kernels, sensors/actuators/estimators.
+
+The source of the loop is generated per structure (kernel arities, which pieces exist)
+into a file under :func:`cache_dir` and compiled with ``cache=True``: a later process
+loads it from disk. The file name hashes the generated source, the kernels' names and the
+source of the modules that define the built-in kernels, so an edit there compiles anew.
+Kernels defined outside an importable module file are compiled in-process only.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import inspect
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+from . import compiled
+
+__all__ = ["cache_dir", "run_lanes", "why_not"]
+
+_lock = threading.Lock()
+_loops: dict[tuple, Callable[..., Any]] = {}
+
+
+def _void_md(name: str):
+    """A numba intrinsic calling MuJoCo's ``void name(const mjModel*, mjData*)``."""
+
+    @intrinsic
+    def call(typingctx, m, d):
+        sig = types.void(types.intp, types.intp)
+
+        def codegen(context, builder, signature, args):
+            ptr = ir.IntType(8).as_pointer()
+            fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
+            fn = builder.module.globals.get(name) or ir.Function(builder.module, fnty, name)
+            builder.call(fn, [builder.inttoptr(a, ptr) for a in args])
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    return call
+
+
+mj_step = _void_md("mj_step")
+mj_forward = _void_md("mj_forward")
+mj_resetData = _void_md("mj_resetData")
+
+
+def why_not(loop: Any) -> str | None:
+    """Why the lanes of ``loop`` (a lane ClosedLoop) cannot run compiled (None: they can)."""
+    if loop.extended or loop.devices:
+        return "the road, brake, sensors, actuator or estimator are not compiled"
+    fr = loop.friction
+    if not fr._kernel_path():
+        return f"friction {type(fr).__name__} is not defined by scalar kernels"
+    if fr.n_states > 1:
+        return f"friction {fr.name} has more than one state"
+    if loop.controller.kernel() is None:
+        return f"controller {type(loop.controller).__name__} has no law kernel (or a state)"
+    if loop.observer is not None and loop.observer.kernel() is None:
+        return f"observer {type(loop.observer).__name__} has no kernels"
+    return None
+
+
+def cache_dir() -> Path:
+    """Where the generated loop sources and numba's cache live (``MJTRACTION_CACHE_DIR``,
+    default ``~/.cache/mjtraction/numba``)."""
+    root = os.environ.get("MJTRACTION_CACHE_DIR")
+    return Path(root) if root else Path.home() / ".cache" / "mjtraction" / "numba"
+
+
+# The loop's source; {F}, {A}, {L}, {O}: the kernels' parameter lists (lane rows).
+_TEMPLATE = '''
+import math
+import numba
+from mjtraction.engines.cart_batch_compiled import mj_forward, mj_resetData, mj_step
+
+_force = numba.njit(_force_py)
+_advance = numba.njit(_advance_py)
+_law = numba.njit(_law_py)
+_obs = numba.njit(_obs_py)
+HAS_ADV, HAS_OBS, HAS_DK, USES_SLIP = {has_adv}, {has_obs}, {has_dk}, {uses_slip}
+
+
+@numba.njit(cache={cache}, nogil=True)
+def _npmax(a, b):
+    # np.maximum: NaN if either is NaN
+    if a != a or b != b:
+        return math.nan
+    return a if a >= b else b
+
+
+@numba.njit(cache={cache}, nogil=True)
+def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, lane_c,
+        fp, lp, op, z0, w0, t, in_window, traj, keep_traj, met, fin, last_out, keep_met,
+        runaway, runaway_index, exit_j):
+    ix, iv, iw, iact, ctrl_every, out_every = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
+    n_t, early, stride = ints[6], ints[7], ints[8]
+    r, bound, dt, nan = flt[0], flt[1], flt[2], math.nan
+    n_t1 = n_t - 1
+    n_phys = n_t1 * out_every + 1
+    for lane in lanes:
+        mass, tq, c, lo, hi = lane_c[lane, 0], lane_c[lane, 1], lane_c[lane, 2], lane_c[lane, 3], lane_c[lane, 4]
+        dk, x_r, u_max = lane_c[lane, 5], lane_c[lane, 6], lane_c[lane, 7]
+        K1, K2, oc, o_dk, o_dt = lane_c[lane, 8], lane_c[lane, 9], lane_c[lane, 10], lane_c[lane, 11], lane_c[lane, 12]
+        band, sign, scale = lane_c[lane, 13], lane_c[lane, 14], lane_c[lane, 15]
+        mj_resetData(m, d)
+        for q in range(qpos.shape[0]):
+            qpos[q] = home[q]
+        for q in range(qvel.shape[0]):
+            qvel[q] = 0.0
+        mj_forward(m, d)
+        z, w = z0[lane], w0[lane]
+        u, hold, vh, a = 0.0, 0.0, nan, 0.0
+        for i in range(n_phys):
+            x, v = qpos[ix], qvel[iv]
+            vs = r * qvel[iw] - v
+            bad = not (abs(x) < bound and abs(v) < bound and abs(vs) < bound)
+            for k in range(warn_ids.shape[0]):
+                if warn[warn_ids[k]] > 0:
+                    bad = True
+            if bad:
+                k = min(n_t1, -(-i // out_every))
+                runaway[lane], runaway_index[lane] = t[k], k
+                fin[0, lane] = False
+                break
+            if i % ctrl_every == 0:
+                if HAS_OBS:
+                    vh = K1 * x + K2 * v + w
+                    u = _law({L}, x_r, x, v, vh)
+                else:
+                    u = _law({L}, x_r, x, v, vs if USES_SLIP else 0.0)
+                u = -u_max if u < -u_max else (u_max if u > u_max else u)
+                if HAS_OBS:
+                    a_hat = _obs({O}, vh, 0.0, v, u / oc + o_dk * vh)
+                    w = w + o_dt * (-(oc + K2) * a_hat - K1 * v + u)
+                req = tq * u
+                tau = lo if req < lo else (hi if req > hi else req)
+                hold = tau / tq / c
+                ctrl[iact] = tau
+            a = _force({F}, vs, z, v, hold + dk * vs if HAS_DK else hold)
+            f = mass * a
+            qfrc[iv] = f
+            qfrc[iw] = -r * f
+            mj_step(m, d)
+            if HAS_ADV:
+                z = _advance({A}, vs, z, dt)
+            if i % out_every == 0:
+                j = i // out_every
+                if keep_traj:
+                    traj[0, j, lane], traj[1, j, lane], traj[2, j, lane] = x, v, vs
+                    traj[3, j, lane], traj[4, j, lane], traj[5, j, lane] = u, a, vh
+                if keep_met:
+                    err = x - x_r
+                    aerr = abs(err)
+                    if not (aerr <= band):
+                        last_out[lane] = j
+                    met[0, lane] = _npmax(met[0, lane], sign * err)
+                    avs, au = abs(vs), abs(u)
+                    met[1, lane] = _npmax(met[1, lane], avs)
+                    met[2, lane] = _npmax(met[2, lane], au)
+                    if in_window[j]:
+                        met[3, lane] = _npmax(met[3, lane], aerr)
+                    if not math.isfinite(x):
+                        fin[0, lane] = False
+                    if not math.isfinite(avs):
+                        fin[1, lane] = False
+                    if not math.isfinite(au):
+                        fin[2, lane] = False
+                    met[4, lane] = x
+                    if early and j % stride == 0 and j != n_t1 and in_window[j]:
+                        if fin[0, lane] and met[3, lane] / scale >= 1.0:
+                            exit_j[lane] = j
+                            break
+'''
+
+
+def _params(p: tuple, n: int) -> np.ndarray:
+    """Kernel parameters (floats or (N,) arrays) as an (N, max(1, P)) float array."""
+    cols = [np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in p] or [np.zeros(n)]
+    return np.ascontiguousarray(np.stack(cols, axis=1))
+
+
+def _args(name: str, k: int) -> str:
+    return ", ".join(f"{name}[lane, {i}]" for i in range(k)) if k else ""
+
+
+def _importable(fn: Callable) -> str | None:
+    """A stable identity of ``fn`` (module:qualname and its module file's hash) or None."""
+    mod = inspect.getmodule(fn)
+    path = getattr(mod, "__file__", None)
+    if mod is None or path is None or mod.__name__ == "__main__":
+        return None
+    if getattr(mod, fn.__name__, None) is not fn and "<locals>" in fn.__qualname__:
+        return None
+    return f"{mod.__name__}:{fn.__qualname__}:{hashlib.sha256(Path(path).read_bytes()).hexdigest()}"
+
+
+def _build(force, advance, law, obs, n_f, n_a, n_l, n_o, has_dk, uses_slip) -> Callable:
+    """Generate, write and import the loop of one structure (see module doc)."""
+    fns = [force, advance, law, obs]
+    ids = [_importable(f) if f is not None else "none" for f in fns]
+    cache = all(i is not None for i in ids)
+    src = _TEMPLATE.format(
+        F=_args("fp", n_f),
+        A=_args("fp", n_a),
+        L=_args("lp", n_l),
+        O=_args("op", n_o),
+        has_adv=advance is not None,
+        has_obs=obs is not None,
+        has_dk=has_dk,
+        uses_slip=uses_slip,
+        cache=cache,
+    )
+    # kernels with no parameters would leave a leading ", ": none of the built-ins has none
+    src = src.replace("(, ", "(")
+    me = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+    tag = hashlib.sha256("\n".join([src, me, *map(str, ids)]).encode()).hexdigest()[:20]
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"batchloop_{tag}.py"
+    if not path.exists():
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(src)
+        os.replace(tmp, path)
+    spec = importlib.util.spec_from_file_location(f"_mjtraction_batchloop_{tag}", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    mod.__dict__.update(
+        _force_py=force,
+        _advance_py=advance if advance is not None else _no_advance,
+        _law_py=law,
+        _obs_py=obs if obs is not None else _no_force,
+    )
+    spec.loader.exec_module(mod)
+    return mod.run
+
+
+def _no_advance(v_s, z, dt):
+    return z
+
+
+def _no_force(v_s, z, v, hold):
+    return 0.0
+
+
+def _loop_for(loop: Any) -> Callable:
+    """The compiled loop of ``loop``'s structure (built once per process, then cached)."""
+    fr, ctrl, obs = loop.friction, loop.controller, loop.observer
+    law, law_p = ctrl.kernel()
+    o_fk = None if obs is None else obs.kernel()[3]
+    o_np = 0 if obs is None else len(obs.kernel()[4])
+    has_dk = not (np.ndim(loop.dk) == 0 and loop.dk == 0.0)
+    adv = fr.advance_kernel.py if fr.n_states else None
+    n_f = len(fr.params())
+    k = (fr.force_kernel.py, adv, law, o_fk, n_f, len(law_p), o_np, has_dk, ctrl.uses_slip)
+    with _lock:
+        fn = _loops.get(k)
+        if fn is None:
+            compiled._load()
+            fn = _loops[k] = _build(
+                fr.force_kernel.py, adv, law, o_fk, n_f, n_f, len(law_p), o_np, has_dk,
+                ctrl.uses_slip,
+            )  # fmt: skip
+    return fn
+
+
+def run_lanes(
+    carts: list,
+    which: np.ndarray,
+    loop: Any,
+    rec: Any,
+    t: np.ndarray,
+    *,
+    bound: float,
+    nthread: int,
+    warn_ids: list[int],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Run every lane of a batched MuJoCo group compiled; fill the recorder ``rec``.
+
+    carts: the template carts (:func:`~.cart_batch._templates`), ``which`` each lane's;
+    loop: the lanes' ClosedLoop (lane models, the engine's c); rec: the run's
+    :class:`~.recording.Recorder` (its buffers and running metrics are written in place,
+    exits marked as :meth:`~.recording.Recorder.exits` would); bound: the runaway bound;
+    warn_ids: the mjtWarning numbers that make a lane a runaway.
+    Returns (runaway_time [s], runaway_index) per lane (NaN / n_t: none).
+    """
+    ref = carts[0]
+    n, t = len(which), np.asarray(t, dtype=float)
+    n_t = len(t)
+    fn = _loop_for(loop)
+    fr, ctrl, obs = loop.friction, loop.controller, loop.observer
+    lane_c = np.zeros((n, 16))
+    lane_c[:, 0] = np.array([c.mass for c in carts])[which]
+    lane_c[:, 1] = np.array([c.torque_per_u for c in carts])[which]
+    lane_c[:, 2] = np.array([c.c for c in carts])[which]
+    lane_c[:, 3] = np.array([c._ctrl_lo for c in carts])[which]
+    lane_c[:, 4] = np.array([c._ctrl_hi for c in carts])[which]
+    lane_c[:, 5] = loop.dk
+    lane_c[:, 6] = loop.x_r
+    lane_c[:, 7] = np.inf if ctrl.u_max is None else ctrl.u_max
+    if obs is not None:
+        K1, K2, oc, _, _ = obs.kernel()
+        lane_c[:, 8], lane_c[:, 9], lane_c[:, 10] = K1, K2, oc
+        lane_c[:, 11] = obs._dk(loop.sample_dt)
+        lane_c[:, 12] = loop.sample_dt
+        op = _params(obs.kernel()[4], n)
+    else:
+        op = np.zeros((n, 1))
+    m = rec.metrics
+    if m is not None:
+        lane_c[:, 13], lane_c[:, 14], lane_c[:, 15] = m.band_abs, m.sign, m.scale
+    fp, lp = _params(fr.params(), n), _params(ctrl.kernel()[1], n)
+    z0 = np.ascontiguousarray(loop.z0(n)[:, 0]) if fr.n_states else np.zeros(n)
+    w0 = np.broadcast_to(np.asarray(loop.w0(np.zeros(n)), dtype=float), (n,)).copy()
+    if rec.traj is not None:
+        traj = np.empty((6, n_t, n))
+        rec.traj.buf = {k: traj[i] for i, k in enumerate(rec.traj.buf)}
+    else:
+        traj = np.empty((6, 1, 1))
+    met = np.empty((5, n))
+    met[0], met[1], met[2], met[3], met[4] = -np.inf, 0.0, 0.0, -np.inf, np.nan
+    fin = np.ones((3, n), dtype=bool)
+    last_out = m.last_out if m is not None else np.full(n, -1)
+    in_window = m.in_window if m is not None else np.zeros(n_t, dtype=bool)
+    early = m is not None and m.spec.early_exit
+    stride = m.check_stride if m is not None else 1
+    ints = np.array(
+        [ref._ix, ref._iv, ref._iw, ref._act, ref.control_every, ref.output_every, n_t,
+         int(early), stride],
+        dtype=np.int64,
+    )  # fmt: skip
+    flt = np.array([ref.r, float(bound), ref.model.opt.timestep])
+    runaway, runaway_index = np.full(n, np.nan), np.full(n, n_t, dtype=np.int64)
+    exit_j = np.full(n, -1, dtype=np.int64)
+    wids = np.array(warn_ids, dtype=np.int64)
+    nthread = max(1, min(int(nthread), n))
+
+    def work(th: int) -> None:
+        for g, cart in enumerate(carts):
+            lanes = np.flatnonzero(which == g)[th::nthread]
+            if not len(lanes):
+                continue
+            d = mujoco.MjData(cart.model)
+            fn(
+                lanes, cart.model._address, d._address, d.qpos, d.qvel, d.ctrl,
+                d.qfrc_applied, d.warning.number, wids, np.array(cart.home), ints, flt,
+                lane_c, fp, lp, op, z0, w0, t, in_window, traj, rec.traj is not None, met,
+                fin, last_out, m is not None, runaway, runaway_index, exit_j,
+            )  # fmt: skip
+
+    if nthread == 1:
+        work(0)
+    else:
+        with ThreadPoolExecutor(max_workers=nthread) as pool:
+            list(pool.map(work, range(nthread)))
+    if m is not None:
+        m.over, m.peak_vs, m.peak_u, m.win_max, m.x_last = met
+        m.finite_x, m.finite_vs, m.finite_u = fin
+        ex = exit_j >= 0
+        if ex.any():
+            m.decided |= ex
+            m.exit_time[ex] = t[exit_j[ex]]
+            m.exit_outcome[ex] = "diverged"
+            rec.nan_from[ex] = exit_j[ex] + 1
+    return runaway, runaway_index
+
