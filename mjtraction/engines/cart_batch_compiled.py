@@ -42,6 +42,7 @@ import hashlib
 import importlib.util
 import inspect
 import os
+import sys
 import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -110,7 +111,7 @@ def cache_dir() -> Path:
 
 
 # The loop's source; {F}, {A}, {L}, {O}: the kernels' parameter lists (lane rows).
-_TEMPLATE = '''
+_TEMPLATE = """
 import math
 import numba
 from mjtraction.engines.cart_batch_compiled import mj_forward, mj_resetData, mj_step
@@ -140,10 +141,11 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
     n_t1 = n_t - 1
     n_phys = n_t1 * out_every + 1
     for lane in lanes:
-        mass, tq, c, lo, hi = lane_c[lane, 0], lane_c[lane, 1], lane_c[lane, 2], lane_c[lane, 3], lane_c[lane, 4]
-        dk, x_r, u_max = lane_c[lane, 5], lane_c[lane, 6], lane_c[lane, 7]
-        K1, K2, oc, o_dk, o_dt = lane_c[lane, 8], lane_c[lane, 9], lane_c[lane, 10], lane_c[lane, 11], lane_c[lane, 12]
-        band, sign, scale = lane_c[lane, 13], lane_c[lane, 14], lane_c[lane, 15]
+        p = lane_c[lane]
+        mass, tq, c, lo, hi, dk, x_r, u_max = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+        K1, K2, oc, o_dk, o_dt, band, sign, scale = (
+            p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15]
+        )
         mj_resetData(m, d)
         for q in range(qpos.shape[0]):
             qpos[q] = home[q]
@@ -212,7 +214,7 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
                         if fin[0, lane] and met[3, lane] / scale >= 1.0:
                             exit_j[lane] = j
                             break
-'''
+"""
 
 
 def _params(p: tuple, n: int) -> np.ndarray:
@@ -272,6 +274,7 @@ def _build(force, advance, law, obs, n_f, n_a, n_l, n_o, has_dk, uses_slip) -> C
         _law_py=law,
         _obs_py=obs if obs is not None else _no_force,
     )
+    sys.modules[spec.name] = mod  # numba's cache re-imports the module of a cached function
     spec.loader.exec_module(mod)
     return mod.run
 
@@ -404,4 +407,3 @@ def run_lanes(
             m.exit_outcome[ex] = "diverged"
             rec.nan_from[ex] = exit_j[ex] + 1
     return runaway, runaway_index
-
