@@ -3,7 +3,8 @@
 1. Batched analytic engine vs a loop of per-case solve_ivp (LSODA) on the same cases of
    law (18) (default 1,000: 40 steps × 25 G2, 30 s each); also sweep() on a process pool.
 2. Batched MuJoCo vs the single-cart Python step loop (passive callback), per simulated
-   step, and vs mujoco.rollout's open-loop rate on the same model and number of carts.
+   step, and vs mujoco.rollout's open-loop rate on the same model and number of carts;
+   the batch's compiled loop (the default) and its NumPy loop (``compiled=False``).
 3. The map of law (18) over (step command × G2): 64 × 64 on the analytic engine; on MuJoCo
    16 × 16 by default (``--full``: 64 × 64, about 20 minutes on 2 cores), with the two
    engines' critical-step boundaries compared on the same grid.
@@ -128,6 +129,9 @@ def bench_mujoco_step(n_carts: int, n_steps: int, dt: float, reps: int = 3) -> d
             cases, "mujoco", metrics=StreamSpec(), trajectories=False, **opts
         ),
         "batched_trajectories": lambda: run_batch(cases, "mujoco", **opts),
+        "batched_metrics_numpy_loop": lambda: run_batch(
+            cases, "mujoco", metrics=StreamSpec(), trajectories=False, compiled=False, **opts
+        ),
         "rollout": roll,
     }
     times: dict = {k: [] for k in runs}
@@ -152,6 +156,10 @@ def bench_mujoco_step(n_carts: int, n_steps: int, dt: float, reps: int = 3) -> d
         "single_cart_us_per_step": us(t_single, n_single),
         "rollout_replay_max_dx_m": float(np.nanmax(np.abs(x_roll[:, 1:] - res.x[:, 1:]))),
         "outcome_agreement_batch_vs_replay": f"{int((o_batch == o_roll).sum())}/{n_carts}",
+        "outcome_agreement_compiled_vs_numpy_loop": (
+            f"{int((o_batch == last['batched_metrics_numpy_loop'].metrics['outcome']).sum())}"
+            f"/{n_carts}"
+        ),
     }
     roll_min, roll_med = min(times["rollout"]), float(np.median(times["rollout"]))
     for k, ts in times.items():

@@ -119,3 +119,21 @@ def _loop(cases):
     from mjtraction.closedloop import ClosedLoop
 
     return ClosedLoop.of_cases(cases, physics_dt=DT)
+
+
+def test_disk_cache_identity_of_kernels():
+    # A built-in kernel has a stable identity (module, name, the package's source hash):
+    # its compiled loop may be cached on disk. A closure's constants are not in any file,
+    # so a closure never is (it would load another closure's compiled code).
+    from mjtraction.friction.kernels import _coulomb_force
+
+    ident = cart_batch_compiled._importable(_coulomb_force.py)
+    assert ident is not None and ident.startswith("mjtraction.friction.kernels:_coulomb_force:")
+
+    def make(k):
+        def law(x_r, x, v, v_s):
+            return k * (x_r - x)
+
+        return law
+
+    assert cart_batch_compiled._importable(make(2.0)) is None

@@ -32,8 +32,9 @@ stateful laws), observers without kernels, sensors/actuators/estimators.
 The source of the loop is generated per structure (kernel arities, which pieces exist)
 into a file under :func:`cache_dir` and compiled with ``cache=True``: a later process
 loads it from disk. The file name hashes the generated source, the kernels' names and the
-source of the modules that define the built-in kernels, so an edit there compiles anew.
-Kernels defined outside an importable module file are compiled in-process only.
+source of every module of the package that defines each kernel (mjtraction for the
+built-ins, this module included), so an edit there compiles anew. Kernels without an
+importable module file (``__main__``, a notebook, a closure) are compiled in-process only.
 """
 
 from __future__ import annotations
@@ -228,14 +229,32 @@ def _args(name: str, k: int) -> str:
 
 
 def _importable(fn: Callable) -> str | None:
-    """A stable identity of ``fn`` (module:qualname and its module file's hash) or None."""
+    """A stable identity of ``fn``: module:qualname and the hash of every loaded module
+    file of its top-level package (a helper it calls may live in another module); None
+    for a function without one (``__main__``, a notebook, a closure)."""
     mod = inspect.getmodule(fn)
-    path = getattr(mod, "__file__", None)
-    if mod is None or path is None or mod.__name__ == "__main__":
+    if mod is None or getattr(mod, "__file__", None) is None or mod.__name__ == "__main__":
         return None
-    if getattr(mod, fn.__name__, None) is not fn and "<locals>" in fn.__qualname__:
+    if "<locals>" in fn.__qualname__:
         return None
-    return f"{mod.__name__}:{fn.__qualname__}:{hashlib.sha256(Path(path).read_bytes()).hexdigest()}"
+    return f"{mod.__name__}:{fn.__qualname__}:{_package_hash(mod.__name__.split('.')[0])}"
+
+
+_hashes: dict[str, str] = {}
+
+
+def _package_hash(top: str) -> str:
+    """sha256 of the .py files of package ``top`` on disk (its folder; one file for a
+    top-level module), computed once per process: the same in every process."""
+    if top not in _hashes:
+        path = Path(getattr(sys.modules[top], "__file__", "") or "")
+        files = sorted(path.parent.rglob("*.py")) if path.name == "__init__.py" else [path]
+        h = hashlib.sha256()
+        for f in files:
+            h.update(str(f.relative_to(path.parent)).encode())
+            h.update(f.read_bytes())
+        _hashes[top] = h.hexdigest()
+    return _hashes[top]
 
 
 def _build(force, advance, law, obs, n_f, n_a, n_l, n_o, has_dk, uses_slip) -> Callable:
@@ -256,8 +275,7 @@ def _build(force, advance, law, obs, n_f, n_a, n_l, n_o, has_dk, uses_slip) -> C
     )
     # kernels with no parameters would leave a leading ", ": none of the built-ins has none
     src = src.replace("(, ", "(")
-    me = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
-    tag = hashlib.sha256("\n".join([src, me, *map(str, ids)]).encode()).hexdigest()[:20]
+    tag = hashlib.sha256("\n".join([src, *map(str, ids)]).encode()).hexdigest()[:20]
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"batchloop_{tag}.py"
