@@ -137,3 +137,24 @@ def test_disk_cache_identity_of_kernels():
         return law
 
     assert cart_batch_compiled._importable(make(2.0)) is None
+
+
+def test_ctrl_c_stops_the_compiled_loop_promptly():
+    # SIGINT while the threads run the compiled code: KeyboardInterrupt in the caller, and
+    # the lanes' loops stop (the stop flag) instead of running the 20 minutes of physics.
+    import os
+    import signal
+    import threading
+    import time
+
+    case = Case.from_specs(friction="coulomb", controller="pd", duration=1200.0, output_dt=0.1)
+    warm = case.replace(duration=0.1)  # compiled (or loaded) before the clock starts
+    simulate_batch_mujoco([warm], physics_dt=0.0005, metrics=StreamSpec(), trajectories=False)
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+    t0 = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        simulate_batch_mujoco(
+            [case] * 2, physics_dt=0.0005, metrics=StreamSpec(), trajectories=False
+        )
+    assert time.perf_counter() - t0 < 3.0  # the run itself: about 2.4M steps x 2 lanes

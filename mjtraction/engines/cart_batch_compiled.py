@@ -135,7 +135,7 @@ def _npmax(a, b):
 @numba.njit(cache={cache}, nogil=True)
 def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, lane_c,
         fp, lp, op, z0, w0, t, in_window, traj, keep_traj, met, fin, last_out, keep_met,
-        runaway, runaway_index, exit_j):
+        runaway, runaway_index, exit_j, stop):
     ix, iv, iw, iact, ctrl_every, out_every = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
     n_t, early, stride = ints[6], ints[7], ints[8]
     r, bound, dt, nan = flt[0], flt[1], flt[2], math.nan
@@ -156,6 +156,8 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
         z, w = z0[lane], w0[lane]
         u, hold, vh, a = 0.0, 0.0, nan, 0.0
         for i in range(n_phys):
+            if i % 4096 == 0 and stop[0]:
+                return
             x, v = qpos[ix], qvel[iv]
             vs = r * qvel[iw] - v
             bad = not (abs(x) < bound and abs(v) < bound and abs(vs) < bound)
@@ -407,14 +409,18 @@ def run_lanes(
                 lanes, cart.model._address, d._address, d.qpos, d.qvel, d.ctrl,
                 d.qfrc_applied, d.warning.number, wids, np.array(cart.home), ints, flt,
                 lane_c, fp, lp, op, z0, w0, t, in_window, traj, rec.traj is not None, met,
-                fin, last_out, m is not None, runaway, runaway_index, exit_j,
+                fin, last_out, m is not None, runaway, runaway_index, exit_j, stop,
             )  # fmt: skip
 
-    if nthread == 1:
-        work(0)
-    else:
-        with ThreadPoolExecutor(max_workers=nthread) as pool:
+    # The caller waits on the threads, not in the compiled code, so Ctrl-C (or any error)
+    # reaches it at once; ``stop`` then ends every lane's loop within 4096 steps.
+    stop = np.zeros(1, dtype=np.int64)
+    with ThreadPoolExecutor(max_workers=nthread) as pool:
+        try:
             list(pool.map(work, range(nthread)))
+        except BaseException:
+            stop[0] = 1
+            raise
     if m is not None:
         m.over, m.peak_vs, m.peak_u, m.win_max, m.x_last = met
         m.finite_x, m.finite_vs, m.finite_u = fin
