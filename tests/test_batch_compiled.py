@@ -158,3 +158,13 @@ def test_ctrl_c_stops_the_compiled_loop_promptly():
             [case] * 2, physics_dt=0.0005, metrics=StreamSpec(), trajectories=False
         )
     assert time.perf_counter() - t0 < 3.0  # the run itself: about 2.4M steps x 2 lanes
+
+
+@pytest.mark.parametrize(
+    "opts", [dict(wheel_contacts=True), dict(integrator="RK4"), dict(integrator="implicitfast")]
+)
+def test_contacts_and_integrators(opts):
+    # The wheels' contacts (warm-started constraint solver) and the other integrators:
+    # the compiled loop's MjData per thread reaches the state the Batch rows hold.
+    cases = lanes("lugre", "slip", "soft-coulomb:K2=1")
+    assert_same(*both(cases, **opts))
