@@ -168,3 +168,13 @@ def test_contacts_and_integrators(opts):
     # the compiled loop's MjData per thread reaches the state the Batch rows hold.
     cases = lanes("lugre", "slip", "soft-coulomb:K2=1")
     assert_same(*both(cases, **opts))
+
+
+def test_unwritable_cache_folder_compiles_in_process(tmp_path, monkeypatch):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    monkeypatch.setenv("MJTRACTION_CACHE_DIR", str(blocker / "cache"))  # mkdir fails
+    monkeypatch.setattr(cart_batch_compiled, "_loops", {})  # build anew
+    cases = lanes("coulomb", "pd", None)[:1]
+    assert_same(*both(cases))
+    assert not (blocker / "cache").exists()

@@ -23,6 +23,12 @@ compiled from, so the numbers are the same floating-point operations; tests/
 test_batch_compiled.py checks bit-identity with the NumPy path (friction × law × observer,
 trajectories and metrics, diverging lanes).
 
+One difference from the NumPy path: a MuJoCo *error* (``mju_error``, not a warning) in a
+lane would end the process instead of making that lane a runaway (``Batch`` catches it per
+simulation). The contact-free cart and the wheels' fixed contacts allocate the same memory
+every step, so none is expected; bad states are MuJoCo warnings, which are runaways here
+as there.
+
 Lanes are independent (MuJoCo's results are bit-identical across threads and MjData
 reuse: mj_resetData, the home pose, mj_forward, as Batch.reset + forward), so the order
 does not change any number. Not covered (the NumPy path runs them): friction models not
@@ -44,6 +50,7 @@ import importlib.util
 import inspect
 import os
 import sys
+import tempfile
 import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -278,13 +285,11 @@ def _build(force, advance, law, obs, n_f, n_a, n_l, n_o, has_dk, uses_slip) -> C
     # kernels with no parameters would leave a leading ", ": none of the built-ins has none
     src = src.replace("(, ", "(")
     tag = hashlib.sha256("\n".join([src, *map(str, ids)]).encode()).hexdigest()[:20]
-    folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"batchloop_{tag}.py"
-    if not path.exists():
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(src)
-        os.replace(tmp, path)
+    try:
+        path = _write(cache_dir(), tag, src)
+    except OSError:  # no writable cache folder: compile in this process only
+        src = src.replace("cache=True", "cache=False")
+        path = _write(Path(tempfile.mkdtemp(prefix="mjtraction-batchloop-")), tag, src)
     spec = importlib.util.spec_from_file_location(f"_mjtraction_batchloop_{tag}", path)
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
@@ -297,6 +302,17 @@ def _build(force, advance, law, obs, n_f, n_a, n_l, n_o, has_dk, uses_slip) -> C
     sys.modules[spec.name] = mod  # numba's cache re-imports the module of a cached function
     spec.loader.exec_module(mod)
     return mod.run
+
+
+def _write(folder: Path, tag: str, src: str) -> Path:
+    """The loop's source file in ``folder`` (written atomically if it is not there)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"batchloop_{tag}.py"
+    if not path.exists() or path.read_text() != src:
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(src)
+        os.replace(tmp, path)
+    return path
 
 
 def _no_advance(v_s, z, dt):
