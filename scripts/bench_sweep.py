@@ -4,7 +4,9 @@
    law (18) (default 1,000: 40 steps × 25 G2, 30 s each); also sweep() on a process pool.
 2. Batched MuJoCo vs the single-cart Python step loop (passive callback), per simulated
    step, and vs mujoco.rollout's open-loop rate on the same model and number of carts;
-   the batch's compiled loop (the default) and its NumPy loop (``compiled=False``).
+   the batch's compiled loop (the default) and its NumPy loop (``compiled=False``); and
+   the bare physics, ``Batch.step(nstep=T)`` without control or output (rollout also
+   writes every step's full state, so a closed loop that keeps less can pass its rate).
 3. The map of law (18) over (step command × G2): 64 × 64 on the analytic engine; on MuJoCo
    16 × 16 by default (``--full``: 64 × 64, about 20 minutes on 2 cores), with the two
    engines' critical-step boundaries compared on the same grid.
@@ -124,6 +126,14 @@ def bench_mujoco_step(n_carts: int, n_steps: int, dt: float, reps: int = 3) -> d
     def roll():
         return rollout.rollout(model, datas, init, control, control_spec=int(cspec))
 
+    from mujoco import batch as mjbatch
+
+    bare = mjbatch.Batch(model, n_carts, nthread)
+
+    def physics_only():  # the bare physics: no control, no output, one call of nstep steps
+        bare.reset()
+        bare.step(nstep=len(base.t))
+
     runs = {
         "batched_metrics": lambda: run_batch(
             cases, "mujoco", metrics=StreamSpec(), trajectories=False, **opts
@@ -133,6 +143,7 @@ def bench_mujoco_step(n_carts: int, n_steps: int, dt: float, reps: int = 3) -> d
             cases, "mujoco", metrics=StreamSpec(), trajectories=False, compiled=False, **opts
         ),
         "rollout": roll,
+        "physics_only_batch_nstep": physics_only,
     }
     times: dict = {k: [] for k in runs}
     last: dict = {}
@@ -162,15 +173,23 @@ def bench_mujoco_step(n_carts: int, n_steps: int, dt: float, reps: int = 3) -> d
         ),
     }
     roll_min, roll_med = min(times["rollout"]), float(np.median(times["rollout"]))
+    bare_min = min(times["physics_only_batch_nstep"])
+    bare_med = float(np.median(times["physics_only_batch_nstep"]))
     for k, ts in times.items():
         out[f"{k}_us_per_cart_step_min"] = us(min(ts), n_batch)
         out[f"{k}_us_per_cart_step_median"] = us(float(np.median(ts)), n_batch)
+        if k.startswith("batched"):
+            out[f"{k}_fraction_of_physics_only_rate_min"] = bare_min / min(ts)
+            out[f"{k}_fraction_of_physics_only_rate_median"] = bare_med / float(np.median(ts))
         if k != "rollout":
             fmin, fmed = roll_min / min(ts), roll_med / float(np.median(ts))
             out[f"{k}_fraction_of_rollout_rate_min"] = fmin
             out[f"{k}_fraction_of_rollout_rate_median"] = fmed
-            if max(fmin, fmed) > 1.0:
-                out[f"{k}_WARNING"] = "faster than rollout: a loaded machine, not a result"
+            if k.startswith("batched") and max(fmin, fmed) > 1.0:
+                out[f"{k}_WARNING"] = (
+                    "faster than rollout (which also writes every step's full state): the "
+                    "rate is at rollout's, the excess is not a result"
+                )
     best = min(times["batched_metrics"])
     out["speedup_batched_vs_single"] = (t_single / n_single) / (best / n_batch)
     return out

@@ -200,8 +200,8 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
             if i % out_every == 0:
                 j = i // out_every
                 if keep_traj:
-                    traj[0, j, lane], traj[1, j, lane], traj[2, j, lane] = x, v, vs
-                    traj[3, j, lane], traj[4, j, lane], traj[5, j, lane] = u, a, vh
+                    traj[0, lane, j], traj[1, lane, j], traj[2, lane, j] = x, v, vs
+                    traj[3, lane, j], traj[4, lane, j], traj[5, lane, j] = u, a, vh
                 if keep_met:
                     err = x - x_r
                     aerr = abs(err)
@@ -393,8 +393,10 @@ def run_lanes(
     z0 = np.ascontiguousarray(loop.z0(n)[:, 0]) if fr.n_states else np.zeros(n)
     w0 = np.broadcast_to(np.asarray(loop.w0(np.zeros(n)), dtype=float), (n,)).copy()
     if rec.traj is not None:
-        traj = np.empty((6, n_t, n))
-        rec.traj.buf = {k: traj[i] for i, k in enumerate(rec.traj.buf)}
+        # lane-major (each lane's samples contiguous: this loop runs lane by lane); the
+        # recorder's time-major (n_t, N) buffers are transposed views of it
+        traj = np.empty((6, n, n_t))
+        rec.traj.buf = {k: traj[i].T for i, k in enumerate(rec.traj.buf)}
     else:
         traj = np.empty((6, 1, 1))
     met = np.empty((5, n))
