@@ -24,6 +24,7 @@ import numpy as np
 
 from mjtraction import Case, simulate
 from mjtraction.render import VideoSettings, use_gl
+from mjtraction.render.video import ENCODER_ARGS
 
 
 def redraw_charts(traj, width: int, height: int):
@@ -82,7 +83,9 @@ def main() -> None:
 
         mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
         with tempfile.TemporaryDirectory() as d:
-            with mediapy.VideoWriter(Path(d) / "b.mp4", (h, settings.width), fps=30) as w:
+            with mediapy.VideoWriter(
+                Path(d) / "b.mp4", (h, settings.width), fps=30, ffmpeg_args=ENCODER_ARGS
+            ) as w:
                 for f in frames:
                     w.add_image(f)
 

@@ -39,6 +39,7 @@ __all__ = [
     "ObserverMap",
     "Reproduction",
     "Settings",
+    "df_engine_study",
     "measure_periodic_orbit",
     "minimum_time",
     "observer_outcome",
@@ -218,38 +219,92 @@ def _run(case: Case, engine: str) -> Trajectory:
     return simulate(_engine_case(case, engine), engine, **_options(engine))
 
 
+def _df_base(friction: str, quick: bool) -> Case:
+    return Case.from_specs(friction=friction, x_r=1.0, duration=30.0 if quick else 40.0)
+
+
+def df_engine_study(friction: str, engine: str, quick: bool) -> tuple:
+    """One engine's half of the describing-function study of law (18) on ``friction``:
+    (critical step [m], shadow run, orbit period [s], slip amplitude [m/s], (below, above)
+    runs at 0.97 and 1.03 × the critical step). A plain function of plain data, so the
+    reproduction runs the (friction, engine) pairs side by side on worker processes.
+
+    The critical step is bisected to 1e-5 relative (1e-4 in quick mode): the report prints
+    it to five digits, and the shadow run starts within 1e-5 of the boundary.
+    """
+    base = _df_base(friction, quick)
+    rtol = 1e-4 if quick else 1e-5
+    case = _engine_case(base, engine)
+    xc = critical_step(case, engine, rtol=rtol, start=1.0, progress=False, **_options(engine))
+    shadow = _run(base.replace(x_r=xc), engine)
+    period, amp = measure_periodic_orbit(shadow)
+    near = (
+        _run(base.replace(x_r=0.97 * xc, duration=60.0), engine),
+        _run(base.replace(x_r=1.03 * xc, duration=60.0), engine),
+    )
+    return xc, shadow, period, amp, near
+
+
 def run_df_study(
-    friction: str, engines: Sequence[str], quick: bool, errors: dict[str, str], tick: Callable
+    friction: str,
+    engines: Sequence[str],
+    quick: bool,
+    errors: dict[str, str],
+    tick: Callable,
+    results: dict[str, Any] | None = None,
 ) -> DFStudy:
     """The describing-function study of law (18) on ``friction`` ('coulomb', 'soft-coulomb').
 
     An engine that fails is recorded in ``errors`` (key ``df-<friction>-<engine>``), not
-    raised; ``tick(label)`` is called once per engine.
+    raised; ``tick(label)`` is called once per engine. results: engine -> what
+    :func:`df_engine_study` returned (or the exception it raised), where already computed
+    (the reproduction computes them in parallel); missing engines are computed here.
     """
-    base = Case.from_specs(friction=friction, x_r=1.0, duration=30.0 if quick else 40.0)
+    base = _df_base(friction, quick)
     model, ctrl = base.friction, linear_law(base.controller)  # law (18)
     n_star = critical_gain(base.plant, ctrl)
     a_star = critical_amplitude(model, base.plant, ctrl)
     omega = limit_cycle_frequency(base.plant, ctrl)
     crit, period, amp, near, shadow = {}, {}, {}, {}, {}
     for engine in engines:
-        rtol = {"analytic": 1e-6, "mujoco": 1e-6}[engine] * (100 if quick else 1)
         try:
-            case = _engine_case(base, engine)
-            xc = critical_step(
-                case, engine, rtol=rtol, start=1.0, progress=False, **_options(engine)
-            )
-            crit[engine] = xc
-            shadow[engine] = _run(base.replace(x_r=xc), engine)
-            period[engine], amp[engine] = measure_periodic_orbit(shadow[engine])
-            near[engine] = (
-                _run(base.replace(x_r=0.97 * xc, duration=60.0), engine),
-                _run(base.replace(x_r=1.03 * xc, duration=60.0), engine),
-            )
+            got = (results or {}).get(engine)
+            if got is None:
+                got = df_engine_study(friction, engine, quick)
+            if isinstance(got, BaseException):
+                raise got
+            crit[engine], shadow[engine], period[engine], amp[engine], near[engine] = got
         except Exception as e:  # an engine that cannot run is reported, not fatal
             errors[f"df-{friction}-{engine}"] = f"{type(e).__name__}: {e}"
         tick(f"critical step {friction} {engine}")
     return DFStudy(friction, n_star, a_star, omega, crit, period, amp, near, shadow)
+
+
+def _df_all(settings: Settings) -> dict[tuple[str, str], Any]:
+    """df_engine_study for every (friction, engine) pair, on the sweep's worker pool (one
+    worker per free core, at most one per pair); a pair that raises gives its exception."""
+    import os
+
+    from ..sweep.run import _kill_pool, _new_pool
+
+    pairs = [(f, e) for f in settings.df_frictions for e in settings.engines]
+    workers = min(len(pairs), len(os.sched_getaffinity(0)))
+    if workers <= 1:
+        return {}  # run_df_study computes them in order
+    pool = _new_pool(workers)
+    try:
+        futures = {p: pool.submit(df_engine_study, *p, settings.quick) for p in pairs}
+        out: dict[tuple[str, str], Any] = {}
+        for p, fut in futures.items():
+            try:
+                out[p] = fut.result()
+            except Exception as e:  # reported by run_df_study against its engine
+                out[p] = e
+        pool.shutdown()
+        return out
+    except BaseException:
+        _kill_pool(pool)
+        raise
 
 
 def observer_case(scale: float, x_r: float) -> Case:
@@ -399,7 +454,13 @@ def run_studies(
         after_cases(runs)
 
     t0 = time.perf_counter()
-    df = {f: run_df_study(f, engines, settings.quick, errors, step) for f in settings.df_frictions}
+    pairs = _df_all(settings)
+    df = {
+        f: run_df_study(
+            f, engines, settings.quick, errors, step, {e: pairs.get((f, e)) for e in engines}
+        )
+        for f in settings.df_frictions
+    }
     timings["describing-function study"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

@@ -78,6 +78,12 @@ def render_frames(traj: Trajectory, settings: VideoSettings | None = None) -> ND
     return np.stack(list(iter_frames([traj], settings)))
 
 
+# x264's "veryfast" preset: 3.2 against 5.5 ms per frame for the default ("medium") on
+# the reproduction's 960 × 432 frames, at a file 4 % smaller (measured on 150 frames of
+# Figure 7; scripts/bench_video.py times the encoder with these arguments).
+ENCODER_ARGS = ("-preset", "veryfast")
+
+
 def _encode(frames: Iterator[NDArray], path: Path, shape: tuple[int, int], fps: int) -> Path:
     import imageio_ffmpeg
     import mediapy
@@ -86,7 +92,10 @@ def _encode(frames: Iterator[NDArray], path: Path, shape: tuple[int, int], fps: 
         raise ValueError(f"video file must end in .mp4, got {path.name!r}")
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     try:
-        with atomic_path(path) as tmp, mediapy.VideoWriter(tmp, shape, fps=fps) as writer:
+        with (
+            atomic_path(path) as tmp,
+            mediapy.VideoWriter(tmp, shape, fps=fps, ffmpeg_args=ENCODER_ARGS) as writer,
+        ):
             for frame in frames:
                 writer.add_image(frame)
     except RenderError:
