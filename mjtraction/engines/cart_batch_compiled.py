@@ -112,10 +112,13 @@ def why_not(loop: Any) -> str | None:
 
 
 def cache_dir() -> Path:
-    """Where the generated loop sources and numba's cache live (``MJTRACTION_CACHE_DIR``,
-    default ``~/.cache/mjtraction/numba``)."""
+    """Where the generated loop sources and numba's cache live: ``MJTRACTION_CACHE_DIR``,
+    else ``$XDG_CACHE_HOME/mjtraction/numba``, else ``~/.cache/mjtraction/numba``."""
     root = os.environ.get("MJTRACTION_CACHE_DIR")
-    return Path(root) if root else Path.home() / ".cache" / "mjtraction" / "numba"
+    if root:
+        return Path(root)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "mjtraction" / "numba"
 
 
 # The loop's source; {F}, {A}, {L}, {O}: the kernels' parameter lists (lane rows).
