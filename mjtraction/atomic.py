@@ -39,7 +39,8 @@ _TEMP = re.compile(
 )
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (signal 0; another user's process counts as alive)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -69,7 +70,7 @@ def remove_stale_temps(folder: str | os.PathLike[str]) -> list[Path]:
         if m is None or m["host"] != _HOST:
             continue
         pid = int(m["pid"])
-        if pid == os.getpid() or _alive(pid):
+        if pid == os.getpid() or process_alive(pid):
             continue
         try:
             if entry.is_file(follow_symlinks=False):

@@ -64,6 +64,7 @@ from numba import types
 from numba.extending import intrinsic
 
 from . import compiled
+from .compiled import kernel_obstacle
 
 __all__ = ["cache_dir", "run_lanes", "why_not"]
 
@@ -96,19 +97,9 @@ mj_resetData = _void_md("mj_resetData")
 
 
 def why_not(loop: Any) -> str | None:
-    """Why the lanes of ``loop`` (a lane ClosedLoop) cannot run compiled (None: they can)."""
-    if loop.extended or loop.devices:
-        return "the road, brake, sensors, actuator or estimator are not compiled"
-    fr = loop.friction
-    if not fr._kernel_path():
-        return f"friction {type(fr).__name__} is not defined by scalar kernels"
-    if fr.n_states > 1:
-        return f"friction {fr.name} has more than one state"
-    if loop.controller.kernel() is None:
-        return f"controller {type(loop.controller).__name__} has no law kernel (or a state)"
-    if loop.observer is not None and loop.observer.kernel() is None:
-        return f"observer {type(loop.observer).__name__} has no kernels"
-    return None
+    """Why the lanes of ``loop`` (a lane ClosedLoop) cannot run compiled (None: they can):
+    the per-case compiled loop's reasons (:func:`.compiled.kernel_obstacle`)."""
+    return kernel_obstacle(loop)
 
 
 def cache_dir() -> Path:

@@ -94,17 +94,13 @@ def _mj_step(typingctx, m, d):
     return sig, codegen
 
 
-def why_not(cart: Any) -> str | None:
-    """Why ``cart``'s closed loop cannot run compiled (None: it can)."""
-    loop = cart.loop
+def kernel_obstacle(loop: Any, friction: bool = True) -> str | None:
+    """What keeps ``loop`` (a ClosedLoop) from being compiled from its scalar kernels, the
+    same for every compiled MuJoCo loop (None: nothing). friction: whether the friction
+    model is ours to compile (False on native contact, where MuJoCo computes it)."""
     if loop.extended or loop.devices:
-        return "the road, grade, resistance, brake, sensors or actuator are not compiled yet"
-    if cart.model.opt.integrator not in (
-        mujoco.mjtIntegrator.mjINT_EULER,
-        mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-    ):
-        return "the integrator is not Euler or implicitfast (RK4 evaluates the callback per stage)"
-    if cart.contact == "injected":
+        return "the road, grade, resistance, brake, sensors, actuator or estimator are not compiled"
+    if friction:
         fr = loop.friction
         if not fr._kernel_path():
             return f"friction {type(fr).__name__} is not defined by scalar kernels"
@@ -115,6 +111,16 @@ def why_not(cart: Any) -> str | None:
     if loop.observer is not None and loop.observer.kernel() is None:
         return f"observer {type(loop.observer).__name__} has no kernels"
     return None
+
+
+def why_not(cart: Any) -> str | None:
+    """Why ``cart``'s closed loop cannot run compiled (None: it can)."""
+    if cart.model.opt.integrator not in (
+        mujoco.mjtIntegrator.mjINT_EULER,
+        mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    ):
+        return "the integrator is not Euler or implicitfast (RK4 evaluates the callback per stage)"
+    return kernel_obstacle(cart.loop, friction=cart.contact == "injected")
 
 
 def key(cart: Any) -> tuple:

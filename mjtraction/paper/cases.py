@@ -6,6 +6,7 @@ and what we had to choose where it is silent. The constants are those choices.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -19,6 +20,7 @@ __all__ = [
     "STEP_ABOVE",
     "U_MAX",
     "PaperCase",
+    "minimum_time",
     "paper_cases",
     "slip_case",
 ]
@@ -53,6 +55,11 @@ class PaperCase:
             )
         if not re.fullmatch(r"[a-z0-9_]+", self.key):
             raise ValueError(f"key must be a lower-case file stem, got {self.key!r}")
+
+
+def minimum_time(x_r: float, a_max: float) -> float:
+    """Rest-to-rest time [s] over x_r [m] with |acceleration| <= a_max [m/s²] (bang-bang)."""
+    return 2.0 * math.sqrt(abs(x_r) / a_max)
 
 
 def slip_case(friction: str, observer: str | None, x_r: float, duration: float) -> Case:

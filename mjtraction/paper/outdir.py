@@ -22,6 +22,8 @@ import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
+from ..atomic import process_alive
+
 __all__ = ["MARKERS", "building", "check_out_dir"]
 
 # A non-empty folder is only replaced if it holds one of these: it is a previous output.
@@ -76,22 +78,12 @@ def check_out_dir(out: str | os.PathLike) -> Path:
     return path
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's process
-        return True
-    return True
-
-
 def _remove_stale(path: Path) -> None:
     """Remove temp/aside siblings of ``path`` left by processes that no longer run."""
     pattern = _sibling_re(path.name)
     for entry in path.parent.iterdir():
         m = pattern.match(entry.name)
-        if m and entry.is_dir() and not entry.is_symlink() and not _alive(int(m.group(1))):
+        if m and entry.is_dir() and not entry.is_symlink() and not process_alive(int(m.group(1))):
             shutil.rmtree(entry, ignore_errors=True)
 
 

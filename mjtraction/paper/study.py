@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .. import metrics
 from ..analysis import (
@@ -24,12 +23,16 @@ from ..analysis import (
     critical_gain,
     critical_step,
     limit_cycle_frequency,
-    outcome,
 )
 from ..case import Case, Trajectory
 from ..engines import simulate
 from ..laws import linear_law
-from .cases import ENGINE_DT, PaperCase, paper_cases, slip_case
+from .cases import ENGINE_DT, PaperCase, minimum_time, paper_cases, slip_case
+from .observermap import (
+    ObserverMap,
+    observer_outcome,
+    run_observer_map,
+)
 
 if TYPE_CHECKING:  # type only: claims.py imports this module
     from .claims import Claim
@@ -59,11 +62,6 @@ def settling_time(traj: Trajectory, band: float = 0.02) -> float:
     """
     ts = metrics.settling_time(traj.t, traj.x, traj.case.x_r, band)
     return math.inf if math.isnan(ts) else float(ts)
-
-
-def minimum_time(x_r: float, a_max: float) -> float:
-    """Rest-to-rest time [s] over x_r [m] with |acceleration| <= a_max [m/s²] (bang-bang)."""
-    return 2.0 * math.sqrt(abs(x_r) / a_max)
 
 
 def measure_periodic_orbit(traj: Trajectory, skip: int = 1, count: int = 4) -> tuple[float, float]:
@@ -168,23 +166,6 @@ class DFStudy:
     amplitude: dict[str, float]
     near: dict[str, tuple[Trajectory, Trajectory]]
     shadow: dict[str, Trajectory]
-
-
-@dataclass(frozen=True)
-class ObserverMap:
-    """Outcomes over step command [m] × observer friction level [× true] (batched analytic).
-
-    boundary: per level, the smallest failing step [m], bisected between the grid's last
-    converging and first failing step to ``rtol``: the boundary lies in [lower, boundary]
-    (NaN where the row does not fail inside the grid, or fails at its first step).
-    """
-
-    steps: NDArray
-    scales: NDArray
-    outcomes: NDArray  # shape (len(scales), len(steps)), 'converged'|'diverged'|'undecided'
-    lower: NDArray = field(default_factory=lambda: np.empty(0))  # last converging step [m]
-    boundary: NDArray = field(default_factory=lambda: np.empty(0))  # first failing [m]
-    rtol: float = math.nan
 
 
 @dataclass
@@ -305,88 +286,6 @@ def _df_all(settings: Settings) -> dict[tuple[str, str], Any]:
     except BaseException:
         _kill_pool(pool)
         raise
-
-
-def observer_case(scale: float, x_r: float) -> Case:
-    """One cell of the observer map: law (22), soft Coulomb plant and observer at ``scale``
-    [× true level], step ``x_r`` [m]."""
-    # Long enough to settle: four minimum times 2√x_r plus room for a slow
-    # (underestimating) observer; 0.25× at step 100 needs about 70 s.
-    # Rounded up to the 0.02 s output grid (a duration is a whole number of outputs).
-    duration = math.ceil((40.0 + 4.0 * minimum_time(x_r, 1.0)) / 0.02) * 0.02
-    return slip_case(
-        "soft-coulomb", f"soft-coulomb:scale={scale:g},K1=0,K2=1", x_r, duration
-    ).replace(output_dt=0.02)
-
-
-def observer_outcome(scale: float, x_r: float) -> str:
-    """The outcome of :func:`observer_case` on the per-case engine (SciPy LSODA): the
-    reference the batched map is tested against. A runaway is 'diverged'."""
-    try:
-        return outcome(simulate(observer_case(scale, x_r)))
-    except Exception:  # a runaway is divergence (SimulationError, state past bound)
-        return "diverged"
-
-
-def observer_outcomes(cells: Sequence[tuple[float, float]]) -> list[str]:
-    """The outcomes of many (scale, x_r) cells at once, on the batched analytic engine.
-
-    The cells' run lengths differ (they grow with x_r), so every lane runs to the longest
-    and each is judged on its own [0, duration]: the fixed-step integration is causal, so
-    a lane cut at its duration is bit-identical to a run of that duration (tested), and the
-    window criterion sees exactly the samples a run of its own length has.
-    """
-    from ..analysis import outcome_arrays
-    from ..engines.analytic_batch import simulate_batch
-
-    cases = [observer_case(s, x) for s, x in cells]
-    longest = max(c.duration for c in cases)
-    res = simulate_batch([c.replace(duration=longest) for c in cases])
-    assert res.x is not None  # trajectories are kept by default
-    out = []
-    for i, c in enumerate(cases):
-        n = c.n_samples
-        x = res.x[i, :n]
-        out.append(str(outcome_arrays(res.t[:n], x, c.x_r, x0=x[0])))
-    return out
-
-
-def run_observer_map(settings: Settings, tick: Callable) -> ObserverMap:
-    """Law (22) with the observer over ``settings.map_steps`` × ``settings.map_scales``,
-    then, per level that fails, the boundary bisected to ``settings.map_rtol``.
-
-    On the batched analytic engine (fixed 2.5 ms ROS2 steps, compiled): all cells in one
-    batch, then one batch per bisection round (one lane per failing level). Its outcomes
-    equal per-case LSODA on the whole default grid (measured, 96 of 96) and tests check a
-    sample of cells and both ends of a bisected bracket against :func:`observer_outcome`.
-    The bisection assumes one boundary per level (steps below it converge): what the grid
-    shows, and what the claim tests.
-    """
-    steps = np.asarray(settings.map_steps, dtype=float)
-    scales = np.asarray(settings.map_scales, dtype=float)
-    grid = [(float(s), float(x)) for s in scales for x in steps]
-    out = np.array(observer_outcomes(grid), dtype=object).reshape(len(scales), len(steps))
-    for s, x in grid:
-        tick(f"map {s:g}x, step {x:g}")
-    lower = np.full(len(scales), np.nan)
-    upper = np.full(len(scales), np.nan)
-    for i in range(len(scales)):
-        bad = np.nonzero(out[i] != "converged")[0]
-        if len(bad) and bad[0] > 0:
-            lower[i], upper[i] = steps[bad[0] - 1], steps[bad[0]]
-    rows = [i for i in range(len(scales)) if np.isfinite(upper[i])]
-    while True:
-        rows = [i for i in rows if upper[i] - lower[i] > settings.map_rtol * lower[i]]
-        if not rows:
-            break
-        mids = [(float(scales[i]), 0.5 * (lower[i] + upper[i])) for i in rows]
-        for i, (_, mid), r in zip(rows, mids, observer_outcomes(mids), strict=True):
-            if r == "converged":
-                lower[i] = mid
-            else:
-                upper[i] = mid
-    tick("observer boundaries")
-    return ObserverMap(steps, scales, out.astype(str), lower, upper, settings.map_rtol)
 
 
 def run_pd_maps(settings: Settings, errors: dict[str, str], progress: bool) -> dict:

@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..analysis import outcome_arrays
+from ..atomic import process_alive
 from ..case import Case
 from . import chunks as _chunks
 from .chunks import SWEEP_ENGINES, Chunk, SerialExecutor, check_cases, check_options, n_chunks
@@ -118,20 +119,10 @@ class SweepInterrupted(KeyboardInterrupt):
 
 
 # --------------------------------------------------------------------------- workers
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def _watch_parent(parent: int, ppid: int) -> None:
     while True:
         time.sleep(0.5)
-        if os.getppid() != ppid or not _alive(parent):
+        if os.getppid() != ppid or not process_alive(parent):
             os._exit(1)
 
 
