@@ -12,6 +12,7 @@ from mjtraction.friction import (
     Coulomb,
     FriedlandHysteresis,
     LuGre,
+    LuGreServo,
     ResetIntegrator,
     SoftCoulomb,
 )
@@ -152,15 +153,18 @@ RECOMMENDED = {"method": "LSODA", "max_step": 0.01, "rtol": 1e-8, "atol": 1e-10}
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "friction,bound",
-    [(LuGre(), 1e-6), (FriedlandHysteresis(), 2e-6)],
+    "friction,x_r,bound",
+    [(LuGre(), 3.0, 1e-6), (LuGreServo(), 3.5, 1e-6), (FriedlandHysteresis(), 3.5, 2e-6)],
     ids=lambda p: getattr(p, "name", ""),
 )
-def test_dynamic_friction_closed_loop_agrees_with_radau(friction, bound):
+def test_dynamic_friction_closed_loop_agrees_with_radau(friction, x_r, bound):
     # Second method: Radau (implicit Runge-Kutta, not a multistep method like LSODA's BDF),
-    # rtol 1e-10, max_step 0.01 s. Measured: 6.6e-8 (LuGre), 5.1e-7 (friedland) in x [m]; the
-    # growing orbit multiplies differences by about 3 per half period.
-    case = Case(friction=friction, x_r=3.5, duration=30.0)
+    # rtol 1e-10, max_step 0.01 s. Measured in x [m]: 2.1e-8 (the wheel's LuGre), 7.3e-8 (the
+    # 1995 servo set), 5.1e-7 (friedland). A growing orbit multiplies differences by about 3
+    # per half period, so the wheel's LuGre (critical step 3.27) runs at 3.0, where its
+    # orbit decays (4 slip reversals at 3.5 too, but it diverges to 25 m and the two methods
+    # differ by 4.7e-6 m: the same local error, amplified). The servo set's boundary is 6.15.
+    case = Case(friction=friction, x_r=x_r, duration=30.0)
     a = simulate(case, **RECOMMENDED)
     b = simulate(case, method="Radau", max_step=0.01, rtol=1e-10, atol=1e-13)
     reversals = np.sum(np.diff(np.sign(a.v_s[np.abs(a.v_s) > 1e-3])) != 0)
