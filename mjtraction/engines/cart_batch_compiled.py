@@ -49,11 +49,12 @@ import hashlib
 import importlib.util
 import inspect
 import os
+import signal
 import sys
 import tempfile
 import threading
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
@@ -412,6 +413,10 @@ def run_lanes(
     nthread = max(1, min(int(nthread), n))
 
     def work(th: int) -> None:
+        # The kernel hands a process-directed signal (Ctrl-C, SIGTERM) to any thread that
+        # does not block it; blocked here, it reaches the main thread, which runs Python's
+        # handler (a signal caught by a worker would wait for the whole run: seen in CI).
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
         for g, cart in enumerate(carts):
             lanes = np.flatnonzero(which == g)[th::nthread]
             if not len(lanes):
@@ -424,12 +429,17 @@ def run_lanes(
                 fin, last_out, m is not None, runaway, runaway_index, exit_j, stop,
             )  # fmt: skip
 
-    # The caller waits on the threads, not in the compiled code, so Ctrl-C (or any error)
-    # reaches it at once; ``stop`` then ends every lane's loop within 4096 steps.
+    # The caller waits on the threads, not in the compiled code, and wakes every 0.1 s, so
+    # Ctrl-C (or any error) reaches it at once; ``stop`` then ends every lane's loop within
+    # 4096 steps.
     stop = np.zeros(1, dtype=np.int64)
     with ThreadPoolExecutor(max_workers=nthread) as pool:
         try:
-            list(pool.map(work, range(nthread)))
+            futures = [pool.submit(work, th) for th in range(nthread)]
+            while wait(futures, timeout=0.1).not_done:
+                pass
+            for f in futures:
+                f.result()
         except BaseException:
             stop[0] = 1
             raise
