@@ -150,14 +150,22 @@ def test_ctrl_c_stops_the_compiled_loop_promptly():
     case = Case.from_specs(friction="coulomb", controller="pd", duration=1200.0, output_dt=0.1)
     warm = case.replace(duration=0.1)  # compiled (or loaded) before the clock starts
     simulate_batch_mujoco([warm], physics_dt=0.0005, metrics=StreamSpec(), trajectories=False)
+    # Python's own Ctrl-C handler, as an interactive process has it: a process started in
+    # the background of a non-interactive shell inherits SIGINT ignored, and Python then
+    # installs no handler (how a backgrounded CI run made this test fail).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
-    t0 = time.perf_counter()
-    timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        simulate_batch_mujoco(
-            [case] * 2, physics_dt=0.0005, metrics=StreamSpec(), trajectories=False
-        )
-    assert time.perf_counter() - t0 < 3.0  # the run itself: about 2.4M steps x 2 lanes
+    try:
+        t0 = time.perf_counter()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            simulate_batch_mujoco(
+                [case] * 2, physics_dt=0.0005, metrics=StreamSpec(), trajectories=False
+            )
+        assert time.perf_counter() - t0 < 3.0  # the run itself: about 2.4M steps x 2 lanes
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
 
 
 @pytest.mark.parametrize(

@@ -413,9 +413,9 @@ def run_lanes(
     nthread = max(1, min(int(nthread), n))
 
     def work(th: int) -> None:
-        # The kernel hands a process-directed signal (Ctrl-C, SIGTERM) to any thread that
-        # does not block it; blocked here, it reaches the main thread, which runs Python's
-        # handler (a signal caught by a worker would wait for the whole run: seen in CI).
+        # POSIX may hand a process-directed signal (Ctrl-C, SIGTERM) to any thread that
+        # does not block it; blocked here, it goes to the main thread, which runs Python's
+        # handler at its next 0.1 s wake-up (below).
         signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
         for g, cart in enumerate(carts):
             lanes = np.flatnonzero(which == g)[th::nthread]
