@@ -60,9 +60,6 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic
 
 from . import compiled
 from .compiled import kernel_obstacle
@@ -73,28 +70,9 @@ _lock = threading.Lock()
 _loops: dict[tuple, Callable[..., Any]] = {}
 
 
-def _void_md(name: str):
-    """A numba intrinsic calling MuJoCo's ``void name(const mjModel*, mjData*)``."""
-
-    @intrinsic
-    def call(typingctx, m, d):
-        sig = types.void(types.intp, types.intp)
-
-        def codegen(context, builder, signature, args):
-            ptr = ir.IntType(8).as_pointer()
-            fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
-            fn = builder.module.globals.get(name) or ir.Function(builder.module, fnty, name)
-            builder.call(fn, [builder.inttoptr(a, ptr) for a in args])
-            return context.get_dummy_value()
-
-        return sig, codegen
-
-    return call
-
-
-mj_step = _void_md("mj_step")
-mj_forward = _void_md("mj_forward")
-mj_resetData = _void_md("mj_resetData")
+mj_step = compiled._mj_step
+mj_forward = compiled.void_md("mj_forward")
+mj_resetData = compiled.void_md("mj_resetData")
 
 
 def why_not(loop: Any) -> str | None:

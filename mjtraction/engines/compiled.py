@@ -79,19 +79,27 @@ def _load() -> None:
         _loaded = True
 
 
-@intrinsic
-def _mj_step(typingctx, m, d):
-    """mj_step(m, d) on the addresses of an mjModel and an mjData (``._address``)."""
-    sig = types.void(types.intp, types.intp)
+def void_md(name: str) -> Any:
+    """A numba intrinsic calling MuJoCo's ``void name(const mjModel*, mjData*)`` on the
+    addresses of an mjModel and an mjData (``._address``)."""
 
-    def codegen(context, builder, signature, args):
-        ptr = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
-        fn = builder.module.globals.get("mj_step") or ir.Function(builder.module, fnty, "mj_step")
-        builder.call(fn, [builder.inttoptr(a, ptr) for a in args])
-        return context.get_dummy_value()
+    @intrinsic
+    def call(typingctx, m, d):
+        sig = types.void(types.intp, types.intp)
 
-    return sig, codegen
+        def codegen(context, builder, signature, args):
+            ptr = ir.IntType(8).as_pointer()
+            fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
+            fn = builder.module.globals.get(name) or ir.Function(builder.module, fnty, name)
+            builder.call(fn, [builder.inttoptr(a, ptr) for a in args])
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    return call
+
+
+_mj_step = void_md("mj_step")
 
 
 def kernel_obstacle(loop: Any, friction: bool = True) -> str | None:
@@ -310,9 +318,9 @@ def _make(force, advance, law, o_force, injected, uses_slip, stick) -> Callable[
                 f = mass * a
                 qfrc[iv] = base_v + f
                 qfrc[iw] = base_w - r * f
-            _mj_step(m, d)  # type: ignore[call-arg]  # numba intrinsic: called with (m, d)
+            _mj_step(m, d)  # numba intrinsic on the two addresses
             if has_adv:
-                z = j_adv(*fp, v_s, z, dt)
+                z = j_adv(*fp, v_s, z, dt)  # type: ignore[call-arg]  # numba
             if k % out_every == 0:
                 log[0, j] = x
                 log[1, j] = v
