@@ -10,9 +10,12 @@
 3. The map of law (18) over (step command × G2): 64 × 64 on the analytic engine; on MuJoCo
    16 × 16 by default (``--full``: 64 × 64, about 20 minutes on 2 cores), with the two
    engines' critical-step boundaries compared on the same grid.
-4. What the checks before any work cost: the short probe runs of the grid's values
+4. The MuJoCo map with the rolling tail (``engines.rolling``, the default) and with MuJoCo
+   stepping every lane's whole run, interleaved: min/median, the outcomes' agreement and
+   the largest relative metric difference.
+5. What the checks before any work cost: the short probe runs of the grid's values
    (``mjtraction.sweep.chunks.check_cases``) on the 64 × 64 map grid, each engine.
-5. Memory of one sweep chunk on MuJoCo (256 cases × 60 s, 1 ms output): peak RSS of a
+6. Memory of one sweep chunk on MuJoCo (256 cases × 60 s, 1 ms output): peak RSS of a
    fresh subprocess running ``run_chunk`` (metrics streamed, the sweep's path) and the
    same chunk with full trajectories kept; each minus that process's own RSS after its
    imports and before the run (the interpreter baseline).
@@ -26,6 +29,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import time
 
 import numpy as np
@@ -243,6 +247,47 @@ def bench_maps(n_analytic: int, n_mujoco: int, duration: float) -> dict:
     }
 
 
+def bench_rolling(side: int, duration: float, reps: int = 3) -> dict:
+    """The MuJoCo map with and without the rolling tail (engines.rolling), interleaved."""
+    steps, g2 = np.linspace(0.5, 8.0, side), np.linspace(0.5, 4.0, side)
+
+    def one(roll: bool):
+        return pd_step_map(
+            "mujoco", steps=steps, G2=g2, duration=duration, progress=False, rolling_tail=roll
+        )
+
+    one(True)  # compile (or load) first
+    times: dict[bool, list] = {True: [], False: []}
+    for _ in range(reps):
+        for roll in (True, False):
+            ds, s = _clock(lambda roll=roll: one(roll))
+            times[roll].append(s)
+            if roll:
+                fast = ds
+            else:
+                ref = ds
+    worst = 0.0
+    for k in ("settling_time", "overshoot", "peak_slip", "peak_u", "final_error"):
+        a, b = fast[k].values, ref[k].values
+        if not np.array_equal(np.isnan(a), np.isnan(b)):
+            worst = np.inf
+        d = np.abs(a - b) / np.maximum(np.abs(b), 1e-300)
+        worst = max(worst, float(np.nanmax(d)) if np.isfinite(d).any() else 0.0)
+    return {
+        "map": f"{side}x{side}, {duration:g} s",
+        "rolling_tail_s_min_median": [min(times[True]), statistics.median(times[True])],
+        "mujoco_throughout_s_min_median": [min(times[False]), statistics.median(times[False])],
+        "speedup_min_median": [
+            min(times[False]) / min(times[True]),
+            statistics.median(times[False]) / statistics.median(times[True]),
+        ],
+        "outcomes_equal": f"{int((fast.outcome.values == ref.outcome.values).sum())}"
+        f"/{fast.outcome.size}",
+        "max_relative_metric_difference": worst,
+        "repetitions": reps,
+    }
+
+
 def bench_checks(n: int = 64) -> dict:
     grid = Grid.of({"controller.G2": np.linspace(0.5, 4.0, n), "x_r": np.linspace(0.5, 8.0, n)})
     out: dict = {"grid": f"{n}x{n}", "probe_cases": len(grid.probe_params())}
@@ -320,7 +365,7 @@ def main() -> None:
         "--skip",
         nargs="*",
         default=(),
-        choices=("analytic", "mujoco", "maps", "checks", "memory"),
+        choices=("analytic", "mujoco", "maps", "rolling", "checks", "memory"),
     )
     p.add_argument("--memory-duration", type=float, default=60.0, help="memory bench run [s]")
     p.add_argument("--json", default=None, help="also write the results here")
@@ -339,6 +384,9 @@ def main() -> None:
         side = 64 if args.full else args.mujoco_map
         results["maps"] = bench_maps(64, side, args.map_duration)
         print(json.dumps(results["maps"], indent=1), flush=True)
+    if "rolling" not in args.skip:
+        results["rolling"] = bench_rolling(args.mujoco_map, args.map_duration)
+        print(json.dumps(results["rolling"], indent=1), flush=True)
     if "checks" not in args.skip:
         results["checks"] = bench_checks()
         print(json.dumps(results["checks"], indent=1), flush=True)

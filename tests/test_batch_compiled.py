@@ -142,6 +142,8 @@ def test_disk_cache_identity_of_kernels():
 def test_ctrl_c_stops_the_compiled_loop_promptly():
     # SIGINT while the threads run the compiled code: KeyboardInterrupt in the caller, and
     # the lanes' loops stop (the stop flag) instead of running the 20 minutes of physics.
+    # MuJoCo steps throughout (rolling_tail=False): this lane converges, and its rolling
+    # tail would finish the whole run, 50 times faster, before the signal comes.
     import os
     import signal
     import threading
@@ -160,7 +162,11 @@ def test_ctrl_c_stops_the_compiled_loop_promptly():
         timer.start()
         with pytest.raises(KeyboardInterrupt):
             simulate_batch_mujoco(
-                [case] * 2, physics_dt=0.0005, metrics=StreamSpec(), trajectories=False
+                [case] * 2,
+                physics_dt=0.0005,
+                metrics=StreamSpec(),
+                trajectories=False,
+                rolling_tail=False,
             )
         assert time.perf_counter() - t0 < 3.0  # the run itself: about 2.4M steps x 2 lanes
     finally:

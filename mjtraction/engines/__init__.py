@@ -102,6 +102,7 @@ ENGINES: dict[str, Engine] = {
                 "control_dt",
                 "wheel_contacts",
                 "compiled",
+                "rolling_tail",
             ),
             _mujoco,
             _mujoco_batch,

@@ -29,6 +29,9 @@ class BatchResult:
     metrics: None, or (with ``metrics=StreamSpec(...)``) the streamed outcome and step
         metrics, (N,) arrays keyed as :func:`mjtraction.sweep.metrics_arrays`'s, plus
         exit_time [s] (NaN unless the lane exited early: :mod:`.recording`).
+    rolling_from: batched MuJoCo only, (N,): the time [s] from which the lane's last stick
+        phase ran on MuJoCo's step recurrence instead of ``mj_step`` (:mod:`.rolling`);
+        NaN where MuJoCo stepped the whole run; None on the other engines.
     """
 
     t: NDArray
@@ -42,6 +45,7 @@ class BatchResult:
     cases: tuple[Case, ...]
     engine: str = "analytic-batch"
     metrics: dict[str, NDArray] | None = None
+    rolling_from: NDArray | None = None
 
     def __len__(self) -> int:
         return len(self.cases)
@@ -110,10 +114,12 @@ def run_grouped(
     t = cases[0].t
     cols: dict[str, NDArray | None]
     metrics: dict[str, NDArray] | None
+    rolling: NDArray | None = None
     if len(groups) == 1:
         res = run_group(list(cases))
         cols, runaway = {k: res[k] for k in SIGNALS}, res["runaway_time"]
         metrics = res["metrics"]
+        rolling = res.get("rolling_from")
     else:
         kept: dict[str, NDArray] = {}
         metrics = None
@@ -133,7 +139,17 @@ def run_grouped(
                 for k, a in res["metrics"].items():
                     metrics[k][idx] = a
             runaway[idx] = res["runaway_time"]
+            if res.get("rolling_from") is not None:
+                if rolling is None:
+                    rolling = np.full(len(cases), np.nan)
+                rolling[idx] = res["rolling_from"]
         cols = {k: kept.get(k) for k in SIGNALS}
     return BatchResult(
-        t=t, runaway_time=runaway, cases=cases, engine=engine, metrics=metrics, **cols
+        t=t,
+        runaway_time=runaway,
+        cases=cases,
+        engine=engine,
+        metrics=metrics,
+        rolling_from=rolling,
+        **cols,
     )

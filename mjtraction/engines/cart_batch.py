@@ -71,6 +71,7 @@ def _simulate_group(
     metrics: StreamSpec | None = None,
     trajectories: bool = True,
     compiled: bool | None = None,
+    rolling_tail: bool = True,
 ) -> dict:
     if (
         not cases[0].road.trivial
@@ -97,11 +98,13 @@ def _simulate_group(
         reason = cart_batch_compiled.why_not(loop)
         if reason is None:
             with callback.exclusive():
-                runaway, runaway_index = cart_batch_compiled.run_lanes(
-                    carts, which, loop, rec, t, bound=bound, nthread=nthread, warn_ids=warn_ids
-                )
+                runaway, runaway_index, rolling_from = cart_batch_compiled.run_lanes(
+                    carts, which, loop, rec, t, bound=bound, nthread=nthread,
+                    warn_ids=warn_ids, rolling_tail=rolling_tail,
+                )  # fmt: skip
             out = rec.finish(runaway, runaway_index)
             out["t"] = t
+            out["rolling_from"] = rolling_from
             return out
         if compiled:
             raise ValueError(f"compiled=True, but these cases cannot run compiled: {reason}")
@@ -195,6 +198,7 @@ def _simulate_group(
                     ids = np.flatnonzero(alive)
     out = rec.finish(runaway, runaway_index)
     out["t"] = t
+    out["rolling_from"] = np.full(n, np.nan)  # the NumPy loop steps MuJoCo throughout
     return out
 
 
@@ -210,6 +214,7 @@ def simulate_batch_mujoco(
     metrics: StreamSpec | None = None,
     trajectories: bool = True,
     compiled: bool | None = None,
+    rolling_tail: bool = True,
 ) -> BatchResult:
     """Simulate many cases on the MuJoCo cart together (friction injected).
 
@@ -226,6 +231,10 @@ def simulate_batch_mujoco(
     compiled: None (default): the compiled loop (:mod:`.cart_batch_compiled`) where the
         cases' pieces are built-in kernels, else the NumPy loop; False: always NumPy;
         True: compiled or a ValueError saying why not.
+    rolling_tail: on the compiled loop, run a lane's last stick phase with MuJoCo's step
+        recurrence instead of ``mj_step`` where :func:`~.rolling.eligible` (Coulomb, the
+        contact-free cart, Euler); equal to the full run to rounding (tests/test_rolling.py).
+        ``BatchResult.rolling_from`` says from when, per lane. False: mj_step throughout.
     """
     check_outputs(metrics, trajectories)
     if control_dt is not None:
@@ -243,6 +252,8 @@ def simulate_batch_mujoco(
         raise ValueError(f"compiled must be None, True or False, got {compiled!r}")
     if wheel_contacts not in (True, False):
         raise ValueError(f"wheel_contacts must be True or False, got {wheel_contacts!r}")
+    if rolling_tail not in (True, False):
+        raise ValueError(f"rolling_tail must be True or False, got {rolling_tail!r}")
     return run_grouped(
         cases,
         lambda group: _simulate_group(
@@ -255,6 +266,7 @@ def simulate_batch_mujoco(
             metrics=metrics,
             trajectories=trajectories,
             compiled=compiled,
+            rolling_tail=bool(rolling_tail),
         ),
         engine="mujoco-batch",
     )

@@ -18,10 +18,12 @@ observer friction's kernel) at control steps, τ = clip(τ_u u, lo, hi), hold = 
 traction a = force(v_s, z, v, hold + Δk·v_s) (the stick correction), qfrc_applied = (+m a,
 −r m a), ``mj_step``, the friction state's step, and the output sample (trajectory buffers
 and/or the running metrics of :class:`~.recording.MetricsRecorder`, the diverged early
-exit of :func:`~.recording.decide`). The kernels are the ones the NumPy path's ufuncs are
-compiled from, so the numbers are the same floating-point operations; tests/
-test_batch_compiled.py checks bit-identity with the NumPy path (friction × law × observer,
-trajectories and metrics, diverging lanes).
+exit of :func:`~.recording.decide`); in a lane's last stick phase the step is MuJoCo's
+own recurrence in place of ``mj_step`` (:mod:`.rolling`). The kernels are the ones the
+NumPy path's ufuncs are compiled from, so the numbers are the same floating-point
+operations; tests/test_batch_compiled.py checks bit-identity with the NumPy path
+(friction × law × observer, trajectories and metrics, diverging lanes), and
+tests/test_rolling.py the rolling tail against MuJoCo stepping throughout (to rounding).
 
 One difference from the NumPy path: a MuJoCo *error* (``mju_error``, not a warning) in a
 lane would end the process instead of making that lane a runaway (``Batch`` catches it per
@@ -61,7 +63,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from . import compiled
+from . import compiled, rolling
 from .compiled import kernel_obstacle
 
 __all__ = ["cache_dir", "run_lanes", "why_not"]
@@ -115,9 +117,9 @@ def _npmax(a, b):
 @numba.njit(cache={cache}, nogil=True)
 def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, lane_c,
         fp, lp, op, z0, w0, t, in_window, traj, keep_traj, met, fin, last_out, keep_met,
-        runaway, runaway_index, exit_j, stop):
+        runaway, runaway_index, exit_j, roll_i, stop):
     ix, iv, iw, iact, ctrl_every, out_every = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
-    n_t, early, stride = ints[6], ints[7], ints[8]
+    n_t, early, stride, roll, roll_stride = ints[6], ints[7], ints[8], ints[9], ints[10]
     r, bound, dt, nan = flt[0], flt[1], flt[2], math.nan
     n_t1 = n_t - 1
     n_phys = n_t1 * out_every + 1
@@ -127,6 +129,7 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
         K1, K2, oc, o_dk, o_dt, band, sign, scale = (
             p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15]
         )
+        inv_m, inv_j, rolls = p[16], p[17], roll != 0 and p[16] > 0.0
         mj_resetData(m, d)
         for q in range(qpos.shape[0]):
             qpos[q] = home[q]
@@ -134,16 +137,27 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
             qvel[q] = 0.0
         mj_forward(m, d)
         z, w = z0[lane], w0[lane]
-        u, hold, vh, a = 0.0, 0.0, nan, 0.0
-        for i in range(n_phys):
+        u, hold, vh, a, free, tau = 0.0, 0.0, nan, 0.0, False, 0.0
+        # the rolling tail (mjtraction.engines.rolling): ff while the recurrence steps
+        ff, retry, i0 = False, 0, 0
+        fx, fv, fw = 0.0, 0.0, 0.0
+        s_z, s_w, s_u, s_hold, s_vh, s_a, s_free, s_tau, s_lo = z, w, u, hold, vh, a, free, tau, -1
+        s_met = met[:, lane].copy()
+        s_fin = fin[:, lane].copy()
+        i = 0
+        while i < n_phys:
             if i % 4096 == 0 and stop[0]:
                 return
-            x, v = qpos[ix], qvel[iv]
-            vs = r * qvel[iw] - v
+            if ff:
+                x, v, om = fx, fv, fw
+            else:
+                x, v, om = qpos[ix], qvel[iv], qvel[iw]
+            vs = r * om - v
             bad = not (abs(x) < bound and abs(v) < bound and abs(vs) < bound)
-            for k in range(warn_ids.shape[0]):
-                if warn[warn_ids[k]] > 0:
-                    bad = True
+            if not ff:
+                for k in range(warn_ids.shape[0]):
+                    if warn[warn_ids[k]] > 0:
+                        bad = True
             if bad:
                 k = min(n_t1, -(-i // out_every))
                 runaway[lane], runaway_index[lane] = t[k], k
@@ -155,19 +169,38 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
                     u = _law({L}, x_r, x, v, vh)
                 else:
                     u = _law({L}, x_r, x, v, vs if USES_SLIP else 0.0)
+                free = -u_max < u < u_max
                 u = -u_max if u < -u_max else (u_max if u > u_max else u)
                 if HAS_OBS:
                     a_hat = _obs({O}, vh, 0.0, v, u / oc + o_dk * vh)
                     w = w + o_dt * (-(oc + K2) * a_hat - K1 * v + u)
                 req = tq * u
+                free = free and lo < req < hi
                 tau = lo if req < lo else (hi if req > hi else req)
                 hold = tau / tq / c
                 ctrl[iact] = tau
             a = _force({F}, vs, z, v, hold + dk * vs if HAS_DK else hold)
             f = mass * a
-            qfrc[iv] = f
-            qfrc[iw] = -r * f
-            mj_step(m, d)
+            if ff:
+                # Coulomb stick (fp: level, stiction, eps, stick_rate), the law free
+                h = (hold + dk * vs if HAS_DK else hold) + fp[lane, 3] * vs
+                if not (free and abs(vs) < fp[lane, 2]
+                        and abs(h) < fp[lane, 0] * fp[lane, 1] * (1.0 - 1e-9)):
+                    ff, retry, i = False, i, i0  # MuJoCo's state is where the try began
+                    z, w, u, hold, vh, a, free = s_z, s_w, s_u, s_hold, s_vh, s_a, s_free
+                    tau = s_tau
+                    ctrl[iact] = tau
+                    last_out[lane] = s_lo
+                    met[:, lane] = s_met
+                    fin[:, lane] = s_fin
+                    continue
+                fv = fv + f * inv_m * dt
+                fw = fw + (-r * f + tau) * inv_j * dt
+                fx = fx + fv * dt
+            else:
+                qfrc[iv] = f
+                qfrc[iw] = -r * f
+                mj_step(m, d)
             if HAS_ADV:
                 z = _advance({A}, vs, z, dt)
             if i % out_every == 0:
@@ -197,6 +230,17 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
                         if fin[0, lane] and met[3, lane] / scale >= 1.0:
                             exit_j[lane] = j
                             break
+                if (rolls and not ff and j % roll_stride == 0 and j != n_t1 and i >= retry
+                        and free and abs(r * qvel[iw] - qvel[iv]) < fp[lane, 2]):
+                    ff, i0 = True, i + 1
+                    fx, fv, fw = qpos[ix], qvel[iv], qvel[iw]
+                    s_z, s_w, s_u, s_hold, s_vh, s_a, s_free = z, w, u, hold, vh, a, free
+                    s_tau, s_lo = tau, last_out[lane]
+                    s_met[:] = met[:, lane]
+                    s_fin[:] = fin[:, lane]
+            i += 1
+        if ff and exit_j[lane] < 0:
+            roll_i[lane] = i0
 """
 
 
@@ -327,22 +371,25 @@ def run_lanes(
     bound: float,
     nthread: int,
     warn_ids: list[int],
-) -> tuple[np.ndarray, np.ndarray]:
+    rolling_tail: bool = True,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Run every lane of a batched MuJoCo group compiled; fill the recorder ``rec``.
 
     carts: the template carts (:func:`~.cart_batch._templates`), ``which`` each lane's;
     loop: the lanes' ClosedLoop (lane models, the engine's c); rec: the run's
     :class:`~.recording.Recorder` (its buffers and running metrics are written in place,
     exits marked as :meth:`~.recording.Recorder.exits` would); bound: the runaway bound;
-    warn_ids: the mjtWarning numbers that make a lane a runaway.
-    Returns (runaway_time [s], runaway_index) per lane (NaN / n_t: none).
+    warn_ids: the mjtWarning numbers that make a lane a runaway; rolling_tail: run a lane's
+    last stick phase with the step recurrence where :func:`.rolling.eligible` (see there).
+    Returns (runaway_time [s], runaway_index, rolling_from [s]) per lane (NaN / n_t / NaN:
+    none).
     """
     ref = carts[0]
     n, t = len(which), np.asarray(t, dtype=float)
     n_t = len(t)
     fn = _loop_for(loop)
     fr, ctrl, obs = loop.friction, loop.controller, loop.observer
-    lane_c = np.zeros((n, 16))
+    lane_c = np.zeros((n, 18))
     lane_c[:, 0] = np.array([c.mass for c in carts])[which]
     lane_c[:, 1] = np.array([c.torque_per_u for c in carts])[which]
     lane_c[:, 2] = np.array([c.c for c in carts])[which]
@@ -351,6 +398,9 @@ def run_lanes(
     lane_c[:, 5] = loop.dk
     lane_c[:, 6] = loop.x_r
     lane_c[:, 7] = np.inf if ctrl.u_max is None else ctrl.u_max
+    inv = [rolling.eligible(c, loop) if rolling_tail else None for c in carts]
+    lane_c[:, 16] = np.array([-1.0 if q is None else q[0] for q in inv])[which]
+    lane_c[:, 17] = np.array([-1.0 if q is None else q[1] for q in inv])[which]
     if obs is not None:
         K1, K2, oc, _, _ = obs.kernel()
         lane_c[:, 8], lane_c[:, 9], lane_c[:, 10] = K1, K2, oc
@@ -381,12 +431,13 @@ def run_lanes(
     stride = m.check_stride if m is not None else 1
     ints = np.array(
         [ref._ix, ref._iv, ref._iw, ref._act, ref.control_every, ref.output_every, n_t,
-         int(early), stride],
+         int(early), stride, int(rolling_tail), max(1, round(1.0 / float(t[1] - t[0])))],
         dtype=np.int64,
     )  # fmt: skip
     flt = np.array([ref.r, float(bound), ref.model.opt.timestep])
     runaway, runaway_index = np.full(n, np.nan), np.full(n, n_t, dtype=np.int64)
     exit_j = np.full(n, -1, dtype=np.int64)
+    roll_i = np.full(n, -1, dtype=np.int64)
     wids = np.array(warn_ids, dtype=np.int64)
     nthread = max(1, min(int(nthread), n))
 
@@ -404,7 +455,7 @@ def run_lanes(
                 lanes, cart.model._address, d._address, d.qpos, d.qvel, d.ctrl,
                 d.qfrc_applied, d.warning.number, wids, np.array(cart.home), ints, flt,
                 lane_c, fp, lp, op, z0, w0, t, in_window, traj, rec.traj is not None, met,
-                fin, last_out, m is not None, runaway, runaway_index, exit_j, stop,
+                fin, last_out, m is not None, runaway, runaway_index, exit_j, roll_i, stop,
             )  # fmt: skip
 
     # The caller waits on the threads, not in the compiled code, and wakes every 0.1 s, so
@@ -430,4 +481,5 @@ def run_lanes(
             m.exit_time[ex] = t[exit_j[ex]]
             m.exit_outcome[ex] = "diverged"
             rec.nan_from[ex] = exit_j[ex] + 1
-    return runaway, runaway_index
+    rolling_from = np.where(roll_i >= 0, roll_i * float(flt[2]), np.nan)
+    return runaway, runaway_index, rolling_from
