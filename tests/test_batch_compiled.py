@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case
-from mjtraction.engines import cart_batch_compiled
+from mjtraction.engines import cart_batch_compiled, codegen
 from mjtraction.engines.cart_batch import simulate_batch_mujoco
 from mjtraction.engines.recording import METRICS, StreamSpec
 from mjtraction.friction import Coulomb
@@ -127,7 +127,7 @@ def test_disk_cache_identity_of_kernels():
     # so a closure never is (it would load another closure's compiled code).
     from mjtraction.friction.kernels import _coulomb_force
 
-    ident = cart_batch_compiled._importable(_coulomb_force.py)
+    ident = codegen.identity(_coulomb_force.py)
     assert ident is not None and ident.startswith("mjtraction.friction.kernels:_coulomb_force:")
 
     def make(k):
@@ -136,7 +136,7 @@ def test_disk_cache_identity_of_kernels():
 
         return law
 
-    assert cart_batch_compiled._importable(make(2.0)) is None
+    assert codegen.identity(make(2.0)) is None
 
 
 def test_ctrl_c_stops_the_compiled_loop_promptly():

@@ -36,35 +36,26 @@ defined by scalar kernels or with more than one state, laws without a kernel (us
 stateful laws), observers without kernels, sensors/actuators/estimators.
 
 The source of the loop is generated per structure (kernel arities, which pieces exist)
-into a file under :func:`cache_dir` and compiled with ``cache=True``: a later process
-loads it from disk. The file name hashes the generated source, the kernels' names and the
-source of every module of the package that defines each kernel (mjtraction for the
-built-ins, this module included), so an edit there compiles anew. Kernels without an
-importable module file (``__main__``, a notebook, a closure) are compiled in-process only.
+and compiled with numba's disk cache (:mod:`.codegen`, shared with the other compiled
+loops): a later process loads it. Kernels without an importable module file
+(``__main__``, a notebook, a closure) are compiled in-process only.
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
-import inspect
-import os
 import signal
-import sys
-import tempfile
 import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, wait
-from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from . import compiled
+from . import codegen, compiled
 from .compiled import kernel_obstacle
 
-__all__ = ["cache_dir", "run_lanes", "why_not"]
+__all__ = ["run_lanes", "why_not"]
 
 _lock = threading.Lock()
 _loops: dict[tuple, Callable[..., Any]] = {}
@@ -81,16 +72,6 @@ def why_not(loop: Any) -> str | None:
     return kernel_obstacle(loop)
 
 
-def cache_dir() -> Path:
-    """Where the generated loop sources and numba's cache live: ``MJTRACTION_CACHE_DIR``,
-    else ``$XDG_CACHE_HOME/mjtraction/numba``, else ``~/.cache/mjtraction/numba``."""
-    root = os.environ.get("MJTRACTION_CACHE_DIR")
-    if root:
-        return Path(root)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "mjtraction" / "numba"
-
-
 # The loop's source; {F}, {A}, {L}, {O}: the kernels' parameter lists (lane rows).
 _TEMPLATE = """
 import math
@@ -104,7 +85,7 @@ _obs = numba.njit(_obs_py)
 HAS_ADV, HAS_OBS, HAS_DK, USES_SLIP = {has_adv}, {has_obs}, {has_dk}, {uses_slip}
 
 
-@numba.njit(cache={cache}, nogil=True)
+@numba.njit(nogil=True)
 def _npmax(a, b):
     # np.maximum: NaN if either is NaN
     if a != a or b != b:
@@ -112,7 +93,7 @@ def _npmax(a, b):
     return a if a >= b else b
 
 
-@numba.njit(cache={cache}, nogil=True)
+@numba.njit(cache=CACHE, nogil=True)  # its cache holds _npmax's and the kernels' code
 def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, lane_c,
         fp, lp, op, z0, w0, t, in_window, traj, keep_traj, met, fin, last_out, keep_met,
         runaway, runaway_index, exit_j, stop):
@@ -210,40 +191,8 @@ def _args(name: str, k: int) -> str:
     return ", ".join(f"{name}[lane, {i}]" for i in range(k)) if k else ""
 
 
-def _importable(fn: Callable) -> str | None:
-    """A stable identity of ``fn``: module:qualname and the hash of every loaded module
-    file of its top-level package (a helper it calls may live in another module); None
-    for a function without one (``__main__``, a notebook, a closure)."""
-    mod = inspect.getmodule(fn)
-    if mod is None or getattr(mod, "__file__", None) is None or mod.__name__ == "__main__":
-        return None
-    if "<locals>" in fn.__qualname__:
-        return None
-    return f"{mod.__name__}:{fn.__qualname__}:{_package_hash(mod.__name__.split('.')[0])}"
-
-
-_hashes: dict[str, str] = {}
-
-
-def _package_hash(top: str) -> str:
-    """sha256 of the .py files of package ``top`` on disk (its folder; one file for a
-    top-level module), computed once per process: the same in every process."""
-    if top not in _hashes:
-        path = Path(getattr(sys.modules[top], "__file__", "") or "")
-        files = sorted(path.parent.rglob("*.py")) if path.name == "__init__.py" else [path]
-        h = hashlib.sha256()
-        for f in files:
-            h.update(str(f.relative_to(path.parent)).encode())
-            h.update(f.read_bytes())
-        _hashes[top] = h.hexdigest()
-    return _hashes[top]
-
-
 def _build(force, advance, law, obs, n_f, n_a, n_l, n_o, has_dk, uses_slip) -> Callable:
-    """Generate, write and import the loop of one structure (see module doc)."""
-    fns = [force, advance, law, obs]
-    ids = [_importable(f) if f is not None else "none" for f in fns]
-    cache = all(i is not None for i in ids)
+    """Generate the loop of one structure and compile or load it (:mod:`.codegen`)."""
     src = _TEMPLATE.format(
         F=_args("fp", n_f),
         A=_args("fp", n_a),
@@ -253,39 +202,16 @@ def _build(force, advance, law, obs, n_f, n_a, n_l, n_o, has_dk, uses_slip) -> C
         has_obs=obs is not None,
         has_dk=has_dk,
         uses_slip=uses_slip,
-        cache=cache,
     )
     # kernels with no parameters would leave a leading ", ": none of the built-ins has none
     src = src.replace("(, ", "(")
-    tag = hashlib.sha256("\n".join([src, *map(str, ids)]).encode()).hexdigest()[:20]
-    try:
-        path = _write(cache_dir(), tag, src)
-    except OSError:  # no writable cache folder: compile in this process only
-        src = src.replace("cache=True", "cache=False")
-        path = _write(Path(tempfile.mkdtemp(prefix="mjtraction-batchloop-")), tag, src)
-    spec = importlib.util.spec_from_file_location(f"_mjtraction_batchloop_{tag}", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    mod.__dict__.update(
+    kernels = dict(
         _force_py=force,
         _advance_py=advance if advance is not None else _no_advance,
         _law_py=law,
         _obs_py=obs if obs is not None else _no_force,
     )
-    sys.modules[spec.name] = mod  # numba's cache re-imports the module of a cached function
-    spec.loader.exec_module(mod)
-    return mod.run
-
-
-def _write(folder: Path, tag: str, src: str) -> Path:
-    """The loop's source file in ``folder`` (written atomically if it is not there)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"batchloop_{tag}.py"
-    if not path.exists() or path.read_text() != src:
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(src)
-        os.replace(tmp, path)
-    return path
+    return codegen.load("batchloop", src, kernels).run
 
 
 def _no_advance(v_s, z, dt):

@@ -21,9 +21,11 @@ silenced (another thread's cart may install the dispatcher meanwhile), and a run
 start compiled while a foreign passive callback is installed (it would act on this cart).
 ``qfrc_applied`` is what it was before the run when the run ends, also on error.
 
-Compiling takes about a second per structure (friction class, law, observer, contact) and
-process; numba cannot cache it, because the kernels are arguments of the factory. ``Cart``
-therefore compiles only where it pays (``compiled`` option: None = once the structure has
+Compiling takes about a second per structure (friction class, law, observer, contact);
+the loop is generated per structure from the template :mod:`.cart_loop` and cached on
+disk (:mod:`.codegen`), so a later process loads it in a fraction of that. Kernels without
+an importable module file (``__main__``, a notebook, a closure) compile in-process only.
+``Cart`` compiles only where it pays (``compiled`` option: None = once the structure has
 run :data:`AUTO_STEPS` physics steps in this process, True = always, False = never).
 """
 
@@ -33,19 +35,17 @@ import math
 import os
 import threading
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import llvmlite.binding as llvm
 import mujoco
-import numba
 import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-from ..closedloop import RUNAWAY
-from ..observer import slip_estimate, slip_rate
-from . import callback
+from . import callback, codegen
 
 __all__ = ["AUTO_STEPS", "CHUNK", "build", "is_built", "key", "run", "tally", "wanted", "why_not"]
 
@@ -262,92 +262,36 @@ def run(cart: Any, steps: int, n: int) -> np.ndarray:
     return log
 
 
+_TEMPLATE = Path(__file__).with_name("cart_loop.py")
+
+
 def _make(force, advance, law, o_force, injected, uses_slip, stick) -> Callable[..., int]:
-    """Compile the loop for one structure (the key of :func:`build`)."""
-    has_obs = o_force is not None
-    has_adv = advance is not None
-    j_force = numba.njit(force) if injected else _no_force
-    j_adv = numba.njit(advance) if has_adv else _no_advance
-    j_law = numba.njit(law)
-    j_obs = numba.njit(o_force) if has_obs else _no_force
-
-    def run(m, d, qpos, qvel, ctrl, qfrc, qfrc_c, ints, consts, fp, lp, op, st, log, n):
-        ix, iv, iw, iact, every, out_every = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
-        r, mass, inv_m, inv_tc, tq, dt = (
-            consts[0],
-            consts[1],
-            consts[2],
-            consts[3],
-            consts[4],
-            consts[5],
-        )
-        lo, hi, dk, x_r, u_max = consts[6], consts[7], consts[8], consts[9], consts[10]
-        K1, K2, oc, o_dt, o_dk = consts[11], consts[12], consts[13], consts[14], consts[15]
-        base_v, base_w = qfrc[iv], qfrc[iw]
-        k, z, u, w, vh = int(st[K]), st[Z], st[U], st[W], st[VH]
-        phase, hold, a, j = int(st[PHASE]), st[HOLD], st[A], int(st[J])
-        req = 0.0
-        status = RUNNING
-        for _i in range(n):
-            x, v = qpos[ix], qvel[iv]
-            v_s = r * qvel[iw] - v
-            if not (abs(x) < RUNAWAY and abs(v) < RUNAWAY and abs(v_s) < RUNAWAY):
-                status = DIVERGED
-                break
-            if phase == 0:
-                if has_obs:
-                    vh = slip_estimate(K1, K2, x, v, w)
-                    u = j_law(*lp, x_r, x, v, vh)
-                else:
-                    seen = v_s if uses_slip else 0.0
-                    u = j_law(*lp, x_r, x, v, seen)
-                u = -u_max if u < -u_max else (u_max if u > u_max else u)
-                if has_obs:
-                    o_hold = u / oc + o_dk * vh
-                    a_hat = j_obs(*op, vh, 0.0, v, o_hold)  # type: ignore[call-arg]  # numba
-                    w = w + o_dt * slip_rate(oc, K1, K2, v, u, a_hat)
-                req = tq * u
-            phase = phase + 1 if phase + 1 < every else 0
-            if phase == 1 or every == 1:
-                tau = lo if req < lo else (hi if req > hi else req)
-                ctrl[iact] = tau
-                hold = tau * inv_tc
-            if injected:
-                held = hold + dk * v_s if stick else hold
-                a = j_force(*fp, v_s, z, v, held)  # type: ignore[call-arg]  # numba
-                f = mass * a
-                qfrc[iv] = base_v + f
-                qfrc[iw] = base_w - r * f
-            _mj_step(m, d)  # numba intrinsic on the two addresses
-            if has_adv:
-                z = j_adv(*fp, v_s, z, dt)  # type: ignore[call-arg]  # numba
-            if k % out_every == 0:
-                log[0, j] = x
-                log[1, j] = v
-                log[2, j] = v_s
-                log[3, j] = u
-                log[4, j] = a if injected else qfrc_c[iv] * inv_m
-                log[5, j] = vh
-                j += 1
-            k += 1
-            if k % CHUNK == 0:
-                break
-        if injected:
-            qfrc[iv], qfrc[iw] = base_v, base_w
-        st[K], st[Z], st[U], st[W], st[VH] = k, z, u, w, vh
-        st[PHASE], st[HOLD], st[A], st[J] = phase, hold, a, j
-        return status
-
-    return numba.njit(run)
+    """The loop of one structure (the key of :func:`build`): :mod:`.cart_loop`
+    specialised, compiled or loaded from the disk cache (:mod:`.codegen`)."""
+    src = codegen.specialise(
+        _TEMPLATE,
+        dict(
+            HAS_OBS=o_force is not None,
+            HAS_ADV=advance is not None,
+            INJECTED=bool(injected),
+            USES_SLIP=bool(uses_slip),
+            STICK=bool(stick),
+        ),
+    )
+    kernels = dict(
+        _force_py=force if injected else _no_force,
+        _adv_py=_no_advance if advance is None else advance,
+        _law_py=law,
+        _obs_py=_no_force if o_force is None else o_force,
+    )
+    return codegen.load("cartloop", src, kernels).run
 
 
-@numba.njit
 def _no_force(v_s, z, v, hold):
     """Stands in for a missing force kernel (native contact, no observer): never used."""
     return 0.0
 
 
-@numba.njit
 def _no_advance(v_s, z, dt):
     """Stands in for a static model's state step: the state stays."""
     return z
