@@ -16,8 +16,11 @@
    fresh subprocess running ``run_chunk`` (metrics streamed, the sweep's path) and the
    same chunk with full trajectories kept; each minus that process's own RSS after its
    imports and before the run (the interpreter baseline).
+6. A fresh process's time to its first result with the compiled loops' disk cache cold
+   and warm (mjtraction.engines.codegen), each engine, in interleaved subprocesses
+   (``--only startup``; ``--startup-against TREE`` times another checkout alike).
 
-    PYTHONPATH=. python scripts/bench_sweep.py [--full] [--json results.json]
+    PYTHONPATH=. python scripts/bench_sweep.py [--full] [--only startup ...] [--json results.json]
 """
 
 from __future__ import annotations
@@ -307,6 +310,94 @@ def bench_memory(n_cases: int = 256, duration: float = 60.0) -> dict:
     return out
 
 
+_STARTUP_CHILD = r"""
+import hashlib, sys, time
+t0 = time.perf_counter()
+import numpy as np
+from mjtraction import Case
+from mjtraction.engines import simulate_batch
+from mjtraction.engines.cart import Cart
+t1 = time.perf_counter()
+what = sys.argv[1]
+base = Case.from_specs(friction="coulomb", controller="pd", duration=10.0, output_dt=0.01)
+cases = [base.replace(x_r=x) for x in np.linspace(0.5, 8.0, 18)]
+if what == "analytic":
+    r = simulate_batch(cases, "analytic")
+elif what == "cart":
+    r = Cart(base.replace(duration=1.0, output_dt=1e-3), compiled=True).run()
+else:
+    r = simulate_batch([c.replace(duration=1.0, output_dt=1e-3) for c in cases], "mujoco")
+t2 = time.perf_counter()
+digest = hashlib.sha256(np.ascontiguousarray(r.x).tobytes()).hexdigest()
+print(t1 - t0, t2 - t1, digest, __import__("mjtraction").__file__)
+"""
+
+
+def bench_startup(reps: int = 3, against: str | None = None) -> dict:
+    """A fresh process's time to its first result, its compiled loop's disk cache cold (an
+    empty ``MJTRACTION_CACHE_DIR``) vs warm (filled by an untimed run first): the batched
+    analytic engine (18 cases of law (18) on Coulomb friction, 10 s), the per-case MuJoCo
+    cart (``Cart(compiled=True)``, 1 s) and the batched MuJoCo engine (the 18 cases, 1 s).
+    Each is a new subprocess, ``reps`` of each kind, interleaved (cold, warm, cold, ...);
+    min and median of the time from after the imports to the result, and of the process's
+    wall time (interpreter start and imports included). The kernels' own ufuncs are cached
+    by numba beside the package, warm in both. ``against``: another source tree (e.g. a
+    checkout of an older commit), its children timed in the same rounds. The results'
+    sha256 must agree across every run of an engine (``same_result``)."""
+    import subprocess
+    import sys
+    import tempfile
+
+    import mjtraction
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(mjtraction.__file__)))
+    trees = {"this": here} | ({"against": os.path.abspath(against)} if against else {})
+
+    def child(what: str, cache: str, tree: str) -> tuple[float, float, str]:
+        env = dict(os.environ, MJTRACTION_CACHE_DIR=cache, PYTHONPATH=tree)
+        t0 = time.perf_counter()
+        res = subprocess.run(  # cwd: not a tree (``-c`` puts the cwd first on sys.path)
+            [sys.executable, "-c", _STARTUP_CHILD, what],
+            env=env,
+            cwd=tempfile.gettempdir(),
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        wall = time.perf_counter() - t0
+        _, first, digest, where = res.stdout.split()
+        if not where.startswith(tree + os.sep):
+            raise RuntimeError(f"the child imported {where}, not the tree {tree}")
+        return float(first), wall, digest
+
+    engines = ("analytic", "cart", "batch")
+    with tempfile.TemporaryDirectory() as tmp:
+        warm = {(e, t): f"{tmp}/warm-{e}-{t}" for e in engines for t in trees}
+        for (e, t), d in warm.items():
+            child(e, d, trees[t])  # fills the warm cache (untimed)
+        runs: dict = {(e, t, c): [] for e in engines for t in trees for c in ("cold", "warm")}
+        for i in range(reps):  # interleaved: every kind once per round
+            for e in engines:
+                for t in trees:
+                    cold = f"{tmp}/cold-{e}-{t}-{i}"
+                    runs[(e, t, "cold")].append(child(e, cold, trees[t]))
+                    runs[(e, t, "warm")].append(child(e, warm[(e, t)], trees[t]))
+    out: dict = {"reps_interleaved": reps, "trees": trees}
+    for e in engines:
+        digests = {r[2] for (e2, _, _), rs in runs.items() if e2 == e for r in rs}
+        out[f"{e}_same_result"] = len(digests) == 1
+        for (e2, t, c), rs in runs.items():
+            if e2 != e:
+                continue
+            name = f"{e}_{t}_{c}"
+            first, wall = [r[0] for r in rs], [r[1] for r in rs]
+            out[f"{name}_first_result_s_min"] = min(first)
+            out[f"{name}_first_result_s_median"] = float(np.median(first))
+            out[f"{name}_process_wall_s_min"] = min(wall)
+            out[f"{name}_process_wall_s_median"] = float(np.median(wall))
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--full", action="store_true", help="the MuJoCo map at 64 x 64 too")
@@ -320,11 +411,25 @@ def main() -> None:
         "--skip",
         nargs="*",
         default=(),
-        choices=("analytic", "mujoco", "maps", "checks", "memory"),
+        choices=("analytic", "mujoco", "maps", "checks", "memory", "startup"),
+    )
+    p.add_argument(
+        "--only",
+        nargs="*",
+        default=None,
+        choices=("analytic", "mujoco", "maps", "checks", "memory", "startup"),
+        help="run only these",
+    )
+    p.add_argument("--startup-reps", type=int, default=3, help="fresh processes of each kind")
+    p.add_argument(
+        "--startup-against", default=None, help="startup bench: also time this source tree"
     )
     p.add_argument("--memory-duration", type=float, default=60.0, help="memory bench run [s]")
     p.add_argument("--json", default=None, help="also write the results here")
     args = p.parse_args()
+    if args.only is not None:
+        every = ("analytic", "mujoco", "maps", "checks", "memory", "startup")
+        args.skip = [k for k in every if k not in args.only]
     results: dict = {
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
         "python": platform.python_version(),
@@ -345,6 +450,9 @@ def main() -> None:
     if "memory" not in args.skip:
         results["memory"] = bench_memory(256, args.memory_duration)
         print(json.dumps(results["memory"], indent=1), flush=True)
+    if "startup" not in args.skip:
+        results["startup"] = bench_startup(args.startup_reps, args.startup_against)
+        print(json.dumps(results["startup"], indent=1), flush=True)
     if args.json:
         write_text(args.json, json.dumps(results, indent=1))
 

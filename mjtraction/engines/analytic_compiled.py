@@ -27,7 +27,8 @@ lane that has exited or run away is simply skipped (no compaction needed).
 
 Compiling takes about 1-2 s per structure (friction kernels, law, observer, sampled or
 not); the step is generated per structure from the template :mod:`.analytic_loop` and
-cached on disk (:mod:`.codegen`), so a later process loads it in about 0.1 s. Kernels
+cached on disk (:mod:`.codegen`), so a later process loads it (its first result about
+0.4 s after its imports instead of 1.8 s: scripts/bench_sweep.py --only startup). Kernels
 without an importable module file (``__main__``, a notebook, a closure) compile in-process
 only. Within a process each structure is built once (a per-process table).
 """

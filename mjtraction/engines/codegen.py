@@ -10,7 +10,8 @@ kernels' dispatchers: it keys a closure on its pickled cells, which differ in ev
 loop is generated per structure, the branches written into it as constants and the
 kernels bound in its namespace before it runs, into a file under :func:`cache_dir`, and
 compiled with ``cache=True``: numba's index beside that file serves every later process
-(about 0.1-0.2 s to load instead of 1-2 s to compile).
+(a fresh process's first result 0.35-0.45 s after its imports instead of 0.9-1.9 s:
+``scripts/bench_sweep.py --only startup``).
 
 numba checks only the file's own time stamp, not what the file calls, so the file name
 carries everything the machine code depends on: the sha256 of the generated source, of
