@@ -70,10 +70,14 @@ def import_mujoco():
     return mujoco
 
 
-def make_renderer(mujoco, model, height: int, width: int):
-    """A ``mujoco.Renderer``, or RenderError with installation hints."""
+def make_renderer(mujoco, model, height: int, width: int, max_geom: int = 10_000):
+    """A ``mujoco.Renderer``, or RenderError with installation hints.
+
+    max_geom: the scene's capacity in geoms (each costs about 1 kB: mujoco's default of
+    10,000 holds 9.6 MB).
+    """
     try:
-        return mujoco.Renderer(model, height, width)
+        return mujoco.Renderer(model, height, width, max_geom=max_geom)
     except Exception as e:
         raise RenderError(
             f"could not create an off-screen OpenGL context with "

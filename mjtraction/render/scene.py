@@ -32,11 +32,22 @@ GATE_RGB = (230, 26, 26)
 
 
 def _scene_model(traj: Trajectory):
-    from ..engines.cart import Cart
+    """(model, data at its rest pose, r [m]): the MJCF cart MuJoCo simulates for this case
+    (engines.cart.Cart's model in injected mode: contact-free, the wheels on the floor).
 
-    # The same cart MuJoCo simulates for this case (its r; contact-free: wheels on the floor).
-    cart = Cart(traj.case.replace(output_dt=0.001), contact="injected")
-    return cart.model, cart.data, cart.physical.r
+    Built with cartmodel.build_model as Cart builds it, without the engine around it: the
+    view needs no closed loop, and importing the engine (numba and its compiled loop) adds
+    61 MB to a process that has mujoco (measured with /proc/self/status VmRSS)."""
+    import mujoco  # a model needs no GL: CartScene chose the backend (import_mujoco)
+
+    from ..engines.cartmodel import build_model, physical_params
+
+    case = traj.case
+    physical = physical_params(case)
+    model = build_model(physical, "injected", u_max=case.controller.u_max, grade=case.road.grade)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data, physical.r
 
 
 @lru_cache(maxsize=16)
@@ -78,17 +89,23 @@ class CartScene:
         model, data, r = _scene_model(traj)
         self.model, self.data, self.traj = model, data, traj
         self.width, self.height, self.settings, self.label = width, height, settings, label
-        model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
-        model.vis.global_.offheight = max(model.vis.global_.offheight, height)
         # Software GL (llvmpipe) is the common case here: shadows, reflections and 4× MSAA
         # would cost 10× per frame (0.19 s vs 0.02 s at 640 × 360 on one core).
         model.vis.quality.offsamples = 0
+        # Memory (llvmpipe keeps GL buffers in main memory): shadows are never drawn (at()
+        # turns them off), so no shadow map (MuJoCo allocates none at shadowsize 0; the
+        # default 4096² depth-stencil texture is 64 MB), and an off-screen buffer of the
+        # view's size, not the MJCF's 1280 × 720. Same pixels (tests/test_video_lean.py).
+        model.vis.quality.shadowsize = 0
+        model.vis.global_.offwidth, model.vis.global_.offheight = width, height
         self.cam = model.camera("track").id
         if settings.distance is not None:  # along the line of sight, about the com
             k = settings.distance / np.linalg.norm(model.cam_poscom0[self.cam])
             for arr in (model.cam_pos, model.cam_pos0, model.cam_poscom0):
                 arr[self.cam] *= k
-        self.renderer = make_renderer(mujoco, model, height, width)
+        # Room for the model's geoms and 1,000 more (the gate and ruler add under 30), not
+        # mujoco's 10,000 geoms (9.6 MB); _add_boxes stops at the capacity.
+        self.renderer = make_renderer(mujoco, model, height, width, max_geom=model.ngeom + 1000)
         self._ix = model.jnt_qposadr[model.joint("slide").id]
         self._ia = model.jnt_qposadr[model.joint("axle").id]
         self._qpos0 = data.qpos.copy()
