@@ -19,8 +19,9 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 
-import numba
 import numpy as np
+
+from .jitable import numba
 
 __all__ = ["Kernel", "kernel"]
 
@@ -41,7 +42,7 @@ class Kernel:
     def lanes(self) -> np.ufunc:
         """The ufunc: same arguments as ``py``, each a float or an array (broadcast)."""
         sig = f"f8({','.join(['f8'] * self.nargs)})"
-        return numba.vectorize([sig], cache=True)(self.py)
+        return numba().vectorize([sig], cache=True)(self.py)
 
 
 def kernel(nargs: int) -> Callable[[Callable[..., float]], Kernel]:

@@ -29,9 +29,9 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, TypeAlias, cast
 
 import numpy as np
-from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 
+from .jitable import register_jitable
 from .params import check_finite, check_positive
 
 __all__ = [

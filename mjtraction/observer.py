@@ -25,10 +25,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba.extending import register_jitable
 from numpy.typing import ArrayLike, NDArray
 
 from .friction import FrictionModel, SoftCoulomb, stick_correction
+from .jitable import register_jitable
 from .params import check_finite
 
 __all__ = ["Observer", "SlipObserver", "slip_estimate", "slip_rate"]

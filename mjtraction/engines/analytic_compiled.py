@@ -43,7 +43,10 @@ import numba
 import numpy as np
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
+from ..jitable import numba as register_model_helpers
 from ..observer import SlipObserver, slip_estimate, slip_rate
+
+register_model_helpers()  # mjtraction.jitable: before anything here compiles
 
 __all__ = ["build", "key", "why_not"]
 

@@ -44,8 +44,11 @@ from numba import types
 from numba.extending import intrinsic
 
 from ..closedloop import RUNAWAY
+from ..jitable import numba as register_model_helpers
 from ..observer import slip_estimate, slip_rate
 from . import callback
+
+register_model_helpers()  # mjtraction.jitable: before anything here compiles
 
 __all__ = ["AUTO_STEPS", "CHUNK", "build", "is_built", "key", "run", "tally", "wanted", "why_not"]
 

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import math
 
-from numba.extending import register_jitable
-
+from ..jitable import register_jitable
 from ..kernels import Kernel, kernel
 from .base import exp_step
 
