@@ -20,13 +20,8 @@ Dask cluster through ``scheduler=``). Failure handling:
 
 from __future__ import annotations
 
-import ctypes
 import logging
 import os
-import signal
-import sys
-import threading
-import time
 from collections import deque
 from collections.abc import Callable, Mapping
 from concurrent.futures import (
@@ -43,8 +38,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..analysis import outcome_arrays
-from ..atomic import process_alive
 from ..case import Case
+from ..pools import kill_pool, new_pool, worker_init
 from . import chunks as _chunks
 from .chunks import SWEEP_ENGINES, Chunk, SerialExecutor, check_cases, check_options, n_chunks
 from .grid import Grid, check_parameter
@@ -119,37 +114,9 @@ class SweepInterrupted(KeyboardInterrupt):
 
 
 # --------------------------------------------------------------------------- workers
-def _watch_parent(parent: int, ppid: int) -> None:
-    while True:
-        time.sleep(0.5)
-        if os.getppid() != ppid or not process_alive(parent):
-            os._exit(1)
-
-
-def _worker_init(parent: int) -> None:
-    """Pool worker setup: Ctrl-C is the parent's to handle; die with the parent."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
-        except (OSError, AttributeError):
-            pass
-    threading.Thread(target=_watch_parent, args=(parent, os.getppid()), daemon=True).start()
-
-
-def _new_pool(workers: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(workers, initializer=_worker_init, initargs=(os.getpid(),))
-
-
-def _kill_pool(pool: ProcessPoolExecutor) -> None:
-    """Stop a pool now, running tasks included."""
-    if hasattr(pool, "terminate_workers"):  # Python >= 3.14
-        pool.terminate_workers()
-        return
-    procs = getattr(pool, "_processes", None) or {}  # the stdlib's own record of them
-    for p in list(procs.values()):
-        p.terminate()
-    pool.shutdown(wait=False, cancel_futures=True)
+# The pools' workers (die with the parent) live in mjtraction.pools, free of this module's
+# imports, so that the reproduction's spawned video worker stays small.
+_new_pool, _kill_pool, _worker_init = new_pool, kill_pool, worker_init
 
 
 def _open_scheduler(scheduler: Any, timeout: float) -> tuple[Executor, Callable[[], None]]:
