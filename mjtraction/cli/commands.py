@@ -268,27 +268,43 @@ def cmd_video(args: argparse.Namespace) -> int:
     except RenderError as e:
         print(f"mjtraction video: {e}", file=sys.stderr)
         return 1
-    traj = simulate(case, args.engine, **options)
-    from ..analysis import outcome
+    # Memory: the simulations (SciPy, numba: about 150 MB) and the strip charts (matplotlib)
+    # run in forked children that exit before rendering starts, so this process holds the
+    # renderer alone: peak RSS about 190 MB instead of 370 (scripts/bench_video.py --memory).
+    from ..pools import in_child
+    from ..render import draw_charts
 
+    runs = [(case, args.engine, options)]
+    if second is not None:
+        runs.append((second[0], second[2], second[1]))
+    simulated = in_child(_simulate_all, runs)
+    trajs = [traj for traj, _ in simulated]
+    charts = in_child(draw_charts, trajs, settings)
     size = f"{settings.width}×{settings.height}, {settings.fps} fps"
     try:
         if second is None:
-            write_video(traj, out, settings)
-            said = f"{outcome(traj)}: wrote {out} ({size}"
+            write_video(trajs[0], out, settings, None if charts is None else charts[0])
+            said = f"{simulated[0][1]}: wrote {out} ({size}"
         else:
-            (case2, options2, engine2, labels) = second
-            traj2 = simulate(case2, engine2, **options2)
-            write_comparison([traj, traj2], out, settings, labels)
+            labels = second[3]
+            write_comparison(trajs, out, settings, labels, charts)
             said = (
-                f"{labels[0]}: {outcome(traj)}; {labels[1]}: {outcome(traj2)}; wrote {out} "
+                f"{labels[0]}: {simulated[0][1]}; {labels[1]}: {simulated[1][1]}; wrote {out} "
                 f"(two cases side by side, each {size}"
             )
     except RenderError as e:
         print(f"mjtraction video: {e}", file=sys.stderr)
         return 1
-    print(f"{said}, {traj.t[-1]:g} s at {settings.speed:g}× speed)")
+    print(f"{said}, {trajs[0].t[-1]:g} s at {settings.speed:g}× speed)")
     return 0
+
+
+def _simulate_all(runs: list[tuple[Any, str, dict]]) -> list[tuple[Any, str]]:
+    """(trajectory, outcome) of each (case, engine, options): for ``video``'s child process."""
+    from ..analysis import outcome
+
+    trajs = [simulate(case, engine, **options) for case, engine, options in runs]
+    return [(traj, outcome(traj)) for traj in trajs]
 
 
 MAX_FRAMES = 36_000  # 20 minutes at 30 fps: minutes of rendering at 960×432

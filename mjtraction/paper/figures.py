@@ -128,17 +128,28 @@ def video_trajectories(runs: dict[str, dict[str, Trajectory]], settings) -> dict
     return out
 
 
-def render_videos(trajs: dict[str, Trajectory], settings, out: Path) -> dict[str, Path]:
-    """Write ``out``/KEY.mp4 for each trajectory at the settings' video size and fps
-    (a plain function of plain data: the reproduction runs it in a background process)."""
-    from ..render import VideoSettings, write_video
+def video_jobs(trajs: dict[str, Trajectory], settings, out: Path) -> tuple[dict, Any]:
+    """(jobs, VideoSettings) for :func:`mjtraction.render.write_videos`: per key its
+    trajectory, ``out``/KEY.mp4 and its strip charts, drawn here (matplotlib), so that the
+    process writing the videos needs no matplotlib; the settings' video size and fps."""
+    from ..render import VideoSettings, draw_charts
 
     size = settings.video_size
     video = VideoSettings(width=size[0], height=size[1], fps=settings.fps)
-    return {
-        f"video_{key}": write_video(traj, Path(out) / f"{key}.mp4", video)
-        for key, traj in trajs.items()
-    }
+    jobs = {}
+    for key, traj in trajs.items():
+        charts = draw_charts(traj, video)
+        first = None if charts is None else charts[0]
+        jobs[f"video_{key}"] = (traj, Path(out) / f"{key}.mp4", first)
+    return jobs, video
+
+
+def render_videos(trajs: dict[str, Trajectory], settings, out: Path) -> dict[str, Path]:
+    """Write ``out``/KEY.mp4 for each trajectory at the settings' video size and fps (the
+    reproduction runs :func:`video_jobs`' jobs in a background process instead)."""
+    from ..render import write_videos
+
+    return write_videos(*video_jobs(trajs, settings, out))
 
 
 def _head(traj: Trajectory, seconds: float) -> Trajectory:

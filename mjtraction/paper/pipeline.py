@@ -60,33 +60,49 @@ class _Videos:
 
     Rendering (OpenGL on the CPU and H.264) is serial, and so are the paper cases and the
     describing-function study that follow: on a machine with two cores the videos cost
-    next to nothing beside them. ``start(runs)`` forks one worker of the sweep's kind (it
-    dies with the parent) once the paper cases exist; ``result()`` waits for it and returns
-    (files, error or None, seconds the rendering took). A worker that dies or raises is an
-    error the report notes, as a missing GL backend is; leaving the block early kills it.
+    next to nothing beside them. ``start(runs)``, once the paper cases exist, draws the
+    videos' strip charts here (matplotlib: 0.15 s each once imported) and starts a worker that
+    dies with the parent; ``result()`` waits for it and returns (files, error or None,
+    seconds the rendering took). A worker that dies or raises is an error the report notes,
+    as a missing GL backend is; leaving the block early kills it.
+
+    The worker is spawned, not forked: a fresh interpreter that imports only what writing
+    a video needs (mjtraction.render, mujoco; no SciPy, numba or matplotlib), so its memory
+    is the renderer's, about 185 MB, not a copy of this process's; and a fresh one for
+    each video (a second renderer in the same process peaked 11 MB higher, on what the
+    first left in the heap). scripts/bench_video.py --memory measures it. It inherits
+    MUJOCO_GL as use_gl set it here.
     """
 
     def __init__(self, settings: Settings, out: Path, enabled: bool) -> None:
         self.settings, self.out = settings, out
         self.enabled = enabled and settings.videos
         self.pool: Any = None
-        self.future: Any = None
+        self.futures: list[Any] = []
 
     def start(self, runs: dict) -> None:
         if not self.enabled:
             return
-        from ..sweep.run import _new_pool
-        from .figures import render_videos, video_trajectories
+        from ..pools import new_pool, timed
+        from ..render import write_videos
+        from .figures import video_jobs, video_trajectories
 
-        self.pool = _new_pool(1)
-        trajs = video_trajectories(runs, self.settings)
-        self.future = self.pool.submit(_timed, render_videos, trajs, self.settings, self.out)
+        jobs, video = video_jobs(video_trajectories(runs, self.settings), self.settings, self.out)
+        self.pool = new_pool(1, "spawn", max_tasks_per_child=1)
+        self.futures = [
+            self.pool.submit(timed, write_videos, {key: job}, video) for key, job in jobs.items()
+        ]
 
     def result(self) -> tuple[dict, str | None, float]:
-        if self.future is None:  # never started (no paper case ran): render here
+        if self.pool is None:  # never started (no paper case ran): render here
             return {}, "the paper cases did not run", 0.0
+        files: dict = {}
+        seconds = 0.0
         try:
-            files, seconds = self.future.result()
+            for future in self.futures:
+                written, took = future.result()
+                files.update(written)
+                seconds += took
             return files, None, seconds
         except Exception as e:  # RenderError, a dead worker (BrokenProcessPool), ...
             return {}, f"{type(e).__name__}: {e}", math.nan
@@ -96,17 +112,12 @@ class _Videos:
 
     def __exit__(self, *exc: object) -> None:
         if self.pool is not None:
-            from ..sweep.run import _kill_pool
+            from ..pools import kill_pool
 
             if exc[0] is None:
                 self.pool.shutdown()
             else:
-                _kill_pool(self.pool)
-
-
-def _timed(fn: Callable, *args: Any) -> tuple[Any, float]:
-    t0 = time.perf_counter()
-    return fn(*args), time.perf_counter() - t0
+                kill_pool(self.pool)
 
 
 def reproduce(

@@ -19,7 +19,14 @@ from .charts import ChartLimits, StripCharts, chart_limits
 from .gl import GL_BACKENDS, INSTALL_HINT, RenderError, use_gl
 from .scene import CartScene, project
 from .settings import VideoSettings, frame_times, qpos_track
-from .video import iter_frames, render_frames, write_comparison, write_video
+from .video import (
+    draw_charts,
+    iter_frames,
+    render_frames,
+    write_comparison,
+    write_video,
+    write_videos,
+)
 
 __all__ = [
     "GL_BACKENDS",
@@ -30,6 +37,7 @@ __all__ = [
     "StripCharts",
     "VideoSettings",
     "chart_limits",
+    "draw_charts",
     "frame_times",
     "iter_frames",
     "project",
@@ -38,4 +46,5 @@ __all__ = [
     "use_gl",
     "write_comparison",
     "write_video",
+    "write_videos",
 ]
