@@ -157,8 +157,13 @@ def _encode(frames: Iterator[NDArray], path: Path, shape: tuple[int, int], fps: 
         raise ValueError(f"video file must end in .mp4, got {path.name!r}")
     try:
         with atomic_path(path) as tmp:
+            # Its own process group: Ctrl-C at a terminal reaches Python (an interruption,
+            # which stops ffmpeg below), not ffmpeg first (a failed write, exit status 1).
             proc = subprocess.Popen(
-                ffmpeg_command(tmp, shape, fps), stdin=subprocess.PIPE, stderr=subprocess.PIPE
+                ffmpeg_command(tmp, shape, fps),
+                stdin=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                process_group=0,
             )
             try:
                 assert proc.stdin is not None and proc.stderr is not None
