@@ -43,8 +43,11 @@ from typing import Any
 
 import numpy as np
 
+from ..jitable import numba as register_model_helpers
 from ..observer import SlipObserver
 from . import codegen
+
+register_model_helpers()  # mjtraction.jitable: before anything here compiles
 
 __all__ = ["build", "key", "why_not"]
 

@@ -45,7 +45,10 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
+from ..jitable import numba as register_model_helpers
 from . import callback, codegen
+
+register_model_helpers()  # mjtraction.jitable: before anything here compiles
 
 __all__ = ["AUTO_STEPS", "CHUNK", "build", "is_built", "key", "run", "tally", "wanted", "why_not"]
 
