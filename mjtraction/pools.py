@@ -21,7 +21,7 @@ from typing import Any, TypeVar
 
 from .atomic import process_alive
 
-__all__ = ["in_child", "kill_pool", "new_pool", "timed", "worker_init"]
+__all__ = ["background", "in_child", "kill_pool", "new_pool", "timed", "worker_init"]
 
 T = TypeVar("T")
 
@@ -101,3 +101,19 @@ def timed(fn: Callable[..., T], *args: Any) -> tuple[T, float]:
     """(fn(*args), the seconds it took): for a task that reports its own duration."""
     t0 = time.perf_counter()
     return fn(*args), time.perf_counter() - t0
+
+
+def background(
+    fn: Callable[..., T], *args: Any, nice: int = 0, env: dict[str, str] | None = None
+) -> tuple[T, float]:
+    """:func:`timed` in a worker that first lowers its own priority by ``nice`` (os.nice:
+    it then runs on what the foreground work leaves of the CPUs) and sets the variables of
+    ``env`` that its environment does not already have (a user's own value is kept)."""
+    for k, v in (env or {}).items():
+        os.environ.setdefault(k, v)
+    if nice and hasattr(os, "nice"):
+        try:
+            os.nice(nice)
+        except OSError:  # not permitted here: run at the normal priority
+            pass
+    return timed(fn, *args)

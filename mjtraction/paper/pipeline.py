@@ -10,7 +10,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -30,11 +30,12 @@ def run_reproduction(
     progress: bool = True,
     tick: Callable | None = None,
     after_cases: Callable | None = None,
+    first: Sequence[str] = (),
 ) -> Reproduction:
     """Run the paper's cases, the describing-function study, the maps; judge the claims.
 
-    after_cases: as :func:`.study.run_studies`'s."""
-    rep = run_studies(settings, progress=progress, tick=tick, after_cases=after_cases)
+    after_cases, first: as :func:`.study.run_studies`'s."""
+    rep = run_studies(settings, progress=progress, tick=tick, after_cases=after_cases, first=first)
     rep.claims = judge_claims(rep)
     return rep
 
@@ -55,16 +56,28 @@ def _write_manifest(rep: Reproduction, out: Path) -> Path:
     return write_text(out / "manifest.json", json.dumps(doc, indent=1, default=float) + "\n")
 
 
+# The video workers are background work: at nice 10 they run on the cycles the studies
+# leave (the studies' serial phases, the end), instead of slowing the studies' own path.
+# llvmpipe rasterizes in the calling thread (LP_NUM_THREADS=0): 15 against 18 ms of CPU per
+# 3-D view with its default of one thread per core, at about the same wall time
+# (576 × 432, measured with time.process_time over 200 frames); with both cores busy the
+# CPU time is what counts, and each video has its own worker.
+VIDEO_NICE = 10
+VIDEO_ENV = {"LP_NUM_THREADS": "0"}
+
+
 class _Videos:
     """The two videos, rendered in a background process while the studies run.
 
     Rendering (OpenGL on the CPU and H.264) is serial, and so are the paper cases and the
     describing-function study that follow: on a machine with two cores the videos cost
-    next to nothing beside them. ``start(runs)``, once the paper cases exist, draws the
-    videos' strip charts here (matplotlib: 0.15 s each once imported) and starts a worker that
-    dies with the parent; ``result()`` waits for it and returns (files, error or None,
-    seconds the rendering took). A worker that dies or raises is an error the report notes,
-    as a missing GL backend is; leaving the block early kills it.
+    next to nothing beside them. ``start(runs)``, as soon as the paper cases the videos
+    show exist (``keys``: the studies run them first), draws the videos' strip charts here
+    (matplotlib: 0.15 s each once imported) and starts a worker per video, side by side,
+    that dies with the parent; ``result()`` waits for them and returns (files, error or
+    None, seconds the rendering took, summed over the videos). A worker that dies or
+    raises is an error the report notes, as a missing GL backend is; leaving the block
+    early kills it.
 
     The worker is spawned, not forked: a fresh interpreter that imports only what writing
     a video needs (mjtraction.render, mujoco; no SciPy, numba or matplotlib), so its memory
@@ -75,22 +88,30 @@ class _Videos:
     """
 
     def __init__(self, settings: Settings, out: Path, enabled: bool) -> None:
+        from .figures import VIDEO_CASES
+
         self.settings, self.out = settings, out
         self.enabled = enabled and settings.videos
+        # the paper cases the videos show: the studies run them first and call start()
+        self.keys = tuple(key for key, _ in VIDEO_CASES) if self.enabled else ()
         self.pool: Any = None
         self.futures: list[Any] = []
 
     def start(self, runs: dict) -> None:
         if not self.enabled:
             return
-        from ..pools import new_pool, timed
+        from ..pools import background, new_pool
         from ..render import write_videos
         from .figures import video_jobs, video_trajectories
 
         jobs, video = video_jobs(video_trajectories(runs, self.settings), self.settings, self.out)
-        self.pool = new_pool(1, "spawn", max_tasks_per_child=1)
+        # one worker per video, side by side: whichever core the studies leave free works
+        self.pool = new_pool(max(1, len(jobs)), "spawn", max_tasks_per_child=1)
         self.futures = [
-            self.pool.submit(timed, write_videos, {key: job}, video) for key, job in jobs.items()
+            self.pool.submit(
+                background, write_videos, {key: job}, video, nice=VIDEO_NICE, env=VIDEO_ENV
+            )
+            for key, job in jobs.items()
         ]
 
     def result(self) -> tuple[dict, str | None, float]:
@@ -143,7 +164,9 @@ def reproduce(
         except RenderError as e:
             gl_error = str(e)
     with building(final) as tmp, _Videos(settings, tmp, gl_error is None) as videos:
-        rep = run_reproduction(settings, progress=progress, after_cases=videos.start)
+        rep = run_reproduction(
+            settings, progress=progress, after_cases=videos.start, first=videos.keys
+        )
         for key, err in rep.errors.items():
             notes.append(f"{key} did not run: {err}")
         t0 = time.perf_counter()

@@ -313,12 +313,14 @@ def run_studies(
     progress: bool = True,
     tick: Callable | None = None,
     after_cases: Callable[[dict[str, dict[str, Trajectory]]], None] | None = None,
+    first: Sequence[str] = (),
 ) -> Reproduction:
     """Run the paper's cases, the describing-function study, the maps (claims left empty).
 
     progress: show a tqdm bar; tick: called once per finished task (no arguments);
-    after_cases: called with the paper cases' runs (key -> engine -> trajectory) as soon
-    as they exist (the reproduction starts its videos there, in the background).
+    after_cases: called with the runs (key -> engine -> trajectory) of the paper cases
+    whose keys are in ``first`` as soon as they exist (those run first; all of them where
+    ``first`` is empty): the reproduction starts its videos there, in the background.
     """
     from tqdm.auto import tqdm
 
@@ -340,7 +342,8 @@ def run_studies(
     errors: dict[str, str] = {}
     runs: dict[str, dict[str, Trajectory]] = {}
     t0 = time.perf_counter()
-    for pc in cases:
+    early = [pc for pc in cases if pc.key in first]
+    for pc in early + [pc for pc in cases if pc.key not in first]:
         runs[pc.key] = {}
         for engine in engines:
             try:
@@ -348,8 +351,11 @@ def run_studies(
             except Exception as e:
                 errors[f"{pc.key}-{engine}"] = f"{type(e).__name__}: {e}"
             step(f"{pc.key} {engine}")
+        if after_cases is not None and early and pc is early[-1]:
+            after_cases({k.key: runs[k.key] for k in early})
+    runs = {pc.key: runs[pc.key] for pc in cases}  # in the paper's order
     timings["paper cases"] = time.perf_counter() - t0
-    if after_cases is not None:
+    if after_cases is not None and not early:
         after_cases(runs)
 
     t0 = time.perf_counter()
