@@ -192,3 +192,38 @@ def test_sigterm_stops_a_sweep_cleanly(tmp_path, group):
     while not all(_gone(p) for p in workers) and time.monotonic() - t0 < 10:
         time.sleep(0.1)
     assert all(_gone(p) for p in workers), "pool workers outlived the terminated sweep"
+
+
+@posix_only
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("sig", "code", "group"),
+    [(signal.SIGTERM, 143, False), (signal.SIGTERM, 143, True), (signal.SIGINT, 130, True)],
+    ids=["sigterm-parent", "sigterm-group", "ctrl-c-group"],
+)
+def test_a_signal_mid_encode_stops_video_cleanly(tmp_path, sig, code, group):
+    # mid-encode: the temp .mp4 is there and ffmpeg is writing it; kill(PID), a service
+    # manager's stop, or Ctrl-C at a terminal (the whole foreground group). The encoder
+    # dying of the same signal is not a "could not write" failure: one line, the signal's
+    # exit status, no temp file, no video.
+    out = tmp_path / "out"
+    out.mkdir()
+    cmd = [sys.executable, "-m", "mjtraction.cli", "video", "--duration", "30",
+           "--out", str(out / "v.mp4")]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)  # fmt: skip
+    t0 = time.monotonic()
+    while not any(p.stat().st_size > 0 for p in out.iterdir() if atomic.TEMP_MARK in p.name):
+        if proc.poll() is not None:
+            _, err = proc.communicate()
+            if "OpenGL" in err or "EGL" in err:
+                pytest.skip("no off-screen GL here")
+            pytest.fail(err)
+        assert time.monotonic() - t0 < 120, "the encoder never started"
+        time.sleep(0.05)
+    (os.killpg if group else os.kill)(proc.pid, sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert "Traceback" not in err and "could not write" not in err, err
+    assert sorted(p.name for p in out.iterdir()) == []
