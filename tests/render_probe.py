@@ -5,7 +5,8 @@ renders a few 3-D views in-process and prints what the test checks, as one JSON 
   rendered stripe on that row (the projection is our formula, the pixels MuJoCo's);
 - arrow: red pixels at the right and left edges for a gate 3 m ahead and 3 m behind;
 - distance: orange (chassis) pixels at camera distances 0.6 m and 1.6 m;
-- legend: the slip legend's gradient row, bottom left.
+- legend: the slip legend's gradient row, bottom left, and whether its pasted copy is
+  exactly what drawing it on the frame gives.
 """
 
 from __future__ import annotations
@@ -59,9 +60,17 @@ def main() -> None:
     near, _ = view(0.0, distance=0.6, overlay=False)
     far, _ = view(0.0, distance=1.6, overlay=False)
     out["distance"] = dict(near=int(orange(near).sum()), far=int(orange(far).sum()))
-    legend, _ = view(0.0)
+    legend, scene = view(0.0)
     band = legend[H - 12 : H - 4, : W // 2].astype(int)
     out["legend_red_pixels"] = int(red(band).sum())
+    # the legend is drawn once and pasted: drawing it directly over the frame changes nothing
+    from PIL import Image, ImageDraw
+
+    from mjtraction.render.scene import _font
+
+    img, size = Image.fromarray(legend), max(8, H // 26)
+    scene._slip_legend(ImageDraw.Draw(img), _font(size), size)
+    out["legend_paste_exact"] = bool(np.array_equal(np.asarray(img), legend))
     print(json.dumps(out))
 
 

@@ -246,3 +246,4 @@ def test_scene_gate_arrow_camera_and_legend(tmp_path):
     # of the near view.
     assert p["distance"]["near"] > 4 * p["distance"]["far"] > 0
     assert p["legend_red_pixels"] > 10  # the slip legend's red end is drawn
+    assert p["legend_paste_exact"]

@@ -191,8 +191,27 @@ class CartScene:
             draw.text((pad, y), text, fill=(255, 255, 255), font=font)
             y = box[3] + 2 * pad
         self._gate_arrow(draw, font, size, x)
-        self._slip_legend(draw, font, size)
-        return np.asarray(img)
+        out = np.array(img)
+        rows, cols, mask, block = self._legend(font, size)
+        out[rows, cols][mask] = block[mask]
+        return out
+
+    def _legend(self, font, size: int) -> tuple:
+        """The slip legend, drawn once (it is the same in every frame) on a canvas of a
+        colour no drawing uses, then pasted where the drawing touched it: the pixels
+        :meth:`_slip_legend` would draw on the frame, as everything it draws lies on its own
+        opaque black box (tests/test_render.py compares them)."""
+        if getattr(self, "_legend_cache", None) is None:
+            from PIL import Image, ImageDraw
+
+            blank = (1, 2, 3)
+            img = Image.new("RGB", (self.width, self.height), blank)
+            self._slip_legend(ImageDraw.Draw(img), font, size)
+            drawn = np.any(np.asarray(img) != blank, axis=2)
+            r, c = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
+            rows, cols = slice(r[0], r[-1] + 1), slice(c[0], c[-1] + 1)
+            self._legend_cache = (rows, cols, drawn[rows, cols], np.asarray(img)[rows, cols])
+        return self._legend_cache
 
     def _gate_arrow(self, draw, font, size: int, x: float) -> None:
         """An arrow at the frame's edge towards the gate when it is out of the picture."""
