@@ -134,7 +134,9 @@ def bench_mujoco_step(n_carts: int, n_steps: int, dt: float, reps: int = 3) -> d
     sim = Cart(cases[0], physics_dt=dt)
     _, t_single = _clock(sim.run)
     n_single = len(base.t)
-    opts = dict(nthread=nthread, physics_dt=dt)
+    # mj_step against mj_step: the rolling tail (section 4's bench) would skip MuJoCo's
+    # steps in these converging lanes' stick phases and pass rollout's rate by not stepping
+    opts = dict(nthread=nthread, physics_dt=dt, rolling_tail=False)
     res = run_batch(cases, "mujoco", **opts)  # the replay's inputs (untimed)
     n_batch = len(base.t) * n_carts
 
