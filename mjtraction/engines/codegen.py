@@ -39,10 +39,11 @@ import inspect
 import linecache
 import os
 import sys
-import threading
 import types
 from collections.abc import Callable, Mapping
 from pathlib import Path
+
+from ..atomic import write_text
 
 __all__ = ["BEGIN", "END", "cache_dir", "identity", "load", "specialise"]
 
@@ -161,13 +162,8 @@ def load(prefix: str, src: str, names: Mapping[str, Callable]) -> types.ModuleTy
 
 
 def _write(path: Path, src: str) -> Path:
-    """``src`` at ``path``, written atomically when it is not there already (see module doc)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """``src`` at ``path``, written atomically (:func:`mjtraction.atomic.write_text`) when it
+    is not there already (see module doc)."""
     if not path.exists() or path.read_text() != src:
-        tmp = path.with_suffix(f".{os.getpid()}.{threading.get_ident()}.tmp")
-        try:
-            tmp.write_text(src)
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
+        write_text(path, src)
     return path
