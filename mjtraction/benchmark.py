@@ -138,7 +138,8 @@ def bench(
     once more alone, in a fresh pool, before it is blamed (``status`` then says so); a run
     that diverges is a row with ``status`` 'failed: ...'.
     """
-    from .sweep.run import _kill_pool, _new_pool, _open_scheduler
+    from .pools import kill_pool, new_pool
+    from .sweep.run import _open_scheduler
 
     grid = entries(controllers or CONTROLLERS, names or scenarios.names(), engines)
     if not grid:
@@ -148,7 +149,7 @@ def bench(
     if scheduler is not None:
         executor, close = _open_scheduler(scheduler, 30.0)
     elif own:
-        executor = _new_pool(jobs or os.cpu_count() or 1)
+        executor = new_pool(jobs or os.cpu_count() or 1)
     assert executor is not None  # the caller's, the scheduler's or our own
     rows: list[dict[str, Any] | None] = [None] * len(grid)
     broken: list[int] = []
@@ -164,8 +165,8 @@ def bench(
             except BrokenProcessPool:
                 broken.append(i)
     except KeyboardInterrupt:
-        if own and isinstance(executor, ProcessPoolExecutor):  # own: our _new_pool
-            _kill_pool(executor)
+        if own and isinstance(executor, ProcessPoolExecutor):  # own: our new_pool
+            kill_pool(executor)
         raise
     finally:
         if own:
@@ -173,7 +174,7 @@ def bench(
         if close is not None:
             close()
     for i in broken:  # each alone, in a pool of its own: a dying worker blames only itself
-        pool = _new_pool(1)
+        pool = new_pool(1)
         try:
             rows[i] = pool.submit(run_entry, grid[i]).result()
         except BrokenProcessPool:

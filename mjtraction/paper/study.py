@@ -266,13 +266,13 @@ def _df_all(settings: Settings) -> dict[tuple[str, str], Any]:
     worker per free core, at most one per pair); a pair that raises gives its exception."""
     import os
 
-    from ..sweep.run import _kill_pool, _new_pool
+    from ..pools import kill_pool, new_pool
 
     pairs = [(f, e) for f in settings.df_frictions for e in settings.engines]
     workers = min(len(pairs), len(os.sched_getaffinity(0)))
     if workers <= 1:
         return {}  # run_df_study computes them in order
-    pool = _new_pool(workers)
+    pool = new_pool(workers)
     try:
         futures = {p: pool.submit(df_engine_study, *p, settings.quick) for p in pairs}
         out: dict[tuple[str, str], Any] = {}
@@ -284,7 +284,7 @@ def _df_all(settings: Settings) -> dict[tuple[str, str], Any]:
         pool.shutdown()
         return out
     except BaseException:
-        _kill_pool(pool)
+        kill_pool(pool)
         raise
 
 

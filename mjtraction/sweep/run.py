@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..analysis import outcome_arrays
 from ..case import Case
-from ..pools import kill_pool, new_pool, worker_init
+from ..pools import kill_pool, new_pool
 from . import chunks as _chunks
 from .chunks import SWEEP_ENGINES, Chunk, SerialExecutor, check_cases, check_options, n_chunks
 from .grid import Grid, check_parameter
@@ -111,12 +111,6 @@ class SweepError(RuntimeError):
 
 class SweepInterrupted(KeyboardInterrupt):
     """Ctrl-C during a sweep, after its workers were stopped and finished chunks saved."""
-
-
-# --------------------------------------------------------------------------- workers
-# The pools' workers (die with the parent) live in mjtraction.pools, free of this module's
-# imports, so that the reproduction's spawned video worker stays small.
-_new_pool, _kill_pool, _worker_init = new_pool, kill_pool, worker_init
 
 
 def _open_scheduler(scheduler: Any, timeout: float) -> tuple[Executor, Callable[[], None]]:
@@ -267,7 +261,7 @@ def _execute(run: _Run, todo: list[int], ex: Executor, own_workers: int | None) 
 
     def alone(i: int) -> None:
         """Run chunk i by itself in a fresh one-process pool, blame it if that pool breaks."""
-        pool = pools["solo"] = _new_pool(1)
+        pool = pools["solo"] = new_pool(1)
         ch = run.chunk(i)
         try:
             fut = pool.submit(run_chunk, ch, *args)
@@ -276,7 +270,7 @@ def _execute(run: _Run, todo: list[int], ex: Executor, own_workers: int | None) 
             del run.pending[fut]
             err = fut.exception()
         except BaseException:  # Ctrl-C: do not wait for the chunk to finish
-            _kill_pool(pool)
+            kill_pool(pool)
             raise
         finally:
             pool.shutdown(wait=True)
@@ -299,7 +293,7 @@ def _execute(run: _Run, todo: list[int], ex: Executor, own_workers: int | None) 
                 while suspects:
                     alone(suspects.popleft())
                 assert own_workers  # suspects come only from our own pools
-                pools["main"] = _new_pool(own_workers)
+                pools["main"] = new_pool(own_workers)
                 continue
             while queue and len(run.pending) < window and not suspects:
                 submit(queue.popleft())
@@ -319,7 +313,7 @@ def _execute(run: _Run, todo: list[int], ex: Executor, own_workers: int | None) 
         run.harvest()
         for pool in pools.values():
             if isinstance(pool, ProcessPoolExecutor) and own_workers:
-                _kill_pool(pool)
+                kill_pool(pool)
         raise
     finally:
         if own_workers:
@@ -406,7 +400,7 @@ def sweep(
                 executor = SerialExecutor()
             else:
                 own_workers = min(n_workers, len(todo))
-                executor = _new_pool(own_workers)
+                executor = new_pool(own_workers)
         if engine == "mujoco" and own_workers and "nthread" not in options:
             run.options = {**options, "nthread": 1}  # one process per core, one thread each
         resumed = n - len(todo)
