@@ -100,7 +100,7 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
         fp, lp, op, z0, w0, t, in_window, traj, keep_traj, met, fin, last_out, keep_met,
         runaway, runaway_index, exit_j, roll_i, stop):
     ix, iv, iw, iact, ctrl_every, out_every = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
-    n_t, early, stride, roll, roll_stride = ints[6], ints[7], ints[8], ints[9], ints[10]
+    n_t, early, stride, roll_stride = ints[6], ints[7], ints[8], ints[9]
     r, bound, dt, nan = flt[0], flt[1], flt[2], math.nan
     n_t1 = n_t - 1
     n_phys = n_t1 * out_every + 1
@@ -110,7 +110,8 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
         K1, K2, oc, o_dk, o_dt, band, sign, scale = (
             p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15]
         )
-        inv_m, inv_j, rolls = p[16], p[17], roll != 0 and p[16] > 0.0
+        inv_m, inv_j = p[16], p[17]  # 1/m, 1/J where the rolling tail applies, else -1
+        rolls = inv_m > 0.0
         mj_resetData(m, d)
         for q in range(qpos.shape[0]):
             qpos[q] = home[q]
@@ -357,7 +358,7 @@ def run_lanes(
     stride = m.check_stride if m is not None else 1
     ints = np.array(
         [ref._ix, ref._iv, ref._iw, ref._act, ref.control_every, ref.output_every, n_t,
-         int(early), stride, int(rolling_tail), max(1, round(1.0 / float(t[1] - t[0])))],
+         int(early), stride, max(1, round(1.0 / float(t[1] - t[0])))],
         dtype=np.int64,
     )  # fmt: skip
     flt = np.array([ref.r, float(bound), ref.model.opt.timestep])
