@@ -1,14 +1,22 @@
 """mjtraction: traction control of a friction-driven cart, after Friedland's
 *Aspects of Traction Control*, in a reduced analytic model (SciPy) and in MuJoCo."""
 
-from ._version import version
-from .case import Case, Trajectory
-from .caseio import load
-from .closedloop import ClosedLoop
-from .engines import ENGINES, simulate, simulate_batch
-from .engines.batching import BatchResult
-from .errors import Diverged, SimulationError
-from .friction import (
+from mjtraction._version import version
+from mjtraction.case import Case, Trajectory
+from mjtraction.closedloop import ClosedLoop
+from mjtraction.control.laws import (
+    BrakeController,
+    Controller,
+    PDController,
+    SlipController,
+    TorqueController,
+)
+from mjtraction.control.observer import SlipObserver
+from mjtraction.engines import ENGINES, simulate, simulate_batch
+from mjtraction.engines.batching import BatchResult
+from mjtraction.errors import Diverged, SimulationError
+from mjtraction.files.caseio import load
+from mjtraction.friction import (
     Adhesion,
     Coulomb,
     FrictionModel,
@@ -19,10 +27,8 @@ from .friction import (
     ResetIntegrator,
     SoftCoulomb,
 )
-from .laws import BrakeController, Controller, PDController, SlipController, TorqueController
-from .observer import SlipObserver
-from .params import PhysicalParams, PlantParams
-from .road import Road
+from mjtraction.params import PhysicalParams, PlantParams
+from mjtraction.road import Road
 
 __version__ = version()
 

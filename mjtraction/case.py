@@ -19,17 +19,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .atomic import atomic_path
-from .devices import Actuator, Sensors
-from .errors import SimulationError
-from .estimator import FrictionEstimator
-from .friction import Coulomb, FrictionModel
-from .inputfile import check_input
-from .laws import Controller, PDController
-from .observer import Observer, SlipObserver
-from .params import PlantParams, check_finite, check_positive
-from .road import Road
-from .specstrings import (
+from mjtraction.control.devices import Actuator, Sensors
+from mjtraction.control.estimator import FrictionEstimator
+from mjtraction.control.laws import Controller, PDController
+from mjtraction.control.observer import Observer, SlipObserver
+from mjtraction.errors import SimulationError
+from mjtraction.files.atomic import atomic_path
+from mjtraction.files.inputfile import check_input
+from mjtraction.friction import Coulomb, FrictionModel
+from mjtraction.params import PlantParams, check_finite, check_positive
+from mjtraction.road import Road
+from mjtraction.specstrings import (
     make_actuator,
     make_controller,
     make_estimator,
@@ -67,10 +67,10 @@ class Case:
         acts in continuous time (analytic engines) or every physics step (MuJoCo)
     road: the road (friction profile, grade, resistance; default the paper's: uniform, flat)
     v0: initial speed [m/s], wheels rolling with it (no slip); default 0 (at rest)
-    sensors, actuator: what the law reads and drives through (:mod:`mjtraction.devices`;
+    sensors, actuator: what the law reads and drives through (:mod:`mjtraction.control.devices`;
         default ideal); other than ideal they need a sampled law (control_dt, or MuJoCo's
         physics step)
-    estimator: an online friction estimator (:mod:`mjtraction.estimator`), logged as the
+    estimator: an online friction estimator (:mod:`mjtraction.control.estimator`), logged as the
         trajectory's ``mu_hat``; it needs a sampled law too
     """
 
@@ -180,7 +180,7 @@ class Case:
         road: a road SPEC (uniform, patch:..., step:..., table:file=...) or a Road; grade
         [%], rolling (C_rr) [-] and drag [1/m] are set on it (see :class:`~.road.Road`).
         sensors, actuator: SPECs ``noise_v=0.01,delay=0.002,seed=1`` / ``lag=0.02,rate=500``
-        or the objects (:mod:`mjtraction.devices`); None: ideal.
+        or the objects (:mod:`mjtraction.control.devices`); None: ideal.
         dt: deprecated alias of output_dt.
         """
         if dt is not None:
@@ -297,9 +297,9 @@ class Trajectory:
 
     def metadata(self) -> dict[str, str]:
         """What a saved file carries besides its columns, as strings: the case (JSON,
-        :mod:`mjtraction.caseio`), engine, engine options and package versions (JSON), and
+        :mod:`mjtraction.files.caseio`), engine, engine options and package versions (JSON), and
         the columns' units (JSON)."""
-        from .caseio import CASE_KEY, case_to_json, provenance
+        from mjtraction.files.caseio import CASE_KEY, case_to_json, provenance
 
         units = {k: UNITS[k] for k in self.columns()}
         try:

@@ -38,12 +38,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .devices import Actuator, Sensors, estimator_slot, initial_state, wrap_sample
-from .friction import FrictionModel, stick_correction
-from .lanes import scalar_or_array, stack, structure_key
-from .laws import Controller, saturate
-from .observer import Observer
-from .road import Road
+from mjtraction.control.devices import Actuator, Sensors, estimator_slot, initial_state, wrap_sample
+from mjtraction.control.laws import Controller, saturate
+from mjtraction.control.observer import Observer
+from mjtraction.friction import FrictionModel, stick_correction
+from mjtraction.lanes import scalar_or_array, stack, structure_key
+from mjtraction.road import Road
 
 __all__ = [
     "BRAKE_RATE",
@@ -76,9 +76,9 @@ class ClosedLoop:
     lanes: True when the models are lane models and the signals (N,) arrays
     road: the road (:class:`~mjtraction.road.Road`; None: the paper's, uniform and flat)
     v0: initial speed [m/s], wheels rolling (float or (N,))
-    sensors, actuator: what the law reads and drives through (:mod:`mjtraction.devices`;
+    sensors, actuator: what the law reads and drives through (:mod:`mjtraction.control.devices`;
         None: ideal); their state is appended to the law's q
-    estimator: an online friction estimator (:mod:`mjtraction.estimator`) or None; it
+    estimator: an online friction estimator (:mod:`mjtraction.control.estimator`) or None; it
         sees the sensed signals, its state is appended to q, :meth:`mu_hat` reads it
 
     The pieces every engine calls, bound at construction (they run every step):
@@ -273,7 +273,7 @@ class ClosedLoop:
 
     def q0(self, n: int | None = None) -> Any:
         """The law's initial state ((n_states,) or (n, n_states)), the sensors' and the
-        actuator's appended (:mod:`mjtraction.devices`)."""
+        actuator's appended (:mod:`mjtraction.control.devices`)."""
         shape = () if n is None else (n,)
         q = self.controller.initial_state(shape)
         if not self.devices:

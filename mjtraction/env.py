@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from .render.gl import RenderError, make_renderer, use_gl
+from mjtraction.render.gl import RenderError, make_renderer, use_gl
 
 if "mujoco" not in sys.modules:  # before the engines import it: MuJoCo reads MUJOCO_GL once
     try:
@@ -66,9 +66,9 @@ if "mujoco" not in sys.modules:  # before the engines import it: MuJoCo reads MU
     except RenderError:  # an unusable MUJOCO_GL: render() says so when asked to render
         pass
 
-from .case import Case  # after the GL choice: the engines import mujoco
-from .engines.cart import Cart
-from .errors import Diverged, SimulationError
+from mjtraction.case import Case  # after the GL choice: the engines import mujoco
+from mjtraction.engines.cart import Cart
+from mjtraction.errors import Diverged, SimulationError
 
 try:
     import gymnasium

@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .jitable import numba
+from mjtraction.jitable import numba
 
 __all__ = ["Kernel", "kernel"]
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .friction import FrictionModel
+from mjtraction.friction import FrictionModel
 
 __all__ = ["scalar_or_array", "stack", "structure_key"]
 

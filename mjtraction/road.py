@@ -40,8 +40,8 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from .inputfile import read_input
-from .params import check_finite, check_positive
+from mjtraction.files.inputfile import read_input
+from mjtraction.params import check_finite, check_positive
 
 __all__ = ["KINDS", "MAX_GRADE", "MAX_TABLE_BYTES", "MAX_TABLE_ROWS", "Road", "bisect_interp"]
 

@@ -18,18 +18,18 @@ import dataclasses
 import math
 from typing import Any
 
-from .devices import Actuator, Sensors
-from .friction import FRICTION_MODELS, SURFACES, FrictionModel, surface
-from .laws import CONTROLLERS as _LAWS
-from .laws import Controller
-from .mpc import MPCController
-from .observer import SlipObserver
-from .params import PlantParams
-from .road import KINDS, Road
-from .slipcontrol import SLIP_CONTROLLERS
+from mjtraction.control.devices import Actuator, Sensors
+from mjtraction.control.laws import CONTROLLERS as _LAWS
+from mjtraction.control.laws import Controller
+from mjtraction.control.mpc import MPCController
+from mjtraction.control.observer import SlipObserver
+from mjtraction.control.slipcontrol import SLIP_CONTROLLERS
+from mjtraction.friction import FRICTION_MODELS, SURFACES, FrictionModel, surface
+from mjtraction.params import PlantParams
+from mjtraction.road import KINDS, Road
 
 CONTROLLERS = {**_LAWS, **SLIP_CONTROLLERS, MPCController.name: MPCController}
-"""Every controller a SPEC can name: the paper's laws and mjtraction.slipcontrol's."""
+"""Every controller a SPEC can name: the paper's laws and mjtraction.control.slipcontrol's."""
 
 __all__ = [
     "SpecError",
@@ -226,8 +226,8 @@ def make_actuator(spec: str | Actuator | None) -> Actuator:
 
 def make_estimator(spec: str | Any | None) -> Any:
     """A friction estimator from ``friction[:window=..,tau=..,informative=..,level0=..]``
-    (:class:`mjtraction.estimator.FrictionEstimator`); None: none."""
-    from .estimator import FrictionEstimator
+    (:class:`mjtraction.control.estimator.FrictionEstimator`); None: none."""
+    from mjtraction.control.estimator import FrictionEstimator
 
     if spec is None or isinstance(spec, FrictionEstimator):
         return spec

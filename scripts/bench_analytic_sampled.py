@@ -25,9 +25,9 @@ import time
 import numpy as np
 
 from mjtraction import Case
+from mjtraction.control.laws import PDController
 from mjtraction.engines import simulate
 from mjtraction.friction import LuGre
-from mjtraction.laws import PDController
 
 
 def interleaved(fns: list, repeat: int) -> tuple[list[tuple[float, float, float]], list]:

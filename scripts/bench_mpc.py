@@ -1,4 +1,4 @@
-"""Time the MPC controller's QP solves (mjtraction.mpc) in a closed loop, beside the PI TCS.
+"""Time the MPC controller's QP solves (mjtraction.control.mpc) in a closed loop, beside the PI TCS.
 
     PYTHONPATH=. python scripts/bench_mpc.py [--horizon 10] [--control-dt 0.01]
 
@@ -16,8 +16,8 @@ import time
 import numpy as np
 
 from mjtraction import Case, simulate
-from mjtraction.mpc import solve_times
-from mjtraction.slipcontrol import DRY_PEAK, slip_ratio
+from mjtraction.control.mpc import solve_times
+from mjtraction.control.slipcontrol import DRY_PEAK, slip_ratio
 
 
 def run(controller: str, dt: float) -> tuple[float, float, float]:

@@ -23,7 +23,7 @@ import numpy as np
 from mujoco import rollout
 
 from mjtraction import Case
-from mjtraction.analysis import outcome
+from mjtraction.analysis.describing import outcome
 from mjtraction.engines import callback
 from mjtraction.engines.cart import Cart
 

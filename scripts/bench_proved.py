@@ -18,11 +18,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from mjtraction.atomic import save_figure
+from mjtraction.files.atomic import save_figure
 from mjtraction.paper import Settings
 from mjtraction.paper.proved import run_proved, write_files
 from mjtraction.paper.records import Reproduction
-from mjtraction.sweep import pd_step_map
+from mjtraction.studies.sweep import pd_step_map
 
 
 def main() -> None:

@@ -14,7 +14,7 @@
    stepping every lane's whole run, interleaved: min/median, the outcomes' agreement and
    the largest relative metric difference.
 5. What the checks before any work cost: the short probe runs of the grid's values
-   (``mjtraction.sweep.chunks.check_cases``) on the 64 × 64 map grid, each engine.
+   (``mjtraction.studies.sweep.chunks.check_cases``) on the 64 × 64 map grid, each engine.
 6. Memory of one sweep chunk on MuJoCo (256 cases × 60 s, 1 ms output): peak RSS of a
    fresh subprocess running ``run_chunk`` (metrics streamed, the sweep's path) and the
    same chunk with full trajectories kept; each minus that process's own RSS after its
@@ -38,12 +38,12 @@ import time
 import numpy as np
 
 from mjtraction import Case, simulate
-from mjtraction.analysis import outcome_arrays
-from mjtraction.atomic import write_text
+from mjtraction.analysis.describing import outcome_arrays
 from mjtraction.engines.analytic_batch import simulate_batch
 from mjtraction.errors import SimulationError
-from mjtraction.sweep import SWEEP_ENGINES, Grid, compare_boundaries, pd_step_map, sweep
-from mjtraction.sweep.chunks import check_cases
+from mjtraction.files.atomic import write_text
+from mjtraction.studies.sweep import SWEEP_ENGINES, Grid, compare_boundaries, pd_step_map, sweep
+from mjtraction.studies.sweep.chunks import check_cases
 
 
 def _clock(fn):
@@ -309,8 +309,8 @@ import numpy as np
 from mjtraction import Case
 from mjtraction.engines import simulate_batch
 from mjtraction.engines.cart_batch import simulate_batch_mujoco  # noqa: F401 (import cost)
-from mjtraction.sweep import Grid
-from mjtraction.sweep.chunks import Chunk, run_chunk
+from mjtraction.studies.sweep import Grid
+from mjtraction.studies.sweep.chunks import Chunk, run_chunk
 mode, n, duration = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
 base = Case.from_specs(friction="coulomb", controller="pd", duration=duration, output_dt=1e-3)
 grid = Grid.of({"x_r": np.linspace(0.5, 8.0, n)})

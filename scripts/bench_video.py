@@ -159,8 +159,8 @@ def measure_worker(out: Path) -> tuple[float, float, float]:
     """The reproduction's video worker (spawned, as the pipeline starts it), one 40 s video."""
     from mjtraction.paper.figures import video_jobs
     from mjtraction.paper.records import Settings
-    from mjtraction.pools import new_pool, timed
     from mjtraction.render import write_videos
+    from mjtraction.studies.pools import new_pool, timed
 
     traj = simulate(Case.from_specs(controller="slip", u_max=10.0, x_r=50.0, duration=40.0))
     jobs, video = video_jobs({"fig7": traj}, Settings(), out)

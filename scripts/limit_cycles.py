@@ -1,8 +1,9 @@
 """Limit cycles of law (18): harmonic-balance prediction against the orbit the simulations shadow.
 
 For each friction model: the static prediction of eqs. (20)-(21) on its sliding curve, the
-harmonic-balance solution of G(jω) N(A, ω) = −1 (mjtraction.limitcycle), and, per engine,
-the critical step (mjtraction.analysis.critical_step) and the periodic orbit a run started
+harmonic-balance solution of G(jω) N(A, ω) = −1 (mjtraction.analysis.limitcycle), and, per engine,
+the critical step (mjtraction.analysis.describing.critical_step) and the periodic orbit a run
+started
 there shadows (mjtraction.paper.study.measure_periodic_orbit). Prints a Markdown table and
 writes it (and the Nyquist-style figure) whole.
 
@@ -20,11 +21,11 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from mjtraction import Case, simulate
-from mjtraction.analysis import critical_amplitude, critical_step, limit_cycle_frequency
-from mjtraction.atomic import save_figure, write_text
+from mjtraction.analysis.describing import critical_amplitude, critical_step, limit_cycle_frequency
+from mjtraction.analysis.limitcycle import nyquist_loci, plot_nyquist_loci, predict_limit_cycle
+from mjtraction.control.laws import PDController
+from mjtraction.files.atomic import save_figure, write_text
 from mjtraction.friction import Coulomb, FriedlandHysteresis, LuGre, LuGreServo, ResetIntegrator
-from mjtraction.laws import PDController
-from mjtraction.limitcycle import nyquist_loci, plot_nyquist_loci, predict_limit_cycle
 from mjtraction.paper import ENGINE_DT, measure_periodic_orbit
 from mjtraction.params import PlantParams
 

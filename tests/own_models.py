@@ -11,7 +11,7 @@ from typing import ClassVar
 import numpy as np
 
 from mjtraction import Controller, FrictionModel
-from mjtraction.observer import Observer
+from mjtraction.control.observer import Observer
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case
-from mjtraction.absolute import (
+from mjtraction.analysis.absolute import (
     LureLoop,
     Sector,
     frequency_test,
@@ -16,15 +16,15 @@ from mjtraction.absolute import (
     lure_loop,
     popov_margin,
 )
-from mjtraction.analysis import critical_gain, outcome_arrays
+from mjtraction.analysis.describing import critical_gain, outcome_arrays
+from mjtraction.analysis.interop import slip_loop_tf
+from mjtraction.analysis.regions import lmi_matrix, prove_step, solve_lmi, verify
+from mjtraction.control.laws import PDController, SlipController, TorqueController
 from mjtraction.engines import simulate, simulate_batch
 from mjtraction.friction import Coulomb, Hysteresis, LuGre, SoftCoulomb
-from mjtraction.interop import slip_loop_tf
-from mjtraction.laws import PDController, SlipController, TorqueController
 from mjtraction.params import PlantParams
-from mjtraction.provedmap import plot_proved_region, predicted_step, proved_steps
-from mjtraction.regions import lmi_matrix, prove_step, solve_lmi, verify
-from mjtraction.sweep.grid import apply_params
+from mjtraction.studies.provedmap import plot_proved_region, predicted_step, proved_steps
+from mjtraction.studies.sweep.grid import apply_params
 
 # ------------------------------------------------------------------ textbook cases
 G_TEXTBOOK = control.tf([1.0], [1.0, 2.0, 1.0])  # 1/(s + 1)²
@@ -337,7 +337,7 @@ def test_predicted_step_between_proved_and_simulated_at_the_paper_case():
 def test_plot_proved_region_labels():
     import xarray as xr
 
-    from mjtraction.provedmap import predicted_steps
+    from mjtraction.studies.provedmap import predicted_steps
 
     base = Case.from_specs(friction="coulomb", controller="pd")
     gains = np.array([1.0, 2.0, 3.0])
@@ -360,7 +360,7 @@ def test_plot_proved_region_labels():
 def test_missing_clarabel_names_it(monkeypatch):
     import builtins
 
-    from mjtraction.regions import require_solver
+    from mjtraction.analysis.regions import require_solver
 
     real = builtins.__import__
 
@@ -380,7 +380,7 @@ def test_cli_prove_prints_a_step_that_really_converges(capsys):
     import re
 
     from mjtraction import Case, simulate
-    from mjtraction.analysis import outcome
+    from mjtraction.analysis.describing import outcome
     from mjtraction.cli import main
 
     assert main(["prove", "--step", "1"]) == 0

@@ -8,7 +8,7 @@ import pytest
 from reference_coulomb import XC_COULOMB, XC_SOFT, orbit_closed_form
 
 from mjtraction import Case, simulate
-from mjtraction.analysis import (
+from mjtraction.analysis.describing import (
     certified_convergence,
     characteristic_polynomial,
     critical_amplitude,
@@ -23,6 +23,7 @@ from mjtraction.analysis import (
     slip_growing,
 )
 from mjtraction.closedloop import ClosedLoop
+from mjtraction.control.laws import PDController, SlipController
 from mjtraction.engines.analytic import integrate
 from mjtraction.friction import (
     Adhesion,
@@ -33,7 +34,6 @@ from mjtraction.friction import (
     ResetIntegrator,
     SoftCoulomb,
 )
-from mjtraction.laws import PDController, SlipController
 from mjtraction.params import PlantParams
 
 A = np.array([0.05, 0.3, 1.0, 3.0])
@@ -277,7 +277,7 @@ def test_rolling_sup_is_the_sup_of_the_closed_form(G2):
     # below the true sup by at most h²/8·max|ü| ~ 1e-9 at h = 4e-4 s.
     from scipy.linalg import expm
 
-    from mjtraction.convergence import _rolling_sup
+    from mjtraction.analysis.convergence import _rolling_sup
 
     c, G1 = 1.3, 0.9
     M = np.array([[0.0, 1.0], [-G1 / c, -G2 / c]])
@@ -299,7 +299,7 @@ def test_drive_gain_is_the_l1_norm_of_the_impulse_response():
     # b = (−1/c, (G2/c − G3)/c), plus the direct term |G2/c − G3|; trapezoid on 4e-4 s.
     from scipy.linalg import expm
 
-    from mjtraction.convergence import _drive_gain
+    from mjtraction.analysis.convergence import _drive_gain
 
     for c, G1, G2, G3 in ((1.0, 1.0, 1.414, 0.0), (1.7, 1.3, 4.0, 25.0)):
         M = np.array([[0.0, 1.0], [-G1 / c, -G2 / c]])

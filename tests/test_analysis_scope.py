@@ -1,4 +1,4 @@
-"""Every analysis checks that it models the case (mjtraction.scope, issue 26).
+"""Every analysis checks that it models the case (mjtraction.analysis.scope, issue 26).
 
 Each analysis (prove, critical-step, proved-map, atlas on the command line; prove_case,
 predicted_step, proved_steps, critical_step in the API) is run over every case option: it
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from mjtraction import Case
+from mjtraction.analysis.scope import CRITICAL_STEP, FEATURES, PROVE
 from mjtraction.cli import main
-from mjtraction.scope import CRITICAL_STEP, FEATURES, PROVE
 
 # Every case option with a value away from its default (and what it needs to make sense).
 OPTIONS: dict[str, list[str]] = {
@@ -137,14 +137,14 @@ SEEN = {
 def test_critical_step_runs_carry_every_option_it_covers(capsys, monkeypatch, key):
     """The search simulates each option it accepts: every run it makes has it (the runs are
     recorded and judged 'diverged', so the search halves 10 times and answers 0)."""
-    import mjtraction.analysis
+    import mjtraction.analysis.describing
     import mjtraction.engines
 
     runs = []
     monkeypatch.setattr(
         mjtraction.engines, "simulate", lambda c, e="analytic", **o: runs.append((c, e, o))
     )
-    monkeypatch.setattr(mjtraction.analysis, "outcome", lambda traj: "diverged")
+    monkeypatch.setattr(mjtraction.analysis.describing, "outcome", lambda traj: "diverged")
     code = main(["critical-step", *OPTIONS[key]])
     out = capsys.readouterr().out
     assert code == 0 and out.splitlines()[-1] == "0"
@@ -213,7 +213,7 @@ FIELDS = {
 
 
 def test_the_api_cases_cover_every_case_feature():
-    from mjtraction.scope import case_features
+    from mjtraction.analysis.scope import case_features
 
     for key, spec in CASES.items():
         assert case_features(Case.from_specs(**spec)) == [key]
@@ -222,21 +222,21 @@ def test_the_api_cases_cover_every_case_feature():
 
 @pytest.mark.parametrize("key", [k for k in CASES if k not in PROVE.covers])
 def test_prove_case_refuses_before_any_solve(monkeypatch, key):
-    import mjtraction.regions as regions
+    import mjtraction.analysis.regions as regions
 
     monkeypatch.setattr(regions, "solve_lmi", lambda *a, **k: pytest.fail("solved"))
     case = Case.from_specs(**CASES[key])
     with pytest.raises(ValueError, match=f"^prove: --{key} \\({FIELDS[key]}"):
         regions.prove_case(case)
     with pytest.raises(ValueError, match=f"--{key}"):
-        from mjtraction.provedmap import proved_steps
+        from mjtraction.studies.provedmap import proved_steps
 
         proved_steps(case, "controller.G2", [1.0, 2.0])
 
 
 @pytest.mark.parametrize("key", list(CASES))
 def test_predicted_step_refuses_what_the_describing_function_does_not_model(key):
-    from mjtraction.provedmap import predicted_step, predicted_steps
+    from mjtraction.studies.provedmap import predicted_step, predicted_steps
 
     case = Case.from_specs(**CASES[key])
     with pytest.raises(ValueError, match=f"^describing function: --{key} \\({FIELDS[key]}"):
@@ -247,14 +247,14 @@ def test_predicted_step_refuses_what_the_describing_function_does_not_model(key)
 
 @pytest.mark.parametrize("friction", ["hysteresis", "lugre", "friedland", "adhesion"])
 def test_predicted_step_refuses_friction_without_a_real_describing_function(friction):
-    from mjtraction.provedmap import predicted_step
+    from mjtraction.studies.provedmap import predicted_step
 
     with pytest.raises(ValueError, match=f"--friction {friction}"):
         predicted_step(Case.from_specs(friction=friction))
 
 
 def test_predicted_step_still_answers_the_paper_case():
-    from mjtraction.provedmap import predicted_step
+    from mjtraction.studies.provedmap import predicted_step
 
     # the module doc's figure: 2.21 m at the paper's case (Coulomb, G1 = 1, G2 = 1.414)
     assert predicted_step(Case()) == pytest.approx(2.21, abs=0.005)
@@ -262,7 +262,7 @@ def test_predicted_step_still_answers_the_paper_case():
 
 def test_critical_step_api_refuses_open_loop_before_any_run(monkeypatch):
     import mjtraction.engines
-    from mjtraction.analysis import critical_step
+    from mjtraction.analysis.describing import critical_step
 
     monkeypatch.setattr(mjtraction.engines, "simulate", lambda *a, **k: pytest.fail("ran"))
     with pytest.raises(ValueError, match="--controller torque"):
@@ -270,7 +270,7 @@ def test_critical_step_api_refuses_open_loop_before_any_run(monkeypatch):
 
 
 def test_atlas_refuses_a_solref_mujoco_would_raise():
-    from mjtraction.atlas import AtlasSettings
+    from mjtraction.studies.atlas import AtlasSettings
 
     with pytest.raises(ValueError, match="solref values must be >= 2 ms"):
         AtlasSettings(solref=(1e-300,))
@@ -287,8 +287,8 @@ def test_atlas_cli_refuses_a_clamped_solref(capsys, tmp_path):
 # --------------------------------------------------------------------------- what prove covers
 @pytest.fixture(scope="module")
 def paper_cert():
-    from mjtraction.provedmap import FAST_SEARCH
-    from mjtraction.regions import default_slip_ranges, prove_case
+    from mjtraction.analysis.regions import default_slip_ranges, prove_case
+    from mjtraction.studies.provedmap import FAST_SEARCH
 
     case = Case()
     ranges = default_slip_ranges(case.plant, case.friction, case.controller, **FAST_SEARCH)
@@ -300,7 +300,7 @@ def test_prove_covers_v0_and_simulate_agrees(paper_cert):
     """A start at speed v0 is proved where W(-x_r, v0, 0) <= rho. At step 1 m: v0 = 1 m/s is
     proved and converges in simulate; v0 = 5 m/s (the issue's "diverged") is not proved."""
     from mjtraction import simulate
-    from mjtraction.analysis import outcome
+    from mjtraction.analysis.describing import outcome
 
     cert = paper_cert
     assert bool(cert.proves_start(1.0, 0.0)) == bool(cert.proves(1.0))
@@ -329,9 +329,9 @@ def test_prove_covers_u_max():
     """The drive limit is a sector of its own: the certificate's drive range is finite and
     at least u_max, and a step it proves converges in simulate."""
     from mjtraction import simulate
-    from mjtraction.analysis import outcome
-    from mjtraction.provedmap import FAST_SEARCH
-    from mjtraction.regions import default_slip_ranges, prove_case
+    from mjtraction.analysis.describing import outcome
+    from mjtraction.analysis.regions import default_slip_ranges, prove_case
+    from mjtraction.studies.provedmap import FAST_SEARCH
 
     case = Case.from_specs(controller="slip", u_max=10.0, x_r=1.0, duration=60.0)
     ranges = default_slip_ranges(case.plant, case.friction, case.controller, **FAST_SEARCH)
@@ -347,9 +347,9 @@ def test_prove_covers_u_max():
 @pytest.mark.parametrize("value", ["", " , "])
 def test_bench_control_refuses_an_empty_selection(capsys, monkeypatch, tmp_path, flag, value):
     """An empty list used to run the whole benchmark (issue 26)."""
-    import mjtraction.benchmark
+    import mjtraction.studies.benchmark
 
-    monkeypatch.setattr(mjtraction.benchmark, "bench", lambda *a, **k: pytest.fail("ran"))
+    monkeypatch.setattr(mjtraction.studies.benchmark, "bench", lambda *a, **k: pytest.fail("ran"))
     out = tmp_path / "b.csv"
     line = _refused_line(capsys, ["bench-control", "--out", str(out), flag, value])
     assert f"{flag} names no" in line and "leave it out for all" in line
@@ -365,10 +365,10 @@ def test_bench_control_refuses_an_empty_selection(capsys, monkeypatch, tmp_path,
     ],
 )
 def test_bench_refuses_empty_lists_before_any_pool(monkeypatch, kwargs, name):
-    import mjtraction.pools
-    from mjtraction.benchmark import bench
+    import mjtraction.studies.pools
+    from mjtraction.studies.benchmark import bench
 
-    monkeypatch.setattr(mjtraction.pools, "new_pool", lambda *a, **k: pytest.fail("pool"))
+    monkeypatch.setattr(mjtraction.studies.pools, "new_pool", lambda *a, **k: pytest.fail("pool"))
     with pytest.raises(ValueError, match=f"^{name} is empty"):
         bench(progress=False, **kwargs)
 
@@ -379,7 +379,7 @@ def test_proved_map_gives_hysteresis_no_predicted_step_and_says_why():
     with the reason; the proved step (circle criterion) is still there."""
     import xarray as xr
 
-    from mjtraction.provedmap import proved_map
+    from mjtraction.studies.provedmap import proved_map
 
     ds = xr.Dataset(
         {"outcome": (("controller.G2", "x_r"), [["converged", "diverged"]])},

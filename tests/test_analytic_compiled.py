@@ -11,15 +11,15 @@ import pytest
 from own_models import LaggedTraction, LinearSlipObserver, PIDPosition
 
 from mjtraction import Case, simulate
-from mjtraction.analysis import outcome_arrays
+from mjtraction.analysis.describing import outcome_arrays
 from mjtraction.closedloop import ClosedLoop
+from mjtraction.control.laws import PDController
 from mjtraction.engines import analytic_compiled
 from mjtraction.engines.analytic_batch import simulate_batch
 from mjtraction.engines.batching import SIGNALS
 from mjtraction.engines.recording import METRICS, StreamSpec
 from mjtraction.errors import SimulationError
 from mjtraction.friction import FRICTION_MODELS
-from mjtraction.laws import PDController
 
 OBSERVERS = (None, "soft-coulomb:scale=0.8,K2=1", "coulomb:scale=0.9")
 

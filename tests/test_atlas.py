@@ -1,4 +1,4 @@
-"""The atlas (mjtraction.atlas, ``mjtraction atlas``): its numbers against independent
+"""The atlas (mjtraction.studies.atlas, ``mjtraction atlas``): its numbers against independent
 per-case runs, the native settings reaching MuJoCo, bad input refused before any work."""
 
 from __future__ import annotations
@@ -8,10 +8,10 @@ import pandas as pd
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.analysis import outcome
-from mjtraction.atlas import AtlasSettings, run_job
+from mjtraction.analysis.describing import outcome
 from mjtraction.cli import main
 from mjtraction.engines.cartmodel import NativeContact, build_model, physical_params
+from mjtraction.studies.atlas import AtlasSettings, run_job
 
 
 def test_native_settings_reach_the_compiled_model():
@@ -73,7 +73,7 @@ def test_quick_atlas_cli_sample_matches_independent_runs(tmp_path, capsys):
         "atlas.png",
     ]
     get = {(r.way, r.setting, str(r.value)): float(r.critical_step) for r in t.itertuples()}
-    # the describing function's step: A*/a_Ω of mjtraction.provedmap (2.205 at this case,
+    # the describing function's step: A*/a_Ω of mjtraction.studies.provedmap (2.205 at this case,
     # docs/stability.md), and the analytic engine: the exact event-driven 3.28103 within
     # the atlas's rtol (docs/errata.md)
     assert get[("df", "", "")] == pytest.approx(2.205, abs=1e-3)
@@ -109,7 +109,7 @@ def test_quick_atlas_cli_sample_matches_independent_runs(tmp_path, capsys):
     ],
 )
 def test_bad_input_exits_2_before_any_work(tmp_path, capsys, monkeypatch, argv, message):
-    import mjtraction.atlas as atlas
+    import mjtraction.studies.atlas as atlas
 
     monkeypatch.setattr(atlas, "run_atlas", lambda *a, **k: pytest.fail("work started"))
     f = tmp_path / "file"
@@ -121,8 +121,8 @@ def test_bad_input_exits_2_before_any_work(tmp_path, capsys, monkeypatch, argv, 
 
 
 def test_outputs_are_all_or_none(tmp_path, monkeypatch):
-    import mjtraction.atlas as atlas
-    from mjtraction.atlas import AtlasRow
+    import mjtraction.studies.atlas as atlas
+    from mjtraction.studies.atlas import AtlasRow
 
     rows = [AtlasRow("law18", "df", "", None, 2.2), AtlasRow("law18", "native", "", None, 3.3)]
     monkeypatch.setattr(atlas, "run_atlas", lambda *a, **k: rows)
@@ -149,8 +149,8 @@ def test_rows_name_the_solref_the_model_applied(tmp_path, monkeypatch):
     # (MuJoCo's floor); the row was written under 1e-300. AtlasSettings (and so the CLI)
     # now refuses such a value before any work; a row made by run_job directly says 2 ms,
     # and that 1e-300 was asked for. The bisection is stubbed (the record is what is tested).
-    import mjtraction.analysis as analysis
-    from mjtraction.atlas import atlas_frame, markdown_tables, run_job
+    import mjtraction.analysis.describing as analysis
+    from mjtraction.studies.atlas import atlas_frame, markdown_tables, run_job
 
     got = []
 

@@ -1,4 +1,4 @@
-"""Outputs written whole or not at all (mjtraction.atomic), on the failure side."""
+"""Outputs written whole or not at all (mjtraction.files.atomic), on the failure side."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from mjtraction import atomic
+from mjtraction.files import atomic
 
 
 def test_a_failed_write_leaves_the_previous_file_and_no_temp(tmp_path):

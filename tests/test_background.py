@@ -5,8 +5,8 @@ import os
 
 import pytest
 
-from mjtraction import pools
 from mjtraction.paper import study
+from mjtraction.studies import pools
 
 
 @pytest.mark.skipif(not hasattr(os, "nice"), reason="os.nice is POSIX")

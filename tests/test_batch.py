@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.analysis import outcome, outcome_arrays
+from mjtraction.analysis.describing import outcome, outcome_arrays
 from mjtraction.closedloop import ClosedLoop, structure_key
 from mjtraction.engines.analytic_batch import _inverse, simulate_batch
 

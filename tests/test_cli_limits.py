@@ -80,7 +80,7 @@ def test_a_long_converging_run_converges():
     # LSODA's history breaks down; the engine restarts from the last finite sample with
     # those components zeroed, and the run is the converged run it is.
     from mjtraction import simulate
-    from mjtraction.analysis import outcome
+    from mjtraction.analysis.describing import outcome
 
     traj = simulate(Case(duration=600.0, output_dt=0.05))
     assert np.all(np.isfinite(traj.x)) and outcome(traj) == "converged"

@@ -217,11 +217,11 @@ def test_a_kernel_without_a_module_file_is_not_cached(tmp_path, monkeypatch):
 def test_identity_of_kernels():
     # A kernel in a package module: module, name and the package's source hash; the same
     # function twice gives the same identity (the file name of its cache entry).
+    from mjtraction.control.laws import pd_law
     from mjtraction.friction.kernels import _coulomb_force
-    from mjtraction.laws import pd_law
 
     ident = codegen.identity(pd_law)
-    assert ident is not None and ident.startswith("mjtraction.laws:pd_law:")
+    assert ident is not None and ident.startswith("mjtraction.control.laws:pd_law:")
     assert codegen.identity(pd_law) == ident != codegen.identity(_coulomb_force.py)
 
 

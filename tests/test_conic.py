@@ -1,4 +1,4 @@
-"""mjtraction.conic (Clarabel directly): its PSD vectorisation, an SDP with a closed-form
+"""mjtraction.control.conic (Clarabel directly): its PSD vectorisation, an SDP with a closed-form
 answer, and the MPC's QP against the KKT system solved in NumPy."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from mjtraction.conic import Cone, affine_rows, solve, svec
+from mjtraction.control.conic import Cone, affine_rows, solve, svec
 
 
 def test_svec_is_an_isometry_of_the_trace_inner_product():
@@ -28,7 +28,7 @@ def test_an_sdp_with_a_closed_form_answer():
 
 
 def test_mpc_qp_matches_the_kkt_solution_when_the_bounds_are_inactive():
-    from mjtraction.mpc import _solve_qp
+    from mjtraction.control.mpc import _solve_qp
 
     n, r = 8, 1e-2
     v = dict(s_init=0.1, target=0.3, alpha=0.9, beta=0.05, gamma=0.002, u_prev=2.0, request=1e3)

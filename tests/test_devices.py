@@ -1,4 +1,4 @@
-"""Sensors and actuator between the law and the plant (mjtraction.devices).
+"""Sensors and actuator between the law and the plant (mjtraction.control.devices).
 
 References are independent of the wrapped sample: the paper's law (18) applied by hand to
 the logged states, the closed-form step response of a discretised first-order lag, and the
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.devices import Actuator, Sensors, normal_deviate
+from mjtraction.control.devices import Actuator, Sensors, normal_deviate
 from mjtraction.engines.cart import Cart
 from mjtraction.specstrings import SpecError, make_sensors
 

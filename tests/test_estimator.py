@@ -1,4 +1,4 @@
-"""The online friction estimator (mjtraction.estimator): a μ jump dry → wet with the TCS
+"""The online friction estimator (mjtraction.control.estimator): a μ jump dry → wet with the TCS
 holding the slip near the peak, speed sensors noisy. Reference: the road's own level under
 the wheel (the Road object's profile at the logged x)."""
 
@@ -78,7 +78,7 @@ def test_mpc_uses_the_estimate_and_holds_the_peak_after_a_jump_to_ice(engine):
     """The MPC's model is the nominal adhesion curve at its level: told 'dry' (9.81) on ice
     (× 0.2) its model over-predicts the traction and it overshoots the slip target; with
     the case's friction estimator it takes Â each sample and sits on the peak."""
-    from mjtraction.slipcontrol import DRY_PEAK, slip_ratio
+    from mjtraction.control.slipcontrol import DRY_PEAK, slip_ratio
 
     errors = {}
     for est in (None, "friction"):
@@ -98,7 +98,7 @@ def test_sliding_mode_with_the_estimate_recovers_on_ice(engine):
     """SMC's equivalent drive is c·â: told 'dry' on ice its K = 3 cannot cover the model
     error c(â − a) ≈ 15.7 m/s², so the wheel spins up (slip error > 1); with the estimate
     â follows the ice and the slip sits in its boundary layer."""
-    from mjtraction.slipcontrol import DRY_PEAK, slip_ratio
+    from mjtraction.control.slipcontrol import DRY_PEAK, slip_ratio
 
     errors = {}
     for est in (None, "friction"):

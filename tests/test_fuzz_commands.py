@@ -37,8 +37,8 @@ from hypothesis import strategies as st  # noqa: E402
 if "mujoco" not in sys.modules:
     os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
 
-from mjtraction.atomic import TEMP_MARK  # noqa: E402
 from mjtraction.cli import main  # noqa: E402
+from mjtraction.files.atomic import TEMP_MARK  # noqa: E402
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="SIGALRM guard")
 
@@ -341,8 +341,8 @@ def sweep_example(draw):
 
 def check_sweep_files(argv, shape: dict[str, int], out: Path, plot: Path | None):
     """A finished sweep's files read back with the grid's axes and size."""
-    from mjtraction.sweep import load_results
-    from mjtraction.sweep.results import OUTCOMES
+    from mjtraction.studies.sweep import load_results
+    from mjtraction.studies.sweep.results import OUTCOMES
 
     ds = load_results(out)
     assert dict(ds.sizes) == shape, (argv, dict(ds.sizes))
@@ -434,7 +434,7 @@ def rendering(request):
 def maybe_stub(rendering, monkeypatch):
     if rendering == "stub":
         import mjtraction.render as render
-        from mjtraction.atomic import atomic_path
+        from mjtraction.files.atomic import atomic_path
 
         def fake(trajs, path, settings, *labels):
             with atomic_path(path) as tmp:

@@ -7,12 +7,15 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import fsolve
 
-from mjtraction.analysis import (
+from mjtraction.analysis.describing import (
     characteristic_polynomial,
     critical_gain,
     describing_function,
     limit_cycle_frequency,
 )
+from mjtraction.analysis.harmonic import PhaseGrid, harmonic_balance, slip_loop_response
+from mjtraction.analysis.limitcycle import nyquist_loci, plot_nyquist_loci, predict_limit_cycle
+from mjtraction.control.laws import PDController, SlipController
 from mjtraction.friction import (
     Adhesion,
     Coulomb,
@@ -22,9 +25,6 @@ from mjtraction.friction import (
     ResetIntegrator,
     SoftCoulomb,
 )
-from mjtraction.harmonic import PhaseGrid, harmonic_balance, slip_loop_response
-from mjtraction.laws import PDController, SlipController
-from mjtraction.limitcycle import nyquist_loci, plot_nyquist_loci, predict_limit_cycle
 from mjtraction.params import PlantParams
 
 pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'not slow'

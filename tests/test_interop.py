@@ -9,17 +9,17 @@ import control
 import numpy as np
 import pytest
 
-from mjtraction.analysis import characteristic_polynomial, describing_function
-from mjtraction.friction import Coulomb, Hysteresis, LuGre, SoftCoulomb
-from mjtraction.harmonic import slip_loop_response
-from mjtraction.interop import (
+from mjtraction.analysis.describing import characteristic_polynomial, describing_function
+from mjtraction.analysis.harmonic import slip_loop_response
+from mjtraction.analysis.interop import (
     closed_loop_ss,
     friction_nonlinearity,
     require_control,
     slip_loop_ss,
     slip_loop_tf,
 )
-from mjtraction.laws import PDController, SlipController
+from mjtraction.control.laws import PDController, SlipController
+from mjtraction.friction import Coulomb, Hysteresis, LuGre, SoftCoulomb
 from mjtraction.params import PlantParams
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,10 +113,10 @@ def test_analysis_refuses_laws_without_the_gains():
     # The frequency-domain analysis reads G1, G2 (G3) of law (18) or (22); other laws (an
     # open-loop torque, a brake, a slip controller of one's own) used to raise an
     # AttributeError deep inside; now a ValueError naming the parameter, before any work.
-    from mjtraction.analysis import critical_amplitude, critical_gain, is_stable
-    from mjtraction.laws import BrakeController, TorqueController
-    from mjtraction.limitcycle import predict_limit_cycle
-    from mjtraction.slipcontrol import TractionControl
+    from mjtraction.analysis.describing import critical_amplitude, critical_gain, is_stable
+    from mjtraction.analysis.limitcycle import predict_limit_cycle
+    from mjtraction.control.laws import BrakeController, TorqueController
+    from mjtraction.control.slipcontrol import TractionControl
 
     plant = PlantParams()
     for ctrl in (TorqueController(), BrakeController(), TractionControl()):

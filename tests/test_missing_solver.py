@@ -47,7 +47,7 @@ def test_prove_says_what_is_missing_in_one_line(no_clarabel, capsys):
 
 
 def test_bench_control_leaves_mpc_out_with_one_line(no_clarabel, tmp_path, capsys, monkeypatch):
-    import mjtraction.benchmark as benchmark
+    import mjtraction.studies.benchmark as benchmark
 
     ran = {}
 

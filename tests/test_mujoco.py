@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, PhysicalParams, SimulationError, simulate
-from mjtraction.analysis import outcome
+from mjtraction.analysis.describing import outcome
 from mjtraction.engines import callback
 from mjtraction.engines.cart import Cart, simulate_mujoco
 from mjtraction.engines.cartmodel import C_ONE, build_model, physical_params

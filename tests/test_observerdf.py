@@ -1,4 +1,4 @@
-"""The describing-function prediction of the observer boundary (mjtraction.observerdf)."""
+"""The describing-function prediction of the observer boundary (mjtraction.analysis.observerdf)."""
 
 import dataclasses
 import math
@@ -7,16 +7,16 @@ import numpy as np
 import pytest
 
 from mjtraction import SoftCoulomb
-from mjtraction.analysis import characteristic_polynomial, describing_function, outcome
-from mjtraction.atlas import atlas_case
-from mjtraction.engines import simulate
-from mjtraction.laws import PDController
-from mjtraction.observerdf import (
+from mjtraction.analysis.describing import characteristic_polynomial, describing_function, outcome
+from mjtraction.analysis.observerdf import (
     observer_boundary_prediction,
     observer_characteristic,
     observer_limit_cycle,
     observer_loop_matrix,
 )
+from mjtraction.control.laws import PDController
+from mjtraction.engines import simulate
+from mjtraction.studies.atlas import atlas_case
 
 CASE = atlas_case("observer", 0.01)
 

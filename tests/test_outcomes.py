@@ -11,14 +11,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mjtraction.analysis import FAR, outcome, outcome_arrays
+from mjtraction.analysis.convergence import case_certificate, certificate_for, is_certified
+from mjtraction.analysis.describing import FAR, outcome, outcome_arrays
 from mjtraction.case import Case
-from mjtraction.convergence import case_certificate, certificate_for, is_certified
+from mjtraction.control.laws import PDController, SlipController
 from mjtraction.engines import simulate, simulate_batch
 from mjtraction.engines.recording import FAILED, RAN_AWAY, StreamSpec, stop_codes
 from mjtraction.errors import SimulationError
 from mjtraction.friction import Coulomb, SoftCoulomb
-from mjtraction.laws import PDController, SlipController
 from mjtraction.params import PlantParams
 
 
@@ -166,7 +166,7 @@ def test_simulate_batch_says_failed_with_its_reason(engine):
 
 
 def test_a_sweep_reports_failed_cells_with_reasons(tmp_path):
-    from mjtraction.sweep import SerialExecutor, load_results, save_results, sweep
+    from mjtraction.studies.sweep import SerialExecutor, load_results, save_results, sweep
 
     ds = sweep(BROKEN, {"x_r": [0.0, 5.0]}, executor=SerialExecutor(), progress=False)
     assert list(ds["outcome"].values) == ["converged", "failed"]
@@ -179,7 +179,7 @@ def test_a_sweep_reports_failed_cells_with_reasons(tmp_path):
 
 
 def test_a_per_case_sweep_reports_failed_too():
-    from mjtraction.sweep import SerialExecutor, sweep
+    from mjtraction.studies.sweep import SerialExecutor, sweep
 
     ds = sweep(
         BROKEN, {"x_r": [0.0, 5.0]}, engine="analytic-per-case", executor=SerialExecutor(),
@@ -233,7 +233,7 @@ def test_a_gain_too_small_for_a_decay_rate_gets_no_certificate():
     # criterion judges it) instead of a ZeroDivisionError (found by the CLI fuzz: video).
     import math
 
-    from mjtraction.convergence import _drive_gain
+    from mjtraction.analysis.convergence import _drive_gain
 
     assert _drive_gain(1.0, 2.071069986202053e-282, 1.414, 0.0) == math.inf
     assert math.isfinite(_drive_gain(1.0, 1.0, 1.414, 0.0))  # the paper's gains: a γ

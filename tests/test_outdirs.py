@@ -1,5 +1,5 @@
 """Output folders that are ours alone: a command replaces or fills a folder only if it made
-it for the same command (the marker, mjtraction.marker), and the output swap
+it for the same command (the marker, mjtraction.files.marker), and the output swap
 (mjtraction.paper.outdir) loses neither copy when the process is SIGKILLed at any step."""
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from mjtraction.atomic import TEMP_MARK
 from mjtraction.cli import main
-from mjtraction.marker import MARKER, foreign_entry, read_marker, write_marker
+from mjtraction.files.atomic import TEMP_MARK
+from mjtraction.files.marker import MARKER, foreign_entry, read_marker, write_marker
 from mjtraction.paper.outdir import KILL_AFTER_ENV, SWAP_STEPS, building, check_out_dir
 
 
@@ -111,7 +111,7 @@ def test_reproduce_refuses_another_commands_folder(tmp_path, capsys):
 
 
 def test_atlas_refuses_a_users_folder_and_leaves_it(tmp_path, capsys, monkeypatch):
-    import mjtraction.atlas as atlas
+    import mjtraction.studies.atlas as atlas
 
     monkeypatch.setattr(atlas, "run_atlas", lambda *a, **k: pytest.fail("work started"))
     d = _users_folder(tmp_path)

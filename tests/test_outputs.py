@@ -14,7 +14,7 @@ import pytest
 
 import mjtraction
 from mjtraction import Case, Trajectory, load, simulate
-from mjtraction.caseio import case_from_dict, case_from_json, case_to_dict, read_metadata
+from mjtraction.files.caseio import case_from_dict, case_from_json, case_to_dict, read_metadata
 
 ROOT = Path(__file__).resolve().parent.parent
 pytest.importorskip("pyarrow")
@@ -126,8 +126,8 @@ def test_load_refuses_files_without_a_case_and_foreign_classes(tmp_path, run):
 
 @pytest.mark.parametrize("suffix", [".nc", ".parquet", ".csv"])
 def test_sweep_results_keep_their_base_case_and_units(tmp_path, suffix):
-    from mjtraction.sweep.grid import Grid
-    from mjtraction.sweep.results import METRICS, load_results, make_dataset, save_results
+    from mjtraction.studies.sweep.grid import Grid
+    from mjtraction.studies.sweep.results import METRICS, load_results, make_dataset, save_results
 
     base = _full_case()
     grid = Grid.of({"x_r": [1.0, 2.0], "controller.G2": [3.0, 4.0, 5.0]})
@@ -196,7 +196,7 @@ def test_every_long_command_accepts_no_progress(argv):
 
 
 def test_critical_step_passes_no_progress_on(monkeypatch, capsys):
-    import mjtraction.analysis as analysis
+    import mjtraction.analysis.describing as analysis
     from mjtraction.cli import main
 
     seen = {}
@@ -235,7 +235,7 @@ def test_trajectory_panels_do_not_autoscale_into_round_off(run):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mjtraction.plots import MIN_SPAN, plot_trajectory
+    from mjtraction.render.plots import MIN_SPAN, plot_trajectory
 
     flat = dataclasses.replace(run, v_s=1e-16 * np.sin(np.arange(len(run.t))), v_s_hat=None)
     fig = plot_trajectory(flat)
@@ -254,7 +254,7 @@ def test_a_case_json_cannot_hold_is_saved_by_its_repr(tmp_path, run):
     file holds no case, the columns read back."""
     import dataclasses
 
-    from mjtraction.laws import PDController
+    from mjtraction.control.laws import PDController
 
     @dataclasses.dataclass(frozen=True)
     class Shaped(PDController):

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from mjtraction import Case
+from mjtraction.control.laws import PDController
 from mjtraction.engines import simulate, simulate_batch
 from mjtraction.engines.rolling import sticks_like_coulomb
 from mjtraction.errors import NativeFrictionWarning, SlowPathWarning
 from mjtraction.friction import Coulomb, FrictionModel, SoftCoulomb
-from mjtraction.laws import PDController
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,10 @@ import pytest
 from scipy.linalg import expm
 
 from mjtraction import Case, Diverged, simulate
-from mjtraction.analysis import outcome
+from mjtraction.analysis.describing import outcome
 from mjtraction.closedloop import ClosedLoop
+from mjtraction.control.laws import PDController, SlipController
+from mjtraction.control.observer import SlipObserver
 from mjtraction.engines.analytic import integrate
 from mjtraction.friction import (
     Coulomb,
@@ -16,8 +18,6 @@ from mjtraction.friction import (
     ResetIntegrator,
     SoftCoulomb,
 )
-from mjtraction.laws import PDController, SlipController
-from mjtraction.observer import SlipObserver
 from mjtraction.params import PlantParams
 
 

@@ -7,10 +7,10 @@ import pandas as pd
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.analysis import outcome
+from mjtraction.analysis.describing import outcome
+from mjtraction.analysis.regions import prove_step
 from mjtraction.cli import main
-from mjtraction.provedmap import predicted_step
-from mjtraction.regions import prove_step
+from mjtraction.studies.provedmap import predicted_step
 
 
 def test_table_matches_independent_proofs_predictions_and_runs(tmp_path, capsys):
@@ -51,7 +51,7 @@ def test_table_matches_independent_proofs_predictions_and_runs(tmp_path, capsys)
     ],
 )
 def test_bad_input_exits_2_before_any_work(tmp_path, capsys, monkeypatch, argv, message):
-    import mjtraction.provedmap as pm
+    import mjtraction.studies.provedmap as pm
 
     def boom(*a, **k):
         raise AssertionError("work started")

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, Trajectory, simulate
-from mjtraction.analysis import outcome
+from mjtraction.analysis.describing import outcome
 from mjtraction.paper import (
     Settings,
     measure_periodic_orbit,
@@ -470,7 +470,7 @@ def _snapshot(folder: Path) -> dict[str, tuple[bytes, int]]:
 def previous(tmp_path):
     """A previous run's folder: its report, a figure, a file no new run makes, and the
     marker a run writes, listing them (a folder without it is refused: tests/test_outdirs.py)."""
-    from mjtraction.marker import write_marker
+    from mjtraction.files.marker import write_marker
 
     root = tmp_path / "parent"
     out = root / "out"
@@ -711,8 +711,8 @@ def test_proved_section_numbers_match_independent_proofs_and_runs(rep):
     # The proved-region section: its key numbers recomputed here with the default
     # (25-point) search, not the report's 7-point one (they agree to 1.1e-6, measured), and
     # the simulated column is the describing-function study's critical step.
-    from mjtraction.provedmap import predicted_step
-    from mjtraction.regions import prove_step
+    from mjtraction.analysis.regions import prove_step
+    from mjtraction.studies.provedmap import predicted_step
 
     text = rep.files["report_md"].read_text(encoding="utf-8")
     section = text.split("## Beyond the paper: proved", 1)[1].split("\n## ", 1)[0]
@@ -728,8 +728,8 @@ def test_proved_section_numbers_match_independent_proofs_and_runs(rep):
     # Both are proofs (lower bounds of the region), so the printed value is checked against
     # the report's own search, whose certificate is re-verified here in NumPy, and the two
     # searches against each other to 1 % (measured 0.60 %).
-    from mjtraction.provedmap import key_numbers
-    from mjtraction.regions import verify
+    from mjtraction.analysis.regions import verify
+    from mjtraction.studies.provedmap import key_numbers
 
     slip = Case.from_specs(controller="slip", u_max=10.0)
     cert22 = prove_step(slip.plant, slip.friction, slip.controller)

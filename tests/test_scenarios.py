@@ -8,8 +8,9 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from mjtraction import Case, Trajectory, benchmark, scenarios
+from mjtraction import Case, Trajectory
 from mjtraction.cli import main
+from mjtraction.studies import benchmark, scenarios
 
 G = 9.81
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from mjtraction import atomic
+from mjtraction.files import atomic
 
 ROOT = Path(__file__).resolve().parent.parent
 posix_only = pytest.mark.skipif(os.name != "posix", reason="signals and pid probes are POSIX")
@@ -36,7 +36,7 @@ sys.exit(main(["simulate", "--duration", "1", "--out", sys.argv[1]]))
 # A plain atomic write that stalls halfway.
 SLOW_WRITE = """
 import sys, time, pathlib
-from mjtraction import atomic
+from mjtraction.files import atomic
 with atomic.atomic_path(sys.argv[1]) as tmp:
     tmp.write_text("half")
     pathlib.Path(sys.argv[2]).write_text(str(tmp))

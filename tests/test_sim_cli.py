@@ -111,8 +111,8 @@ def test_cli_simulate_writes_the_contract_columns(tmp_path, capsys):
     # has identical pixels (Agg is deterministic), and a different step does not.
     import matplotlib.image as mpimg
 
-    from mjtraction.atomic import save_figure
-    from mjtraction.plots import plot_trajectory
+    from mjtraction.files.atomic import save_figure
+    from mjtraction.render.plots import plot_trajectory
 
     got = mpimg.imread(tmp_path / "o.png")
     # The file holds what the Python API computes for the same case.
@@ -199,7 +199,7 @@ def test_outputs_get_ordinary_permissions(traj, tmp_path):
 
 
 def test_overlaid_plot_draws_the_command_once(traj):
-    from mjtraction.plots import plot_trajectory
+    from mjtraction.render.plots import plot_trajectory
 
     fig = plot_trajectory(traj, label="a")
     plot_trajectory(traj, fig.axes, label="b", style="--")

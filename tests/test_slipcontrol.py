@@ -1,4 +1,4 @@
-"""Traction and braking controllers (mjtraction.slipcontrol) on both engines.
+"""Traction and braking controllers (mjtraction.control.slipcontrol) on both engines.
 
 The plant is the adhesion model (Pacejka's curve, peak level·1 at ρ* = 0.1802 on the default
 dry road), c = 2, g·μ_peak = g: the ideal stop from v0 is v0²/(2 g μ_peak), the best any
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.slipcontrol import DRY_PEAK, slip_ratio
+from mjtraction.control.slipcontrol import DRY_PEAK, slip_ratio
 
 G = 9.81
 V0 = 20.0
@@ -167,8 +167,8 @@ def test_stateful_slip_controllers_need_a_sample_period():
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_mpc_holds_the_peak_on_an_ice_patch(engine):
-    """The receding-horizon QP (mjtraction.mpc) at a 10 ms sample: the TCS criteria."""
-    from mjtraction.mpc import solve_times
+    """The receding-horizon QP (mjtraction.control.mpc) at a 10 ms sample: the TCS criteria."""
+    from mjtraction.control.mpc import solve_times
 
     case = ice_patch("mpc:request=8").replace(output_dt=0.01, control_dt=0.01)
     n0 = len(solve_times())
@@ -208,7 +208,7 @@ def test_an_mpc_run_does_not_depend_on_the_runs_before_it():
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_abs_through_a_lagging_brake_actuator(engine):
-    """The brake's command passes the actuator (mjtraction.devices): a hydraulic lag of
+    """The brake's command passes the actuator (mjtraction.control.devices): a hydraulic lag of
     10 ms costs stopping distance (measured 1.035 → 1.044 of the ideal) and never locks."""
     fast = stop_distance(simulate(braking("abs:capacity=30"), engine))
     t = simulate(braking("abs:capacity=30", actuator="lag=0.01"), engine)

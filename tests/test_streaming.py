@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.convergence import _drive_gain, certificate_for, error_bound
+from mjtraction.analysis.convergence import _drive_gain, certificate_for, error_bound
+from mjtraction.control.laws import PDController
 from mjtraction.engines import simulate_batch
 from mjtraction.engines.recording import METRICS, StreamSpec
-from mjtraction.laws import PDController
-from mjtraction.sweep.chunks import metrics_arrays
+from mjtraction.studies.sweep.chunks import metrics_arrays
 
 # Every friction model, both laws, observer, saturation, a zero and a negative step, a
 # sampled law, converging, undecided and diverging lanes.

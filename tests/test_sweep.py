@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.analysis import outcome
-from mjtraction.sweep import (
+from mjtraction.analysis.describing import outcome
+from mjtraction.studies.sweep import (
     Grid,
     SerialExecutor,
     SweepError,
@@ -210,7 +210,7 @@ class FlakyExecutor(Executor):
 
 def test_failing_chunk_is_reported_and_retried(serial, caplog):
     ex = FlakyExecutor(bad=1, n_fail=1)
-    with caplog.at_level(logging.WARNING, logger="mjtraction.sweep"):
+    with caplog.at_level(logging.WARNING, logger="mjtraction.studies.sweep"):
         ds = sweep(BASE, GRID, executor=ex, chunk_size=2, retries=2, progress=False)
     assert ex.calls.count(1) == 2 and ds.attrs["chunk_retries"] == 1
     msg = caplog.text
@@ -363,7 +363,7 @@ def _crash_once(chunk, engine, options, window, tol):
 
 
 def test_worker_crash_breaks_pool_and_chunks_are_retried(serial, tmp_path, monkeypatch):
-    import mjtraction.sweep.run as sweep_run
+    import mjtraction.studies.sweep.run as sweep_run
 
     monkeypatch.setattr(sweep_run, "run_chunk", _crash_once)
     monkeypatch.setitem(globals(), "CRASH_FLAG", str(tmp_path / "f"))
@@ -374,7 +374,7 @@ def test_worker_crash_breaks_pool_and_chunks_are_retried(serial, tmp_path, monke
 
 def test_plot_stability_map_draws_a_hand_built_outcome_table():
     # The reproduction's observer map: a plain (scale × step) table with the true level
-    # dashed, as mjtraction.plots.plot_outcome_map draws it.
+    # dashed, as mjtraction.render.plots.plot_outcome_map draws it.
     import matplotlib
 
     matplotlib.use("Agg")
@@ -439,7 +439,7 @@ def _bad_input_in_chunk_1(chunk, engine, options, window, tol):
 
 
 def test_bad_input_in_a_chunk_is_not_retried(monkeypatch):
-    import mjtraction.sweep.run as sweep_run
+    import mjtraction.studies.sweep.run as sweep_run
 
     monkeypatch.setattr(sweep_run, "run_chunk", _bad_input_in_chunk_1)
     ex = FlakyExecutor(bad=-1, n_fail=0)
@@ -457,7 +457,7 @@ def test_grid_parameters_on_ones_own_observer():
     from own_models import LinearSlipObserver
 
     from mjtraction import SlipController
-    from mjtraction.sweep import apply_params
+    from mjtraction.studies.sweep import apply_params
 
     base = Case(observer=LinearSlipObserver(), controller=SlipController())
     assert apply_params(base, {"observer.k": 5.0}).observer.k == 5.0

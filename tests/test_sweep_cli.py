@@ -5,7 +5,7 @@ import pytest
 
 from mjtraction import Case
 from mjtraction.cli import main
-from mjtraction.sweep import Grid, SerialExecutor, load_results, sweep
+from mjtraction.studies.sweep import Grid, SerialExecutor, load_results, sweep
 
 
 def test_sweep_command_matches_api(tmp_path, capsys):
@@ -70,10 +70,10 @@ def test_bad_output_suffix_exits_2(tmp_path, capsys):
 @pytest.fixture
 def no_sweep(monkeypatch):
     """Replace the sweep by a recorder: the checks below must refuse before it runs."""
-    import mjtraction.sweep
+    import mjtraction.studies.sweep
 
     calls = []
-    monkeypatch.setattr(mjtraction.sweep, "sweep", lambda *a, **k: calls.append(a))
+    monkeypatch.setattr(mjtraction.studies.sweep, "sweep", lambda *a, **k: calls.append(a))
     return calls
 
 
@@ -242,7 +242,7 @@ def test_store_write_failure_exits_1_naming_what_was_saved(tmp_path, capsys, mon
     # A non-empty folder where chunk 1 must go makes its os.replace fail for real. It is made
     # when chunk 1 is saved, after the store's check (which refuses a folder with anything
     # in it that the store did not write).
-    from mjtraction.sweep.store import ChunkStore
+    from mjtraction.studies.sweep.store import ChunkStore
 
     store = tmp_path / "store"
     save = ChunkStore.save

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mjtraction.sweep.run as sweep_run
+import mjtraction.studies.sweep.run as sweep_run
 from mjtraction import Case
-from mjtraction.sweep import Grid, SerialExecutor, SweepError, run_chunk, sweep
+from mjtraction.studies.sweep import Grid, SerialExecutor, SweepError, run_chunk, sweep
 
 pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'not slow'
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case
-from mjtraction.sweep import Grid, SerialExecutor, SweepError, sweep
+from mjtraction.studies.sweep import Grid, SerialExecutor, SweepError, sweep
 
 pytestmark = pytest.mark.slow  # long simulations or subprocesses: not in -m 'not slow'
 
@@ -67,7 +67,7 @@ def test_swapped_chunks_are_recomputed(tmp_path, fresh, caplog):
     a.rename(tmp_path / "x")
     b.rename(a)
     (tmp_path / "x").rename(b)
-    with caplog.at_level(logging.WARNING, logger="mjtraction.sweep"):
+    with caplog.at_level(logging.WARNING, logger="mjtraction.studies.sweep"):
         ds, calls = run(store)
     assert calls == [0, 1] and ds.attrs["chunks_rejected"] == 2
     assert "foreign or swapped" in caplog.text
@@ -80,7 +80,7 @@ def test_no_manifest_foreign_grid_chunk_is_not_relabelled(tmp_path, fresh, caplo
     store = tmp_path / "s"
     run(store, chunk_size=3)
     (store / "manifest.json").unlink()
-    with caplog.at_level(logging.WARNING, logger="mjtraction.sweep"):
+    with caplog.at_level(logging.WARNING, logger="mjtraction.studies.sweep"):
         ds, calls = run(store, GRID_B, chunk_size=3)
     assert calls == [1] and ds.attrs["chunks_resumed"] == 1
     assert "no manifest" in caplog.text and "foreign or swapped" in caplog.text
@@ -121,7 +121,7 @@ def test_corrupt_chunk_is_recomputed(tmp_path, fresh, caplog, corrupt):
     store = tmp_path / "s"
     run(store)
     corrupt(store / "chunk-00001.npz")
-    with caplog.at_level(logging.WARNING, logger="mjtraction.sweep"):
+    with caplog.at_level(logging.WARNING, logger="mjtraction.studies.sweep"):
         ds, calls = run(store)
     assert calls == [1] and ds.attrs["chunks_rejected"] == 1
     assert "chunk-00001.npz is unreadable" in caplog.text and "recomputing chunk 1" in caplog.text
@@ -134,7 +134,7 @@ def test_bad_manifest_is_rewritten_and_chunks_still_verified(tmp_path, fresh, ca
     store = tmp_path / "s"
     run(store)
     (store / "manifest.json").write_text("{not json")
-    with caplog.at_level(logging.WARNING, logger="mjtraction.sweep"):
+    with caplog.at_level(logging.WARNING, logger="mjtraction.studies.sweep"):
         ds, calls = run(store)
     assert calls == [] and "manifest.json is unreadable" in caplog.text
     same(ds, fresh["A"])
@@ -166,7 +166,7 @@ def test_read_only_store_is_refused_before_work(tmp_path, monkeypatch):
     try:
         writable = os.access(ro, os.W_OK)
         if writable:  # root: make the probe's temp file creation fail as EACCES would
-            import mjtraction.sweep.store as store_mod
+            import mjtraction.studies.sweep.store as store_mod
 
             def refuse(*a, **k):
                 raise PermissionError(13, "Permission denied")
@@ -226,7 +226,7 @@ def test_tampered_chunk_is_recomputed_and_said(tmp_path, fresh, caplog):
     assert (data["outcome"] != held).all()  # every cell of the chunk now wrong
     with open(path, "wb") as fh:
         np.savez(fh, **data)
-    with caplog.at_level(logging.WARNING, logger="mjtraction.sweep"):
+    with caplog.at_level(logging.WARNING, logger="mjtraction.studies.sweep"):
         ds, calls = run(store)
     assert calls == [1] and ds.attrs["chunks_rejected"] == 1
     lines = [r.getMessage() for r in caplog.records if "chunk-00001.npz" in r.getMessage()]
@@ -240,7 +240,7 @@ def test_tampered_chunk_is_recomputed_and_said(tmp_path, fresh, caplog):
 @pytest.mark.parametrize("package", ["mjtraction", "mujoco", "numba"])
 def test_chunk_of_another_build_is_recomputed_and_said(tmp_path, fresh, caplog, monkeypatch,
                                                        package):  # fmt: skip
-    import mjtraction.sweep.store as store_mod
+    import mjtraction.studies.sweep.store as store_mod
 
     store = tmp_path / "s"
     with monkeypatch.context() as m:  # the store written by another build
@@ -252,7 +252,7 @@ def test_chunk_of_another_build_is_recomputed_and_said(tmp_path, fresh, caplog, 
                 store_mod, "_dist_version", lambda n: "0.0.1+other" if n == package else real(n)
             )
         run(store)
-    with caplog.at_level(logging.WARNING, logger="mjtraction.sweep"):
+    with caplog.at_level(logging.WARNING, logger="mjtraction.studies.sweep"):
         ds, calls = run(store)
     assert calls == [0, 1, 2] and ds.attrs["chunks_rejected"] == 3
     said = [r.getMessage() for r in caplog.records if "computed by" in r.getMessage()]
@@ -278,7 +278,7 @@ def test_chunk_without_checksum_is_recomputed(tmp_path, fresh, caplog):
         data = {k: z[k] for k in z.files if k not in ("checksum", "versions")}
     with open(path, "wb") as fh:
         np.savez(fh, **data)
-    with caplog.at_level(logging.WARNING, logger="mjtraction.sweep"):
+    with caplog.at_level(logging.WARNING, logger="mjtraction.studies.sweep"):
         ds, calls = run(store)
     assert calls == [2] and "no checksum" in caplog.text and "recomputing chunk 2" in caplog.text
     same(ds, fresh["A"])
@@ -301,7 +301,7 @@ def test_store_holding_anything_else_is_refused_untouched(tmp_path):
 
 
 def test_a_killed_saves_temp_file_does_not_refuse_the_store(tmp_path, fresh):
-    from mjtraction.atomic import TEMP_MARK
+    from mjtraction.files.atomic import TEMP_MARK
 
     store = tmp_path / "s"
     run(store)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.pools import in_child
+from mjtraction.studies.pools import in_child
 
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("numba", "llvmlite", "scipy", "matplotlib", "mujoco", "mediapy")
@@ -41,7 +41,7 @@ def _no_gl(res: subprocess.CompletedProcess) -> bool:
 def test_importing_the_package_cli_and_render_loads_nothing_heavy():
     res = _python(
         "import sys, json\n"
-        "import mjtraction, mjtraction.cli, mjtraction.render, mjtraction.pools\n"
+        "import mjtraction, mjtraction.cli, mjtraction.render, mjtraction.studies.pools\n"
         f"print(json.dumps(sorted(m for m in {HEAVY!r} if m in sys.modules)))\n"
     )
     assert res.returncode == 0, res.stderr
@@ -187,7 +187,7 @@ def test_charts_drawn_elsewhere_make_the_same_frames_and_the_cli_renders_lean(tm
         f" '--height', '96', '--out', {str(out)!r}])\n"
         f"lean = sorted(m for m in {HEAVY!r} if m in sys.modules)\n"
         "from mjtraction import Case, simulate\n"
-        "from mjtraction.pools import in_child\n"
+        "from mjtraction.studies.pools import in_child\n"
         "from mjtraction.render import VideoSettings, draw_charts, iter_frames\n"
         "s = VideoSettings(width=160, height=96, fps=10)\n"
         "traj = simulate(Case.from_specs(duration=1.0, x_r=2.0))\n"
@@ -236,8 +236,8 @@ def test_reproduction_worker_is_spawned_lean_and_writes_what_rendering_here_writ
     from mjtraction.paper.figures import VIDEO_CASES, video_jobs, video_trajectories
     from mjtraction.paper.pipeline import _Videos
     from mjtraction.paper.records import Settings
-    from mjtraction.pools import new_pool, timed
     from mjtraction.render import write_video, write_videos
+    from mjtraction.studies.pools import new_pool, timed
 
     monkeypatch.setenv("MUJOCO_GL", "egl")
     monkeypatch.setenv("PYOPENGL_PLATFORM", "egl")

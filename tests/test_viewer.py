@@ -113,7 +113,7 @@ def test_viewer_colours_the_wheels_as_the_video_does(monkeypatch):
     pytest.importorskip("mujoco.viewer")
     import mujoco.viewer
 
-    import mjtraction.viewer as viewer
+    import mjtraction.render.viewer as viewer
     from mjtraction import Case
     from mjtraction.engines.cartmodel import SLIP_RED
 

@@ -18,13 +18,13 @@ import pytest
 
 from mjtraction import Case
 from mjtraction.cli import main
-from mjtraction.cluster import Cluster, open_cluster
 from mjtraction.errors import SchedulerError
-from mjtraction.inputfile import read_input
+from mjtraction.files.inputfile import read_input
 from mjtraction.road import MAX_TABLE_BYTES
 from mjtraction.specstrings import SpecError, make_road
-from mjtraction.sweep import Grid, SerialExecutor, sweep
-from mjtraction.sweep import run as sweep_run
+from mjtraction.studies.cluster import Cluster, open_cluster
+from mjtraction.studies.sweep import Grid, SerialExecutor, sweep
+from mjtraction.studies.sweep import run as sweep_run
 
 BOUND = 60  # [s] the most any test here may take: far above each one's own timeout
 
@@ -264,7 +264,7 @@ def test_a_fifo_in_the_store_is_recomputed_not_waited_on(tmp_path, caplog):
     for path in (chunk, manifest):
         path.unlink()
         os.mkfifo(path)
-    with caplog.at_level(logging.WARNING, logger="mjtraction.sweep"):
+    with caplog.at_level(logging.WARNING, logger="mjtraction.studies.sweep"):
         again = sweep(BASE, grid, **kw)
     text = caplog.text
     assert "chunk-00001.npz' is a FIFO" in text and "manifest.json' is a FIFO" in text
@@ -278,7 +278,7 @@ def test_a_fifo_in_the_store_is_recomputed_not_waited_on(tmp_path, caplog):
 @pytest.mark.parametrize("suffix", [".csv", ".npz", ".nc", ".parquet"])
 def test_the_readers_of_runs_and_sweeps_refuse_a_fifo(tmp_path, suffix):
     from mjtraction.case import Trajectory
-    from mjtraction.sweep import load_results
+    from mjtraction.studies.sweep import load_results
 
     fifo = tmp_path / f"r{suffix}"
     os.mkfifo(fifo)

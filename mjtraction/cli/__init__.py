@@ -20,9 +20,9 @@ import sys
 import threading
 from collections.abc import Iterator, Sequence
 
-from ..errors import SchedulerError, SimulationError
-from . import bench, commands, stability
-from .options import UsageError, add_case_options, add_scheduler_options
+from mjtraction.cli import bench, commands, stability
+from mjtraction.cli.options import UsageError, add_case_options, add_scheduler_options
+from mjtraction.errors import SchedulerError, SimulationError
 
 __all__ = ["Terminated", "UsageError", "build_parser", "main"]
 
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Traction control of a friction-driven cart (Friedland, Aspects of "
         "Traction Control) on an analytic model and in MuJoCo.",
     )
-    from .. import __version__
+    from mjtraction import __version__
 
     parser.add_argument("--version", action="version", version=f"mjtraction {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -66,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
         "critical-step",
         help="largest step command that still converges",
         description="Bisect on simulations for the largest step x_r that converges, as "
-        "mjtraction.analysis.outcome decides it (a certificate of convergence on the analytic "
+        "mjtraction.analysis.describing.outcome decides it (a certificate of convergence on the "
+        "analytic "
         "engine where one exists, runs lengthened while undecided; otherwise the final 20%% "
         "of the run within 1%% of the step). The number is printed alone on the last line. "
         "--step (it is searched for), --vehicle and open-loop laws are refused.",

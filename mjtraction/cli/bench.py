@@ -1,5 +1,5 @@
 """The scenario and bench-control commands (the scenario library and the controller
-benchmark: :mod:`mjtraction.scenarios`, :mod:`mjtraction.benchmark`)."""
+benchmark: :mod:`mjtraction.studies.scenarios`, :mod:`mjtraction.studies.benchmark`)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import json
 import math
 from pathlib import Path
 
-from ..atomic import atomic_paths, check_output_path
-from .options import UsageError, add_scheduler_options, check_scheduler_options
+from mjtraction.cli.options import UsageError, add_scheduler_options, check_scheduler_options
+from mjtraction.files.atomic import atomic_paths, check_output_path
 
 __all__ = ["add_parsers", "cmd_bench_control", "cmd_scenario"]
 
@@ -40,7 +40,8 @@ def add_parsers(sub) -> None:
     p = sub.add_parser(
         "bench-control",
         help="every controller on every scenario, both engines: a table and a figure",
-        description="The controller benchmark (mjtraction.benchmark): drive controllers on the "
+        description="The controller benchmark (mjtraction.studies.benchmark): drive controllers on "
+        "the "
         "accelerate scenarios, brake controllers on the braking ones, the paper's laws as "
         "baselines; writes every metric per run (CSV), a Markdown table per engine and a "
         "heat map, all or none.",
@@ -62,7 +63,7 @@ def add_parsers(sub) -> None:
 
 
 def cmd_scenario(args: argparse.Namespace) -> int:
-    from .. import scenarios
+    from mjtraction.studies import scenarios
 
     if args.action == "list":
         if args.name is not None:
@@ -101,7 +102,7 @@ def _jsonable(m: dict) -> dict:
 
 
 def cmd_bench_control(args: argparse.Namespace) -> int:
-    from .. import benchmark, scenarios
+    from mjtraction.studies import benchmark, scenarios
 
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".parquet"):

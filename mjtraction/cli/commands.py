@@ -9,16 +9,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..atomic import atomic_paths, check_output_path
-from ..case import SUFFIXES
-from ..engines import simulate
-from .options import (
+from mjtraction.case import SUFFIXES
+from mjtraction.cli.options import (
     UsageError,
     case_and_options,
     check_scheduler_options,
     given_options,
     vehicle_options,
 )
+from mjtraction.engines import simulate
+from mjtraction.files.atomic import atomic_paths, check_output_path
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -40,14 +40,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if vehicle is not None:
         return _simulate_cart4(args, out, case, options, vehicle, vehicle_opts)
     traj = simulate(case, args.engine, **options)
-    from ..analysis import outcome
+    from mjtraction.analysis.describing import outcome
 
     if args.plot is None:
         traj.save(out)
     else:
         import matplotlib.pyplot as plt
 
-        from ..plots import plot_trajectory
+        from mjtraction.render.plots import plot_trajectory
 
         fig = plot_trajectory(traj, title=f"{args.engine}: step {case.x_r:g}")
         try:
@@ -71,13 +71,13 @@ def _simulate_cart4(args, out: Path, case, options: dict, vehicle, vehicle_opts:
     (analytic); the file adds n_front, n_rear [N], per-wheel slip [m/s] and yaw [rad]."""
     import numpy as np
 
-    from ..atomic import atomic_path
+    from mjtraction.files.atomic import atomic_path
 
     if out.suffix.lower() not in (".csv", ".npz"):
         raise UsageError("--vehicle cart4 writes .csv or .npz")
     if args.plot is not None:
         raise UsageError("--plot is not available for --vehicle cart4 yet")
-    from ..vehicles import simulate_cart4, simulate_reduced4
+    from mjtraction.vehicles import simulate_cart4, simulate_reduced4
 
     if args.engine == "mujoco":
         res = simulate_cart4(case, vehicle, v0=case.v0, **vehicle_opts, **options)
@@ -110,8 +110,8 @@ def _simulate_cart4(args, out: Path, case, options: dict, vehicle, vehicle_opts:
 
 
 def cmd_critical_step(args: argparse.Namespace) -> int:
-    from ..analysis import critical_step
-    from ..scope import CRITICAL_STEP
+    from mjtraction.analysis.describing import critical_step
+    from mjtraction.analysis.scope import CRITICAL_STEP
 
     case, options = case_and_options(args)
     CRITICAL_STEP.check(case, given_options(args))  # ValueError (exit 2): what it drops
@@ -141,7 +141,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from ..sweep import (
+    from mjtraction.studies.sweep import (
         Grid,
         SweepError,
         check_output_path,
@@ -204,7 +204,7 @@ def _sweep(args: argparse.Namespace) -> int:
         written = "nothing written" if not out.exists() else f"{out} left as it was"
         print(f"mjtraction sweep: cannot write the outputs ({e}); {written}", file=sys.stderr)
         return 1
-    from ..sweep import OUTCOMES
+    from mjtraction.studies.sweep import OUTCOMES
 
     counts = {k: int((ds["outcome"].values == k).sum()) for k in OUTCOMES}
     if not counts["failed"]:
@@ -223,7 +223,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     import dataclasses
     import time
 
-    from ..paper import Settings, check_out_dir, reproduce
+    from mjtraction.paper import Settings, check_out_dir, reproduce
 
     check_out_dir(args.out)  # ValueError (exit 2) before any work
     if args.fps < 1:
@@ -252,7 +252,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def cmd_view(args: argparse.Namespace) -> int:
 
     os.environ.setdefault("MUJOCO_GL", "glfw")  # the viewer is GLFW's, before mujoco loads
-    from ..viewer import view
+    from mjtraction.render.viewer import view
 
     if not (args.speed > 0):
         raise UsageError(f"--speed must be > 0, got {args.speed}")
@@ -273,7 +273,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_video(args: argparse.Namespace) -> int:
-    from ..render import RenderError, VideoSettings, use_gl, write_comparison, write_video
+    from mjtraction.render import RenderError, VideoSettings, use_gl, write_comparison, write_video
 
     out = Path(args.out)
     if out.suffix.lower() != ".mp4":
@@ -298,8 +298,8 @@ def cmd_video(args: argparse.Namespace) -> int:
     # Memory: the simulations (SciPy, numba: about 150 MB) and the strip charts (matplotlib)
     # run in forked children that exit before rendering starts, so this process holds the
     # renderer alone: peak RSS about 190 MB instead of 370 (scripts/bench_video.py --memory).
-    from ..pools import in_child
-    from ..render import draw_charts
+    from mjtraction.render import draw_charts
+    from mjtraction.studies.pools import in_child
 
     runs = [(case, args.engine, options)]
     if second is not None:
@@ -328,7 +328,7 @@ def cmd_video(args: argparse.Namespace) -> int:
 
 def _simulate_all(runs: list[tuple[Any, str, dict]]) -> list[tuple[Any, str]]:
     """(trajectory, outcome) of each (case, engine, options): for ``video``'s child process."""
-    from ..analysis import outcome
+    from mjtraction.analysis.describing import outcome
 
     trajs = [simulate(case, engine, **options) for case, engine, options in runs]
     return [(traj, outcome(traj)) for traj in trajs]
@@ -358,7 +358,7 @@ def _compare_case(args: argparse.Namespace, case, options: dict):
     those replaced. Returns (case, engine options, engine, (label 1, label 2))."""
     import copy
 
-    from .options import add_case_options
+    from mjtraction.cli.options import add_case_options
 
     parser = _CompareParser(prog="mjtraction video --compare", add_help=False)
     add_case_options(parser, duration=args.duration)
@@ -391,12 +391,12 @@ def _compare_case(args: argparse.Namespace, case, options: dict):
 
 
 def cmd_prove(args: argparse.Namespace) -> int:
-    """prove: the largest step from rest proved to converge (mjtraction.regions)."""
-    from ..scope import PROVE
+    """prove: the largest step from rest proved to converge (mjtraction.analysis.regions)."""
+    from mjtraction.analysis.scope import PROVE
 
     case, _ = case_and_options(args)
     PROVE.check(case, given_options(args))  # ValueError (exit 2) naming what it drops
-    from ..regions import prove_case
+    from mjtraction.analysis.regions import prove_case
 
     try:
         cert = prove_case(case, criterion=args.criterion)

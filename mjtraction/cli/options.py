@@ -6,10 +6,10 @@ import argparse
 import sys
 from typing import Any
 
-from ..case import Case
-from ..cluster import CONNECT_TIMEOUT, WORKER_TIMEOUT
-from ..engines import ENGINES
-from ..friction import FRICTION_MODELS
+from mjtraction.case import Case
+from mjtraction.engines import ENGINES
+from mjtraction.friction import FRICTION_MODELS
+from mjtraction.studies.cluster import CONNECT_TIMEOUT, WORKER_TIMEOUT
 
 __all__ = [
     "UsageError",
@@ -228,13 +228,13 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
 
 def given_options(args: argparse.Namespace) -> list[str]:
     """The :data:`RUN_OPTIONS` set away from their defaults on this command line (keys of
-    :data:`mjtraction.scope.FEATURES`; the others an analysis reads from the Case)."""
+    :data:`mjtraction.analysis.scope.FEATURES`; the others an analysis reads from the Case)."""
     defaults = args.case_option_defaults
     return [k for k in RUN_OPTIONS if getattr(args, k.replace("-", "_")) != defaults[k]]
 
 
 def add_scheduler_options(p: argparse.ArgumentParser, instead: str) -> None:
-    """--scheduler and the two waits that bound it (mjtraction.cluster)."""
+    """--scheduler and the two waits that bound it (mjtraction.studies.cluster)."""
     p.add_argument(
         "--scheduler",
         default=None,
@@ -270,8 +270,8 @@ def check_scheduler_options(args: argparse.Namespace) -> None:
 def vehicle_options(args: argparse.Namespace) -> tuple[Any, dict]:
     """(Cart4Params or None, the four-wheel engine's options) from --vehicle, --drive and a
     split road; UsageError for what the four-wheel cart does not run."""
-    from ..specstrings import parse_spec
-    from ..vehicles import parse_vehicle
+    from mjtraction.specstrings import parse_spec
+    from mjtraction.vehicles import parse_vehicle
 
     params = parse_vehicle(args.vehicle)
     split = str(args.road).strip().startswith("split")

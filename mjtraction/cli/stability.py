@@ -1,6 +1,6 @@
 """The stability commands: proved-map (proved / predicted / simulated boundaries of law 18,
-:mod:`mjtraction.provedmap`) and atlas (the critical steps four ways and over MuJoCo's
-contact settings, :mod:`mjtraction.atlas`)."""
+:mod:`mjtraction.studies.provedmap`) and atlas (the critical steps four ways and over MuJoCo's
+contact settings, :mod:`mjtraction.studies.atlas`)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import argparse
 import importlib.util
 from pathlib import Path
 
-from ..atomic import atomic_paths, check_output_path
-from .options import UsageError
+from mjtraction.cli.options import UsageError
+from mjtraction.files.atomic import atomic_paths, check_output_path
 
 __all__ = ["add_parsers", "cmd_atlas", "cmd_proved_map"]
 
@@ -85,7 +85,7 @@ def _suffix(path: str | None, suffix: str, flag: str) -> None:
 
 
 def _axis(text: str, name: str, flag: str):
-    from ..sweep import Grid
+    from mjtraction.studies.sweep import Grid
 
     try:
         ((_, values),) = Grid.parse([f"{name}={text}"]).axes
@@ -116,7 +116,7 @@ def cmd_proved_map(args: argparse.Namespace) -> int:
         if path is not None:
             check_output_path(path, flag)
 
-    from ..provedmap import proved_map
+    from mjtraction.studies.provedmap import proved_map
 
     m = proved_map(
         steps,
@@ -162,8 +162,14 @@ def _list(text: str | None, flag: str, kind):
 
 
 def cmd_atlas(args: argparse.Namespace) -> int:
-    from ..atlas import AtlasSettings, atlas_frame, markdown_tables, plot_atlas, run_atlas
-    from ..paper.outdir import building, check_out_dir
+    from mjtraction.paper.outdir import building, check_out_dir
+    from mjtraction.studies.atlas import (
+        AtlasSettings,
+        atlas_frame,
+        markdown_tables,
+        plot_atlas,
+        run_atlas,
+    )
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -23,8 +23,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..case import Case, Trajectory
-from .batching import BatchResult
+from mjtraction.case import Case, Trajectory
+from mjtraction.engines.batching import BatchResult
 
 __all__ = ["ENGINES", "Engine", "check_options", "simulate", "simulate_batch"]
 
@@ -47,25 +47,25 @@ class Engine:
 
 
 def _analytic(case: Case, **options: Any) -> Trajectory:
-    from .analytic import simulate_analytic
+    from mjtraction.engines.analytic import simulate_analytic
 
     return simulate_analytic(case, **options)
 
 
 def _analytic_batch(cases: Sequence[Case], **options: Any) -> BatchResult:
-    from .analytic_batch import simulate_batch as run
+    from mjtraction.engines.analytic_batch import simulate_batch as run
 
     return run(cases, **options)
 
 
 def _mujoco(case: Case, **options: Any) -> Trajectory:
-    from .cart import simulate_mujoco
+    from mjtraction.engines.cart import simulate_mujoco
 
     return simulate_mujoco(case, **options)
 
 
 def _mujoco_batch(cases: Sequence[Case], **options: Any) -> BatchResult:
-    from .cart_batch import simulate_batch_mujoco
+    from mjtraction.engines.cart_batch import simulate_batch_mujoco
 
     return simulate_batch_mujoco(cases, **options)
 

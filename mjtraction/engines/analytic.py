@@ -39,12 +39,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from ..case import Case, Trajectory
-from ..closedloop import RUNAWAY, ClosedLoop
-from ..errors import Diverged, SimulationError
-from ..params import PlantParams
-from . import analytic_compiled
-from .paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
+from mjtraction.case import Case, Trajectory
+from mjtraction.closedloop import RUNAWAY, ClosedLoop
+from mjtraction.engines import analytic_compiled
+from mjtraction.engines.paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
+from mjtraction.errors import Diverged, SimulationError
+from mjtraction.params import PlantParams
 
 __all__ = ["SAMPLED_STEP", "integrate", "rolling_acceleration", "simulate_analytic"]
 
@@ -246,7 +246,7 @@ def simulate_analytic(
 
 def _why_not(loop: ClosedLoop, case: Case, given: list[str], max_step: float | None) -> str | None:
     """Why the sampled ``case`` does not take the compiled ROS2 path (None: it does)."""
-    from .analytic_batch import step_size
+    from mjtraction.engines.analytic_batch import step_size
 
     if given:
         return f"solve_ivp option(s) {', '.join(given)} given: the solve_ivp path"
@@ -264,7 +264,7 @@ def _why_not(loop: ClosedLoop, case: Case, given: list[str], max_step: float | N
 
 def _sampled_compiled(case: Case, max_step: float) -> Trajectory:
     """The sampled case as a batch of one on the compiled ROS2 path (module doc)."""
-    from .analytic_batch import simulate_batch
+    from mjtraction.engines.analytic_batch import simulate_batch
 
     r = simulate_batch([case], max_step=max_step, compiled=True)
     if r.failure is not None and r.failure[0]:  # NaN or inf from a model or law

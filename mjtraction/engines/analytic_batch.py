@@ -40,12 +40,19 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from ..case import Case
-from ..closedloop import RUNAWAY, ClosedLoop
-from . import analytic_compiled
-from .batching import BatchResult, check_batch, run_grouped
-from .paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
-from .recording import FAILED, Recorder, StreamSpec, check_outputs, failure_reason, stop_codes
+from mjtraction.case import Case
+from mjtraction.closedloop import RUNAWAY, ClosedLoop
+from mjtraction.engines import analytic_compiled
+from mjtraction.engines.batching import BatchResult, check_batch, run_grouped
+from mjtraction.engines.paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
+from mjtraction.engines.recording import (
+    FAILED,
+    Recorder,
+    StreamSpec,
+    check_outputs,
+    failure_reason,
+    stop_codes,
+)
 
 __all__ = ["ros2_step", "simulate_batch", "step_size"]
 

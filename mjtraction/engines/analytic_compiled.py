@@ -10,7 +10,7 @@ pieces are all scalar kernels:
   one state, ``dz_kernel``), at most one state;
 - law: a memoryless built-in (``Controller.kernel``: eqs. (18), (22)), continuous in time,
   or any law when sampled (``control_dt``: the engine then holds u, sampled in Python);
-- observer: none, or :class:`~mjtraction.observer.SlipObserver` with a kernel friction
+- observer: none, or :class:`~mjtraction.control.observer.SlipObserver` with a kernel friction
   (eqs. (24)-(25): ``slip_estimate``, ``slip_rate``) when continuous (its w is a state);
 - the paper's road, no brake, ideal sensors and actuator, no friction estimator.
 
@@ -43,9 +43,9 @@ from typing import Any
 
 import numpy as np
 
-from ..jitable import numba as register_model_helpers
-from ..observer import SlipObserver
-from . import codegen
+from mjtraction.control.observer import SlipObserver
+from mjtraction.engines import codegen
+from mjtraction.jitable import numba as register_model_helpers
 
 register_model_helpers()  # mjtraction.jitable: before anything here compiles
 

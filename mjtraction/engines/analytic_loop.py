@@ -20,7 +20,7 @@ import math
 import numba
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from mjtraction.observer import slip_estimate, slip_rate
+from mjtraction.control.observer import slip_estimate, slip_rate
 
 
 def _zero(*args):

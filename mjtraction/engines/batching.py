@@ -9,9 +9,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..case import Case, Trajectory
-from ..closedloop import structure_key
-from .paths import PYTHON, combine
+from mjtraction.case import Case, Trajectory
+from mjtraction.closedloop import structure_key
+from mjtraction.engines.paths import PYTHON, combine
 
 __all__ = ["SIGNALS", "BatchResult", "check_batch", "run_grouped"]
 
@@ -31,7 +31,7 @@ class BatchResult:
         inf; its outcome is "failed", e.g. "friction model X returned nan at t = 0.31 s"),
         '' where it did not (a lane with a runaway_time and no failure ran away: "diverged").
     metrics: None, or (with ``metrics=StreamSpec(...)``) the streamed outcome and step
-        metrics, (N,) arrays keyed as :func:`mjtraction.sweep.metrics_arrays`'s, plus
+        metrics, (N,) arrays keyed as :func:`mjtraction.studies.sweep.metrics_arrays`'s, plus
         exit_time [s] (NaN unless the lane exited early: :mod:`.recording`).
     rolling_from: batched MuJoCo only, (N,): the time [s] from which the lane's last stick
         phase ran on MuJoCo's step recurrence instead of ``mj_step`` (:mod:`.rolling`);
@@ -62,7 +62,7 @@ class BatchResult:
     @property
     def ran_away(self) -> NDArray[np.bool_]:
         """(N,) True where the lane left the runaway bound (diverged; NaN after), False
-        where it did not or failed: what :func:`mjtraction.analysis.outcome_arrays` takes
+        where it did not or failed: what :func:`mjtraction.analysis.describing.outcome_arrays` takes
         as ``ran_away`` for these lanes' NaN traces."""
         failed = np.zeros(len(self), bool) if self.failure is None else self.failure != ""
         return np.isfinite(self.runaway_time) & ~failed

@@ -41,16 +41,22 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ..case import Case, Trajectory, whole_multiple
-from ..closedloop import RUNAWAY, ClosedLoop
-from ..errors import Diverged, SimulationError
-from ..params import PhysicalParams, check_positive
-from . import callback, cartmodel, contactpairs
-from . import compiled as _compiled
-from .cartmodel import CONTACTS, SENSORS, NativeContact, build_model, physical_params
-from .loopstate import LoopState, assign_state, copy_state
-from .paths import warn_native_friction
-from .roadforces import road_passive
+from mjtraction.case import Case, Trajectory, whole_multiple
+from mjtraction.closedloop import RUNAWAY, ClosedLoop
+from mjtraction.engines import callback, cartmodel, contactpairs
+from mjtraction.engines import compiled as _compiled
+from mjtraction.engines.cartmodel import (
+    CONTACTS,
+    SENSORS,
+    NativeContact,
+    build_model,
+    physical_params,
+)
+from mjtraction.engines.loopstate import LoopState, assign_state, copy_state
+from mjtraction.engines.paths import warn_native_friction
+from mjtraction.engines.roadforces import road_passive
+from mjtraction.errors import Diverged, SimulationError
+from mjtraction.params import PhysicalParams, check_positive
 
 __all__ = ["Cart", "simulate_mujoco"]
 

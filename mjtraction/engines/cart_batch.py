@@ -30,13 +30,13 @@ import numpy as np
 from mujoco import batch as mjbatch
 from numpy.typing import NDArray
 
-from ..case import Case
-from ..closedloop import RUNAWAY, ClosedLoop
-from . import callback, cart_batch_compiled
-from .batching import BatchResult, check_batch, run_grouped
-from .cart import _BAD_WARNINGS, Cart
-from .paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
-from .recording import FAILED, Recorder, StreamSpec, check_outputs, stop_codes
+from mjtraction.case import Case
+from mjtraction.closedloop import RUNAWAY, ClosedLoop
+from mjtraction.engines import callback, cart_batch_compiled
+from mjtraction.engines.batching import BatchResult, check_batch, run_grouped
+from mjtraction.engines.cart import _BAD_WARNINGS, Cart
+from mjtraction.engines.paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
+from mjtraction.engines.recording import FAILED, Recorder, StreamSpec, check_outputs, stop_codes
 
 __all__ = ["simulate_batch_mujoco"]
 

@@ -54,8 +54,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from . import codegen, compiled, rolling
-from .compiled import kernel_obstacle
+from mjtraction.engines import codegen, compiled, rolling
+from mjtraction.engines.compiled import kernel_obstacle
 
 __all__ = ["run_lanes", "why_not"]
 

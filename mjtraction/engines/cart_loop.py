@@ -16,6 +16,7 @@ from __future__ import annotations
 import numba
 
 from mjtraction.closedloop import RUNAWAY
+from mjtraction.control.observer import slip_estimate, slip_rate
 from mjtraction.engines.compiled import (
     CHUNK,
     DIVERGED,
@@ -31,7 +32,6 @@ from mjtraction.engines.compiled import (
     Z,
     _mj_step,
 )
-from mjtraction.observer import slip_estimate, slip_rate
 
 
 def _zero(*args):

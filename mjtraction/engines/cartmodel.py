@@ -26,11 +26,11 @@ from dataclasses import dataclass, replace
 import mujoco
 import numpy as np
 
-from .. import assets
-from ..case import Case
-from ..params import PhysicalParams, check_finite, check_positive
-from . import callback
-from .contactpairs import set_pair
+from mjtraction import assets
+from mjtraction.case import Case
+from mjtraction.engines import callback
+from mjtraction.engines.contactpairs import set_pair
+from mjtraction.params import PhysicalParams, check_finite, check_positive
 
 __all__ = [
     "CONTACTS",

@@ -43,7 +43,7 @@ import types
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from ..atomic import write_text
+from mjtraction.files.atomic import write_text
 
 __all__ = ["BEGIN", "END", "cache_dir", "identity", "load", "specialise"]
 
@@ -162,7 +162,7 @@ def load(prefix: str, src: str, names: Mapping[str, Callable]) -> types.ModuleTy
 
 
 def _write(path: Path, src: str) -> Path:
-    """``src`` at ``path``, written atomically (:func:`mjtraction.atomic.write_text`) when it
+    """``src`` at ``path``, written atomically (:func:`mjtraction.files.atomic.write_text`) when it
     is not there already (see module doc)."""
     if not path.exists() or path.read_text() != src:
         write_text(path, src)

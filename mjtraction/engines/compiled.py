@@ -45,9 +45,9 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-from ..jitable import numba as register_model_helpers
-from . import callback, codegen
-from .paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
+from mjtraction.engines import callback, codegen
+from mjtraction.engines.paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
+from mjtraction.jitable import numba as register_model_helpers
 
 register_model_helpers()  # mjtraction.jitable: before anything here compiles
 

@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING
 
 import mujoco
 
-from ..params import check_positive
+from mjtraction.params import check_positive
 
 if TYPE_CHECKING:  # cartmodel imports this module
-    from .cartmodel import NativeContact
+    from mjtraction.engines.cartmodel import NativeContact
 
 __all__ = ["friction_schedule", "native_stepper", "set_pair", "wheel_pairs"]
 

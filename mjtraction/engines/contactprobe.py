@@ -29,11 +29,11 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from ..case import Case
-from ..params import check_positive
-from . import callback
-from .cartmodel import NativeContact, build_model, physical_params, rest_pose
-from .contactpairs import friction_schedule
+from mjtraction.case import Case
+from mjtraction.engines import callback
+from mjtraction.engines.cartmodel import NativeContact, build_model, physical_params, rest_pose
+from mjtraction.engines.contactpairs import friction_schedule
+from mjtraction.params import check_positive
 
 __all__ = ["GEOMS", "Probe", "Variant", "probe", "probe4"]
 
@@ -122,7 +122,7 @@ def _contacts(model, data, wheels: set[int], f6: np.ndarray) -> tuple[int, float
 
 def _coulomb_slip(case: Case, torque: float, n: int, dt: float) -> float:
     """The injected engine's slip after n steps of constant torque from rest (Coulomb)."""
-    from .cart import Cart  # lazy: cart imports this package's modules
+    from mjtraction.engines.cart import Cart  # lazy: cart imports this package's modules
 
     cart = Cart(case, contact="injected", physics_dt=dt, compiled=False)
     for _ in range(n):
@@ -218,7 +218,7 @@ def probe4(
     contact = share of steps with every driven wheel pushing, normal_rms over the whole
     cart's m g, peak_traction = max Σ|F_i| / (μ m g) (the driven wheels' share of the load
     at most, when they stay down), cone NaN."""
-    from ..vehicles.cart4 import Cart4  # lazy: vehicles imports the engines
+    from mjtraction.vehicles.cart4 import Cart4  # lazy: vehicles imports the engines
 
     check_positive("mu", mu)
     check_positive("demand", demand)

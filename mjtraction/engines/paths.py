@@ -24,9 +24,9 @@ import warnings
 from types import FrameType
 from typing import Any
 
-from ..errors import NativeFrictionWarning, SlowPathWarning
-from ..friction import Coulomb, FrictionModel
-from ..laws import Controller
+from mjtraction.control.laws import Controller
+from mjtraction.errors import NativeFrictionWarning, SlowPathWarning
+from mjtraction.friction import Coulomb, FrictionModel
 
 __all__ = [
     "COMPILED",

@@ -9,7 +9,8 @@ of every lane to a recorder and never keep a trajectory themselves:
   transposed views of those buffers.
 - :class:`MetricsRecorder` reduces the samples to the sweep's outcome and step metrics as
   the run goes, O(N) memory whatever the duration. Each quantity is the running form of
-  its definition in :mod:`mjtraction.metrics` and :func:`mjtraction.analysis.outcome_arrays`
+  its definition in :mod:`mjtraction.metrics` and
+  :func:`mjtraction.analysis.describing.outcome_arrays`
   (window criterion, x0 = 0), with the same floating-point operations in the same order,
   so the numbers are bit-identical to those computed from the full trajectory
   (tests/test_streaming.py):
@@ -38,8 +39,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..metrics import SETTLING_BAND
-from .batching import SIGNALS
+from mjtraction.engines.batching import SIGNALS
+from mjtraction.metrics import SETTLING_BAND
 
 __all__ = [
     "FAILED",
@@ -75,7 +76,7 @@ def failure_reason(case, t: float, y: NDArray, u=None, h: float = 0.0) -> str:
     (u: the held drive, None: continuous; h: the step [s]): the piece
     :meth:`~mjtraction.closedloop.ClosedLoop.blame` finds non-finite at y, or at the
     explicit Euler point y + h·ẏ, else the step itself."""
-    from ..closedloop import ClosedLoop
+    from mjtraction.closedloop import ClosedLoop
 
     loop = ClosedLoop.of_cases([case])
     y = np.asarray(y, dtype=float)
@@ -146,7 +147,7 @@ class MetricsRecorder:
     """Running outcome and step metrics of N lanes (see module doc), O(N) memory.
 
     t: the output times [s] (n_t,); x_r: each lane's step [m] (N,); spec: StreamSpec;
-    certificates: per lane, for early exit, a :class:`~mjtraction.convergence.Certificate`
+    certificates: per lane, for early exit, a :class:`~mjtraction.analysis.convergence.Certificate`
         or None (no converged exit for that lane).
     """
 
@@ -207,7 +208,7 @@ class MetricsRecorder:
         return new
 
     def finish(self, failure: NDArray | None = None) -> dict[str, NDArray]:
-        """The metrics of :func:`mjtraction.sweep.metrics_arrays`, plus exit_time [s].
+        """The metrics of :func:`mjtraction.studies.sweep.metrics_arrays`, plus exit_time [s].
 
         failure: per lane, '' or why it failed (those lanes are "failed", the other
         non-finite ones "diverged": they ran away)."""
@@ -266,17 +267,17 @@ def decide(rec: MetricsRecorder, j: int, live: NDArray, x, v, v_s) -> NDArray:
     window criterion's max can only grow, so the full run says "diverged". The exited lane's
     other metrics are NaN (as a runaway's).
 
-    Converged: the lane has a certificate (:func:`mjtraction.convergence.certificate_for`:
+    Converged: the lane has a certificate (:func:`mjtraction.analysis.convergence.certificate_for`:
     analytic engine, Coulomb or soft Coulomb friction, law (18) or (22), continuous law, no
     observer) that holds at the present state, and its bound on every future
-    |x − x_r| (:func:`mjtraction.convergence.error_bound`) is below EXIT_MARGIN · min(tol,
+    |x − x_r| (:func:`mjtraction.analysis.convergence.error_bound`) is below EXIT_MARGIN · min(tol,
     band) · |x_r|, and the window's max so far is within tol: then the full run's window
     criterion says "converged", the lane never leaves the settling band again (so its
     settling time is decided: the recorded one), and the run's remaining samples could
     only change overshoot, peaks and final error, which are NaN for an exited lane
     (final error is known only to be below the bound).
     """
-    from ..convergence import error_bound
+    from mjtraction.analysis.convergence import error_bound
 
     new = np.zeros(len(rec.x_r), dtype=bool)
     with np.errstate(invalid="ignore"):
@@ -301,9 +302,9 @@ def decide(rec: MetricsRecorder, j: int, live: NDArray, x, v, v_s) -> NDArray:
 
 def exit_certificate(case):
     """The certificate early exit may use for ``case`` on the analytic engines, or None
-    (:func:`~mjtraction.convergence.case_certificate`: the paper's loop, continuous law,
+    (:func:`~mjtraction.analysis.convergence.case_certificate`: the paper's loop, continuous law,
     the paper's road, ideal devices, a drive)."""
-    from ..convergence import case_certificate
+    from mjtraction.analysis.convergence import case_certificate
 
     return case_certificate(case, "analytic")
 

@@ -54,8 +54,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ..friction import Coulomb
-from .cartmodel import has_contacts
+from mjtraction.engines.cartmodel import has_contacts
+from mjtraction.friction import Coulomb
 
 __all__ = ["eligible", "sticks_like_coulomb"]
 

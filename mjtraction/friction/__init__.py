@@ -8,8 +8,8 @@
 - :mod:`.surfaces`: named road surfaces from published coefficient tables.
 """
 
-from .base import FrictionModel, exp_step, stick_correction
-from .models import (
+from mjtraction.friction.base import FrictionModel, exp_step, stick_correction
+from mjtraction.friction.models import (
     FRICTION_MODELS,
     Adhesion,
     Burckhardt,
@@ -21,7 +21,7 @@ from .models import (
     ResetIntegrator,
     SoftCoulomb,
 )
-from .surfaces import SURFACES, Surface, surface
+from mjtraction.friction.surfaces import SURFACES, Surface, surface
 
 __all__ = [
     "FRICTION_MODELS",

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 
-from ..jitable import register_jitable
-from ..kernels import Kernel, kernel
-from .base import exp_step
+from mjtraction.friction.base import exp_step
+from mjtraction.jitable import register_jitable
+from mjtraction.kernels import Kernel, kernel
 
 
 @register_jitable

@@ -40,10 +40,10 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..kernels import Kernel
-from . import kernels as k
-from .base import Array, FrictionModel
-from .tyres import Adhesion, Burckhardt
+from mjtraction.friction import kernels as k
+from mjtraction.friction.base import Array, FrictionModel
+from mjtraction.friction.tyres import Adhesion, Burckhardt
+from mjtraction.kernels import Kernel
 
 __all__ = [
     "FRICTION_MODELS",
@@ -170,7 +170,8 @@ class Hysteresis(FrictionModel):
 
     def sliding(self, v_s: ArrayLike) -> Array:
         raise TypeError(
-            "hysteresis friction has two branches; use mjtraction.analysis.describing_function, "
+            "hysteresis friction has two branches; use "
+            "mjtraction.analysis.describing.describing_function, "
             "which follows the branch along the sinusoid"
         )
 

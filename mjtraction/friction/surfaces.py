@@ -24,9 +24,9 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..params import check_positive
-from .base import Array
-from .tyres import Adhesion, Burckhardt
+from mjtraction.friction.base import Array
+from mjtraction.friction.tyres import Adhesion, Burckhardt
+from mjtraction.params import check_positive
 
 __all__ = ["BURCKHARDT_SOURCE", "MAGIC_FORMULA_SOURCE", "SURFACES", "Surface", "surface"]
 

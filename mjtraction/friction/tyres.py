@@ -20,10 +20,10 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..kernels import Kernel
-from ..params import check_finite
-from . import kernels as k
-from .base import Array, FrictionModel
+from mjtraction.friction import kernels as k
+from mjtraction.friction.base import Array, FrictionModel
+from mjtraction.kernels import Kernel
+from mjtraction.params import check_finite
 
 __all__ = ["Adhesion", "Burckhardt"]
 

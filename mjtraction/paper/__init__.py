@@ -15,7 +15,7 @@ in by hand: each "reproduced" entry is computed from the simulations of the same
 - :mod:`.pipeline` — :func:`run_reproduction` (compute) and :func:`reproduce` (all files).
 """
 
-from .cases import (
+from mjtraction.paper.cases import (
     ENGINE_DT,
     OBSERVER_OVER,
     OBSERVER_UNDER,
@@ -25,18 +25,13 @@ from .cases import (
     paper_cases,
     slip_case,
 )
-from .claims import judge_claims
-from .figures import VIDEO_CASES, make_figures, make_videos
-from .outdir import check_out_dir
-from .pipeline import reproduce, run_reproduction
-from .records import Claim, DFStudy, ObserverMap, Reproduction, Settings
-from .report import render_html, render_markdown, write_report
-from .study import (
-    measure_periodic_orbit,
-    minimum_time,
-    run_studies,
-    settling_time,
-)
+from mjtraction.paper.claims import judge_claims
+from mjtraction.paper.figures import VIDEO_CASES, make_figures, make_videos
+from mjtraction.paper.outdir import check_out_dir
+from mjtraction.paper.pipeline import reproduce, run_reproduction
+from mjtraction.paper.records import Claim, DFStudy, ObserverMap, Reproduction, Settings
+from mjtraction.paper.report import render_html, render_markdown, write_report
+from mjtraction.paper.study import measure_periodic_orbit, minimum_time, run_studies, settling_time
 
 __all__ = [
     "ENGINE_DT",

@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from ..case import Case
+from mjtraction.case import Case
 
 __all__ = [
     "ENGINE_DT",

@@ -10,12 +10,12 @@ import math
 
 import numpy as np
 
-from ..analysis import is_stable, outcome, printed_slip_criterion
-from ..case import Trajectory
-from ..laws import SlipController
-from .cases import U_MAX, PaperCase
-from .records import Claim, Reproduction, fmt
-from .study import minimum_time, settling_time
+from mjtraction.analysis.describing import is_stable, outcome, printed_slip_criterion
+from mjtraction.case import Trajectory
+from mjtraction.control.laws import SlipController
+from mjtraction.paper.cases import U_MAX, PaperCase
+from mjtraction.paper.records import Claim, Reproduction, fmt
+from mjtraction.paper.study import minimum_time, settling_time
 
 __all__ = ["judge_claims"]
 

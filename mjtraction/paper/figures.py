@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis import describing_function, outcome
-from ..atomic import save_figure
-from ..case import Case, Trajectory
-from .records import Reproduction
+from mjtraction.analysis.describing import describing_function, outcome
+from mjtraction.case import Case, Trajectory
+from mjtraction.files.atomic import save_figure
+from mjtraction.paper.records import Reproduction
 
 __all__ = ["VIDEO_CASES", "make_figures", "make_videos", "render_videos", "video_trajectories"]
 
@@ -26,7 +26,7 @@ def make_figures(rep: Reproduction, out: Path) -> dict[str, Path]:
     """Figures 5-9 (both engines overlaid), the describing-function study and the map."""
     import matplotlib.pyplot as plt
 
-    from ..plots import (
+    from mjtraction.render.plots import (
         ENGINE_STYLE,
         plot_describing_function,
         plot_near_critical,
@@ -76,7 +76,7 @@ def make_figures(rep: Reproduction, out: Path) -> dict[str, Path]:
         out / "observer_map.png",
     )
     if rep.pd_maps:
-        from ..sweep import plot_stability_map
+        from mjtraction.studies.sweep import plot_stability_map
 
         fig, axes = plt.subplots(
             1,
@@ -94,11 +94,11 @@ def make_figures(rep: Reproduction, out: Path) -> dict[str, Path]:
                 title=f"law (18), {engine}: outcome over G2 × step",
             )
         files["pd_map"] = _save_png(fig, out / "pd_map.png")
-    from .proved import write_files
+    from mjtraction.paper.proved import write_files
 
     files.update(write_files(rep, out, _save_png))
     if rep.bench:
-        from ..benchmark import plot_benchmark, rows_to_columns
+        from mjtraction.studies.benchmark import plot_benchmark, rows_to_columns
 
         files["bench"] = _save_png(plot_benchmark(rep.bench, "mujoco"), out / "bench.png")
         import pandas as pd
@@ -132,7 +132,7 @@ def video_jobs(trajs: dict[str, Trajectory], settings, out: Path) -> tuple[dict,
     """(jobs, VideoSettings) for :func:`mjtraction.render.write_videos`: per key its
     trajectory, ``out``/KEY.mp4 and its strip charts, drawn here (matplotlib), so that the
     process writing the videos needs no matplotlib; the settings' video size and fps."""
-    from ..render import VideoSettings, draw_charts
+    from mjtraction.render import VideoSettings, draw_charts
 
     size = settings.video_size
     video = VideoSettings(width=size[0], height=size[1], fps=settings.fps)
@@ -147,7 +147,7 @@ def video_jobs(trajs: dict[str, Trajectory], settings, out: Path) -> tuple[dict,
 def render_videos(trajs: dict[str, Trajectory], settings, out: Path) -> dict[str, Path]:
     """Write ``out``/KEY.mp4 for each trajectory at the settings' video size and fps (the
     reproduction runs :func:`video_jobs`' jobs in a background process instead)."""
-    from ..render import write_videos
+    from mjtraction.render import write_videos
 
     return write_videos(*video_jobs(trajs, settings, out))
 

@@ -9,14 +9,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..analysis import outcome
-from ..case import Case
-from ..engines import simulate
-from .cases import minimum_time, slip_case
-from .records import ObserverMap
+from mjtraction.analysis.describing import outcome
+from mjtraction.case import Case
+from mjtraction.engines import simulate
+from mjtraction.paper.cases import minimum_time, slip_case
+from mjtraction.paper.records import ObserverMap
 
 if TYPE_CHECKING:
-    from .records import Settings
+    from mjtraction.paper.records import Settings
 
 __all__ = [
     "observer_case",
@@ -41,7 +41,7 @@ def observer_case(scale: float, x_r: float) -> Case:
 def observer_outcome(scale: float, x_r: float) -> str:
     """The outcome of :func:`observer_case` on the per-case engine (SciPy LSODA): the
     reference the batched map is tested against. A runaway is 'diverged', a NaN 'failed'."""
-    from ..errors import Diverged, SimulationError
+    from mjtraction.errors import Diverged, SimulationError
 
     try:
         return outcome(simulate(observer_case(scale, x_r)))
@@ -59,8 +59,8 @@ def observer_outcomes(cells: Sequence[tuple[float, float]]) -> list[str]:
     a lane cut at its duration is bit-identical to a run of that duration (tested), and the
     window criterion sees exactly the samples a run of its own length has.
     """
-    from ..analysis import outcome_arrays
-    from ..engines.analytic_batch import simulate_batch
+    from mjtraction.analysis.describing import outcome_arrays
+    from mjtraction.engines.analytic_batch import simulate_batch
 
     cases = [observer_case(s, x) for s, x in cells]
     longest = max(c.duration for c in cases)

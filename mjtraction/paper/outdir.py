@@ -1,7 +1,7 @@
 """An output folder written whole or not at all, and only over a folder of our own.
 
 :func:`building` yields a fresh temporary sibling ``.DIR.tmp-PID-XXXX`` to write into. When
-the block finishes, the marker :data:`mjtraction.marker.MARKER` (the command and every file
+the block finishes, the marker :data:`mjtraction.files.marker.MARKER` (the command and every file
 written) is added, the previous ``DIR`` (if any) is renamed aside to ``.DIR.old-PID-XXXX``,
 the new one renamed in, and the old one removed (:data:`SWAP_STEPS`). When the block raises
 (or SIGTERM arrives), the temporary folder is removed and ``DIR`` is untouched.
@@ -30,8 +30,8 @@ import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
-from ..atomic import process_alive
-from ..marker import foreign_entry, write_marker
+from mjtraction.files.atomic import process_alive
+from mjtraction.files.marker import foreign_entry, write_marker
 
 __all__ = ["KILL_AFTER_ENV", "SWAP_STEPS", "building", "check_out_dir"]
 

@@ -15,13 +15,13 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
-from .claims import judge_claims
-from .figures import make_figures
-from .outdir import building, check_out_dir
-from .records import Reproduction, Settings
-from .report import write_report
-from .study import run_studies
+from mjtraction import __version__
+from mjtraction.paper.claims import judge_claims
+from mjtraction.paper.figures import make_figures
+from mjtraction.paper.outdir import building, check_out_dir
+from mjtraction.paper.records import Reproduction, Settings
+from mjtraction.paper.report import write_report
+from mjtraction.paper.study import run_studies
 
 __all__ = ["reproduce", "run_reproduction"]
 
@@ -43,7 +43,7 @@ def run_reproduction(
 
 def _write_manifest(rep: Reproduction, out: Path) -> Path:
     """manifest.json: what run made this folder, and its files (written last: complete)."""
-    from ..atomic import write_text
+    from mjtraction.files.atomic import write_text
 
     names = sorted(p.relative_to(out).as_posix() for p in rep.files.values())
     doc = {
@@ -90,7 +90,7 @@ class _Videos:
     """
 
     def __init__(self, settings: Settings, out: Path, enabled: bool) -> None:
-        from .figures import VIDEO_CASES
+        from mjtraction.paper.figures import VIDEO_CASES
 
         self.settings, self.out = settings, out
         self.enabled = enabled and settings.videos
@@ -102,9 +102,9 @@ class _Videos:
     def start(self, runs: dict) -> None:
         if not self.enabled:
             return
-        from ..pools import background, new_pool
-        from ..render import write_videos
-        from .figures import video_jobs, video_trajectories
+        from mjtraction.paper.figures import video_jobs, video_trajectories
+        from mjtraction.render import write_videos
+        from mjtraction.studies.pools import background, new_pool
 
         jobs, video = video_jobs(video_trajectories(runs, self.settings), self.settings, self.out)
         # one worker per video, side by side: whichever core the studies leave free works
@@ -135,7 +135,7 @@ class _Videos:
 
     def __exit__(self, *exc: object) -> None:
         if self.pool is not None:
-            from ..pools import kill_pool
+            from mjtraction.studies.pools import kill_pool
 
             if exc[0] is None:
                 self.pool.shutdown()
@@ -160,7 +160,7 @@ def reproduce(
     notes: list[str] = []
     gl_error = None
     if settings.videos:
-        from ..render import RenderError, use_gl
+        from mjtraction.render import RenderError, use_gl
 
         try:  # before anything imports mujoco: MuJoCo reads MUJOCO_GL only at import
             use_gl(settings.gl)

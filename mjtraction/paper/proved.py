@@ -1,5 +1,5 @@
 """The reproduction's proved-region study: law (18)'s analytic outcome map with the proved
-and predicted boundaries drawn on it (:mod:`mjtraction.provedmap`), and the proved steps at
+and predicted boundaries drawn on it (:mod:`mjtraction.studies.provedmap`), and the proved steps at
 the paper's gains beside the describing function's and the simulated critical step.
 
 Beyond the paper. It reuses the run's analytic law (18) map (no new simulation) and solves
@@ -14,13 +14,13 @@ import math
 from pathlib import Path
 from typing import Any
 
-from .records import fmt
+from mjtraction.paper.records import fmt
 
 __all__ = ["figure_text", "proved_context", "run_proved", "write_files"]
 
 
 def run_proved(pd_maps: dict, errors: dict[str, str]) -> dict[str, Any]:
-    """{'map': ProvedMap, and :func:`mjtraction.provedmap.key_numbers`'s keys}; {} (with
+    """{'map': ProvedMap, and :func:`mjtraction.studies.provedmap.key_numbers`'s keys}; {} (with
     the reason in ``errors['proved regions']``) when it cannot run."""
     if "analytic" not in pd_maps:
         errors["proved regions"] = "no analytic law (18) map in this run"
@@ -28,7 +28,7 @@ def run_proved(pd_maps: dict, errors: dict[str, str]) -> dict[str, Any]:
     if importlib.util.find_spec("clarabel") is None:
         errors["proved regions"] = "needs clarabel (a mjtraction dependency): pip install clarabel"
         return {}
-    from ..provedmap import key_numbers, proved_map
+    from mjtraction.studies.provedmap import key_numbers, proved_map
 
     try:
         out = {"map": proved_map(None, None, outcomes=pd_maps["analytic"])}
@@ -85,7 +85,7 @@ def proved_context(rep, figs: dict, xc: float) -> dict[str, Any]:
 
 
 def _outcome(traj) -> str:
-    from ..analysis import outcome
+    from mjtraction.analysis.describing import outcome
 
     return str(outcome(traj))
 

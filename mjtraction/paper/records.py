@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..case import Trajectory
-from .cases import ENGINE_DT, PaperCase
+from mjtraction.case import Trajectory
+from mjtraction.paper.cases import ENGINE_DT, PaperCase
 
 __all__ = ["AGREEMENTS", "Claim", "DFStudy", "ObserverMap", "Reproduction", "Settings", "fmt"]
 
@@ -160,7 +160,7 @@ class Reproduction:
     obs_map: ObserverMap
     extra: dict[str, Trajectory]
     pd_maps: dict = field(default_factory=dict)  # engine -> sweep Dataset of law (18)
-    bench: list = field(default_factory=list)  # rows of mjtraction.benchmark (MuJoCo)
+    bench: list = field(default_factory=list)  # rows of mjtraction.studies.benchmark (MuJoCo)
     proved: dict = field(default_factory=dict)  # mjtraction.paper.proved.run_proved
     claims: list[Claim] = field(default_factory=list)
     files: dict[str, Path] = field(default_factory=dict)

@@ -29,15 +29,15 @@ from markdown_it.rules_core import StateCore
 from markdown_it.token import Token
 from markupsafe import Markup
 
-from ..analysis import outcome
-from ..atomic import write_text
-from .cases import OBSERVER_OVER, OBSERVER_UNDER, STEP_ABOVE, U_MAX
-from .errata import count_word, errata
-from .figures import VIDEO_CASES
-from .proved import figure_text as proved_figure_text
-from .proved import proved_context
-from .records import Reproduction, fmt
-from .study import settling_time
+from mjtraction.analysis.describing import outcome
+from mjtraction.files.atomic import write_text
+from mjtraction.paper.cases import OBSERVER_OVER, OBSERVER_UNDER, STEP_ABOVE, U_MAX
+from mjtraction.paper.errata import count_word, errata
+from mjtraction.paper.figures import VIDEO_CASES
+from mjtraction.paper.proved import figure_text as proved_figure_text
+from mjtraction.paper.proved import proved_context
+from mjtraction.paper.records import Reproduction, fmt
+from mjtraction.paper.study import settling_time
 
 __all__ = [
     "TITLES",
@@ -128,7 +128,7 @@ def _df_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
 
 
 def _pd_map_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
-    from ..sweep import critical_boundary
+    from mjtraction.studies.sweep import critical_boundary
 
     bounds = {e: critical_boundary(ds) for e, ds in rep.pd_maps.items()}
     header = ["G2 [1/s]", *[f"critical step, {e} [m]" for e in bounds]]
@@ -146,7 +146,7 @@ def _pd_map_table(rep: Reproduction) -> tuple[list[str], list[list[str]]]:
 def _pd_map_agreement(rep: Reproduction) -> str:
     if not {"analytic", "mujoco"} <= set(rep.pd_maps):
         return ""
-    from ..sweep import compare_boundaries
+    from mjtraction.studies.sweep import compare_boundaries
 
     a, b = (rep.pd_maps[e].sortby("x_r") for e in ("analytic", "mujoco"))
     cmp = compare_boundaries(a, b)
@@ -193,7 +193,7 @@ def _errata_link(out: Path) -> str:
 
 def _mujoco_c(rep: Reproduction) -> str:
     try:
-        from ..engines.cartmodel import C_ONE
+        from mjtraction.engines.cartmodel import C_ONE
     except Exception:  # MuJoCo not importable: the note is moot
         return "n/a (MuJoCo did not run)"
     return f"{C_ONE:g} (J = m r²/(c − 1))"
@@ -337,7 +337,7 @@ def report_context(rep: Reproduction, out: Path, final: Path | None = None) -> d
 def _bench_table(rep: Reproduction) -> str:
     if not rep.bench:
         return ""
-    from ..benchmark import markdown_table
+    from mjtraction.studies.benchmark import markdown_table
 
     return markdown_table(rep.bench, "mujoco").strip()
 

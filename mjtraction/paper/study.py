@@ -15,19 +15,19 @@ from typing import Any
 
 import numpy as np
 
-from .. import metrics
-from ..analysis import (
+from mjtraction import metrics
+from mjtraction.analysis.describing import (
     critical_amplitude,
     critical_gain,
     critical_step,
     limit_cycle_frequency,
 )
-from ..case import Case, Trajectory
-from ..engines import simulate
-from ..laws import linear_law
-from .cases import ENGINE_DT, minimum_time, paper_cases, slip_case
-from .observermap import observer_outcome, run_observer_map
-from .records import DFStudy, Reproduction, Settings
+from mjtraction.case import Case, Trajectory
+from mjtraction.control.laws import linear_law
+from mjtraction.engines import simulate
+from mjtraction.paper.cases import ENGINE_DT, minimum_time, paper_cases, slip_case
+from mjtraction.paper.observermap import observer_outcome, run_observer_map
+from mjtraction.paper.records import DFStudy, Reproduction, Settings
 
 __all__ = [
     "df_engine_study",
@@ -149,7 +149,7 @@ def _df_all(settings: Settings) -> dict[tuple[str, str], Any]:
     worker per free core, at most one per pair); a pair that raises gives its exception."""
     import os
 
-    from ..pools import kill_pool, new_pool
+    from mjtraction.studies.pools import kill_pool, new_pool
 
     pairs = [(f, e) for f in settings.df_frictions for e in settings.engines]
     workers = min(len(pairs), len(os.sched_getaffinity(0)))
@@ -173,7 +173,7 @@ def _df_all(settings: Settings) -> dict[tuple[str, str], Any]:
 
 def run_pd_maps(settings: Settings, errors: dict[str, str], progress: bool) -> dict:
     """Law (18) over step × G2 with the sweep machinery (batched engines), every engine."""
-    from ..sweep import pd_step_map
+    from mjtraction.studies.sweep import pd_step_map
 
     maps = {}
     n = len(settings.pd_map_steps) * len(settings.pd_map_G2)
@@ -285,7 +285,7 @@ def run_studies(
     pd_maps = run_pd_maps(settings, errors, progress)
     timings["law (18) maps (sweep)"] = time.perf_counter() - t0
 
-    from .proved import run_proved
+    from mjtraction.paper.proved import run_proved
 
     t0 = time.perf_counter()
     proved = run_proved(pd_maps, errors)
@@ -293,7 +293,7 @@ def run_studies(
 
     bench_rows: list = []
     if settings.bench and "mujoco" in engines:
-        from .. import benchmark
+        from mjtraction.studies import benchmark
 
         t0 = time.perf_counter()
         try:

@@ -15,11 +15,11 @@ before anything imports mujoco (:mod:`.gl`).
 
 from __future__ import annotations
 
-from .charts import ChartLimits, StripCharts, chart_limits
-from .gl import GL_BACKENDS, INSTALL_HINT, RenderError, use_gl
-from .scene import CartScene, project
-from .settings import VideoSettings, frame_times, qpos_track
-from .video import (
+from mjtraction.render.charts import ChartLimits, StripCharts, chart_limits
+from mjtraction.render.gl import GL_BACKENDS, INSTALL_HINT, RenderError, use_gl
+from mjtraction.render.scene import CartScene, project
+from mjtraction.render.settings import VideoSettings, frame_times, qpos_track
+from mjtraction.render.video import (
     draw_charts,
     iter_frames,
     render_frames,

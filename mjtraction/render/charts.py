@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..case import Trajectory
+from mjtraction.case import Trajectory
 
 __all__ = ["ChartLimits", "StripCharts", "chart_limits", "u_limit"]
 

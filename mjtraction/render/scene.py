@@ -21,9 +21,9 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from ..case import Trajectory
-from .gl import import_mujoco, make_renderer
-from .settings import VideoSettings, qpos_track
+from mjtraction.case import Trajectory
+from mjtraction.render.gl import import_mujoco, make_renderer
+from mjtraction.render.settings import VideoSettings, qpos_track
 
 __all__ = ["CartScene", "project"]
 
@@ -40,7 +40,7 @@ def _scene_model(traj: Trajectory):
     61 MB to a process that has mujoco (measured with /proc/self/status VmRSS)."""
     import mujoco  # a model needs no GL: CartScene chose the backend (import_mujoco)
 
-    from ..engines.cartmodel import build_model, physical_params
+    from mjtraction.engines.cartmodel import build_model, physical_params
 
     case = traj.case
     physical = physical_params(case)
@@ -115,7 +115,7 @@ class CartScene:
             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) >= 0
         ]
         # here: importing render must not load mujoco
-        from ..engines.cartmodel import SLIP_RED, rest_rgba, slip_rgba
+        from mjtraction.engines.cartmodel import SLIP_RED, rest_rgba, slip_rgba
 
         self._grey = rest_rgba(model, self._wheels)  # blend from the materials' colours
         self._slip_rgba, self._slip_red = slip_rgba, SLIP_RED

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..case import Trajectory
+from mjtraction.case import Trajectory
 
 __all__ = ["VideoSettings", "frame_times", "qpos_track"]
 

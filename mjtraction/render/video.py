@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ..atomic import atomic_path
-from ..case import Trajectory
-from .charts import StripCharts, chart_limits
-from .gl import RenderError
-from .scene import CartScene
-from .settings import VideoSettings, frame_times
+from mjtraction.case import Trajectory
+from mjtraction.files.atomic import atomic_path
+from mjtraction.render.charts import StripCharts, chart_limits
+from mjtraction.render.gl import RenderError
+from mjtraction.render.scene import CartScene
+from mjtraction.render.settings import VideoSettings, frame_times
 
 __all__ = [
     "draw_charts",

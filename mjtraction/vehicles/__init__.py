@@ -9,11 +9,11 @@
 The paper's cart (mjtraction.engines.cart) stays the package's default vehicle.
 """
 
-from .cart4 import Cart4, simulate_cart4
-from .model import build_cart4
-from .params import DIFFERENTIALS, DRIVES, VEHICLES, Cart4Params, parse_vehicle
-from .reduced import simulate_reduced4
-from .result import Cart4Result
+from mjtraction.vehicles.cart4 import Cart4, simulate_cart4
+from mjtraction.vehicles.model import build_cart4
+from mjtraction.vehicles.params import DIFFERENTIALS, DRIVES, VEHICLES, Cart4Params, parse_vehicle
+from mjtraction.vehicles.reduced import simulate_reduced4
+from mjtraction.vehicles.result import Cart4Result
 
 __all__ = [
     "DIFFERENTIALS",

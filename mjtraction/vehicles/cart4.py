@@ -42,16 +42,22 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ..case import Case, Trajectory, whole_multiple
-from ..closedloop import RUNAWAY, ClosedLoop
-from ..engines import callback
-from ..engines.cartmodel import CONTACTS, NativeContact
-from ..errors import Diverged, SimulationError
-from ..params import check_finite, check_positive
-from .model import actuator_wheels, build_cart4
-from .params import WHEELS, Cart4Params, check_differential, check_split, driven_wheels
-from .result import Cart4Result
-from .wheels import WheelSet, stick_solve
+from mjtraction.case import Case, Trajectory, whole_multiple
+from mjtraction.closedloop import RUNAWAY, ClosedLoop
+from mjtraction.engines import callback
+from mjtraction.engines.cartmodel import CONTACTS, NativeContact
+from mjtraction.errors import Diverged, SimulationError
+from mjtraction.params import check_finite, check_positive
+from mjtraction.vehicles.model import actuator_wheels, build_cart4
+from mjtraction.vehicles.params import (
+    WHEELS,
+    Cart4Params,
+    check_differential,
+    check_split,
+    driven_wheels,
+)
+from mjtraction.vehicles.result import Cart4Result
+from mjtraction.vehicles.wheels import WheelSet, stick_solve
 
 __all__ = ["Cart4", "simulate_cart4"]
 

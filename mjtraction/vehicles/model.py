@@ -34,11 +34,17 @@ import math
 
 import mujoco
 
-from .. import assets
-from ..engines import callback
-from ..engines.cartmodel import CONTACTS, GEOM_CONTACT, INTEGRATORS, NativeContact
-from ..params import check_positive
-from .params import WHEELS, Cart4Params, check_differential, check_split, driven_wheels
+from mjtraction import assets
+from mjtraction.engines import callback
+from mjtraction.engines.cartmodel import CONTACTS, GEOM_CONTACT, INTEGRATORS, NativeContact
+from mjtraction.params import check_positive
+from mjtraction.vehicles.params import (
+    WHEELS,
+    Cart4Params,
+    check_differential,
+    check_split,
+    driven_wheels,
+)
 
 __all__ = ["actuator_wheels", "build_cart4"]
 

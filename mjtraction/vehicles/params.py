@@ -21,8 +21,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from ..params import check_positive
-from ..specstrings import SpecError, parse_spec
+from mjtraction.params import check_positive
+from mjtraction.specstrings import SpecError, parse_spec
 
 __all__ = ["DIFFERENTIALS", "DRIVES", "VEHICLES", "Cart4Params", "parse_vehicle"]
 

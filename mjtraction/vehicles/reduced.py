@@ -44,11 +44,11 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..case import Case, Trajectory
-from ..closedloop import RUNAWAY, ClosedLoop
-from ..errors import Diverged, SimulationError
-from .params import WHEELS, Cart4Params, check_differential, driven_wheels
-from .result import Cart4Result
+from mjtraction.case import Case, Trajectory
+from mjtraction.closedloop import RUNAWAY, ClosedLoop
+from mjtraction.errors import Diverged, SimulationError
+from mjtraction.vehicles.params import WHEELS, Cart4Params, check_differential, driven_wheels
+from mjtraction.vehicles.result import Cart4Result
 
 __all__ = ["Reduced4", "simulate_reduced4"]
 

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..case import Trajectory
-from .params import WHEELS
+from mjtraction.case import Trajectory
+from mjtraction.vehicles.params import WHEELS
 
 __all__ = ["Cart4Result"]
 

@@ -39,7 +39,7 @@ import math
 import mujoco
 import numpy as np
 
-from .params import WHEELS
+from mjtraction.vehicles.params import WHEELS
 
 __all__ = ["WheelSet"]
 
