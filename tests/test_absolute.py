@@ -9,16 +9,16 @@ import pytest
 
 from mjtraction import Case
 from mjtraction.analysis.absolute import (
-    LureLoop,
     Sector,
     frequency_test,
     friction_sector,
-    lure_loop,
     popov_margin,
+    slip_system,
 )
 from mjtraction.analysis.describing import critical_gain, outcome_arrays
 from mjtraction.analysis.interop import slip_loop_tf
 from mjtraction.analysis.regions import lmi_matrix, prove_step, solve_lmi, verify
+from mjtraction.analysis.sliploop import SlipLoop, slip_loop
 from mjtraction.control.laws import PDController, SlipController, TorqueController
 from mjtraction.engines import simulate, simulate_batch
 from mjtraction.friction import Coulomb, Hysteresis, LuGre, SoftCoulomb
@@ -56,17 +56,17 @@ def test_transformed_loop_is_hurwitz_exactly_beyond_the_describing_function_gain
     Hurwitz iff k1 > N* = (G1/G2 − G3)/c (Routh), the describing function's boundary."""
     plant = PlantParams(c=1.3)
     for ctrl in (PDController(G1=1.0, G2=1.414), SlipController(G1=2.0, G2=1.0, G3=0.5)):
-        loop = lure_loop(plant, ctrl)
+        loop = slip_loop(plant, ctrl)
         n_star = critical_gain(plant, ctrl)
         for f, hurwitz in ((1.001, True), (0.999, False)):
-            assert popov_margin(loop.slip_system(), Sector(n_star * f, 1e3))[2] is hurwitz
+            assert popov_margin(slip_system(loop), Sector(n_star * f, 1e3))[2] is hurwitz
 
 
 def test_lure_form_is_the_slip_loop_of_interop():
     """The Lur'e linear part G = C(sI − A)⁻¹(−B) is interop's slip loop transfer function."""
     plant = PlantParams(c=1.7)
     for ctrl in (PDController(G1=1.2, G2=0.8), SlipController()):
-        g = lure_loop(plant, ctrl).slip_system(0.0)
+        g = slip_system(slip_loop(plant, ctrl), 0.0)
         ref = slip_loop_tf(plant, ctrl)
         w = np.geomspace(0.01, 100, 50)
         a = np.asarray(g.frequency_response(w).complex).ravel()
@@ -74,7 +74,7 @@ def test_lure_form_is_the_slip_loop_of_interop():
         np.testing.assert_allclose(a, b, rtol=1e-10)
 
 
-def _numpy_margin(loop: LureLoop, sector: Sector, q: float, omega) -> float:
+def _numpy_margin(loop: SlipLoop, sector: Sector, q: float, omega) -> float:
     """The Popov margin re-evaluated from the state-space matrices with plain NumPy."""
     A = loop.transformed(sector.lower)
     B, C = -loop.B_a, loop.C_a
@@ -89,7 +89,7 @@ def test_frequency_certificate_rechecked_on_a_fine_grid(friction):
     """The Popov inequality of the certificate, re-evaluated on 20 000 frequencies from the
     matrices (NumPy, no python-control): positive, and the minimum agrees with the
     4001-point python-control scan to the scan's resolution."""
-    loop = lure_loop(PlantParams(), PDController())
+    loop = slip_loop(PlantParams(), PDController())
     sector = friction_sector(friction, 1.0)
     cert = frequency_test(loop, sector, "popov")
     assert cert.holds and cert.q > 0
@@ -118,10 +118,10 @@ def test_sector_closed_forms_and_refusals():
     with pytest.raises(ValueError, match="upper"):
         Sector(1.0, 0.5)
     with pytest.raises(ValueError, match="controller"):
-        lure_loop(PlantParams(), TorqueController())
+        slip_loop(PlantParams(), TorqueController())
     with pytest.raises(ValueError, match="Popov"):
-        frequency_test(lure_loop(PlantParams(), PDController()), hs, "popov")
-    loop = lure_loop(PlantParams(), PDController(u_max=10.0))
+        frequency_test(slip_loop(PlantParams(), PDController()), hs, "popov")
+    loop = slip_loop(PlantParams(), PDController(u_max=10.0))
     with pytest.raises(ValueError, match="u_range"):
         solve_lmi(loop, friction_sector(Coulomb(), 1.0), 5.0)
 
@@ -149,7 +149,7 @@ def test_non_strict_circle_criterion_holds_exactly_beyond_the_closed_form(fricti
     either side of the V where k1(V) = k_spr (the LMI's feasibility is sharp to the solver's
     tolerance, about 1e-8 relative; 0.3 % keeps well clear of it)."""
     plant = PlantParams(c=c)
-    loop = lure_loop(plant, PDController(G1=G1, G2=G2))
+    loop = slip_loop(plant, PDController(G1=G1, G2=G2))
     k = _k_spr(c, G1, G2)
     K = friction.level
     if isinstance(friction, Coulomb):
@@ -174,7 +174,7 @@ def test_non_strict_circle_is_weaker_than_popov_on_coulomb():
     at V = 1 (k1 = 1 < k_spr) only Popov does (its q c term makes the limit strict), and the
     circle's largest proved step is below Popov's."""
     plant, ctrl = PlantParams(), PDController()
-    loop = lure_loop(plant, ctrl)
+    loop = slip_loop(plant, ctrl)
     for v, circle in ((0.5, True), (1.0, False)):
         sector = friction_sector(Coulomb(), v)
         assert frequency_test(loop, sector, "circle").holds == circle
@@ -188,7 +188,7 @@ def test_non_strict_circle_is_weaker_than_popov_on_coulomb():
 
 def test_hysteresis_refuses_popov_but_proves_by_the_circle_criterion():
     hs = friction_sector(Hysteresis(), 0.2)
-    loop = lure_loop(PlantParams(), PDController())
+    loop = slip_loop(PlantParams(), PDController())
     with pytest.raises(ValueError, match="memoryless"):
         solve_lmi(loop, hs, criterion="popov")
     cert = prove_step(PlantParams(), Hysteresis(), PDController(), criterion="circle")
@@ -199,7 +199,7 @@ def test_hysteresis_refuses_popov_but_proves_by_the_circle_criterion():
 def test_kyp_lmi_feasible_where_the_frequency_test_holds(v_max):
     """KYP: for one nonlinearity the Popov LMI is feasible iff the frequency inequality
     holds for some q; the two are computed independently (Clarabel vs python-control)."""
-    loop = lure_loop(PlantParams(), PDController())
+    loop = slip_loop(PlantParams(), PDController())
     sector = friction_sector(SoftCoulomb(), v_max)
     freq = frequency_test(loop, sector, "popov").holds
     lmi = solve_lmi(loop, sector, criterion="popov") is not None

@@ -5,7 +5,9 @@ Derivation (docs/stability.md has it in full). With e = x − x_r and the state
 ξ = (e, v, v_s), eqs. (15)-(17) with law (18) (G3 = 0) or (22), unsaturated, are
 
     ξ' = A ξ + B a,   a = φ(v_s) = g·μ(v_s),   v_s = C ξ,
-    A = [[0, 1, 0], [0, 0, 0], [−G1, −G2, −G3]],   B = (0, 1, −c),   C = (0, 0, 1),
+    A = [[0, 1, 0], [0, 0, 0], [−G1, −G2, −G3]],   B = (0, 1, −c),   C = (0, 0, 1)
+
+(:class:`mjtraction.analysis.sliploop.SlipLoop`: A, B_a, C_a),
 
 a linear system in negative feedback with the friction: with w = −a, v_s = G(s) w and
 G(s) = C (sI − A)⁻¹ (−B) = (c s² + G2 s + G1) / (s² (s + G3)), the slip loop of
@@ -35,22 +37,20 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.optimize import minimize_scalar
 
 from mjtraction.analysis.interop import require_control
-from mjtraction.control.laws import Controller, PDController, SlipController
+from mjtraction.analysis.sliploop import SlipLoop
 from mjtraction.friction import Coulomb, FrictionModel, Hysteresis, SoftCoulomb
-from mjtraction.params import PlantParams
 
 __all__ = [
     "FrequencyCertificate",
-    "LureLoop",
     "Sector",
     "frequency_test",
     "friction_sector",
-    "lure_loop",
     "popov_margin",
+    "slip_system",
 ]
 
 
@@ -118,77 +118,18 @@ def friction_sector(model: FrictionModel, v_max: float) -> Sector:
     )
 
 
-@dataclass(frozen=True)
-class LureLoop:
-    """The slip loop in Lur'e form, ξ = (e, v, v_s), e = x − x_r:
-
-    ξ' = A0 ξ + B_a a + B_u u,  a = φ(C_a ξ),  u = sat(C_u ξ)   (|u| <= u_max).
-
-    c [-]; G1 [1/s²], G2, G3 [1/s]; u_max [m/s²] (inf: no limit). ``A`` is A0 + B_u C_u,
-    the loop without saturation.
-    """
-
-    c: float
-    G1: float
-    G2: float
-    G3: float
-    u_max: float = math.inf
-
-    @property
-    def A0(self) -> NDArray:
-        return np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-
-    @property
-    def B_a(self) -> NDArray:
-        return np.array([0.0, 1.0, -self.c])
-
-    @property
-    def C_a(self) -> NDArray:
-        return np.array([0.0, 0.0, 1.0])
-
-    @property
-    def B_u(self) -> NDArray:
-        return np.array([0.0, 0.0, 1.0])
-
-    @property
-    def C_u(self) -> NDArray:
-        return np.array([-self.G1, -self.G2, -self.G3])
-
-    @property
-    def A(self) -> NDArray:
-        return self.A0 + np.outer(self.B_u, self.C_u)
-
-    def transformed(self, k1: float, u_lower: float = 1.0) -> NDArray:
-        """A_T = A0 + k1 B_a C_a + u_lower B_u C_u: the loop closed with the sectors' lower
-        bounds (friction k1 [1/s], saturation u_lower [-])."""
-        return self.A0 + k1 * np.outer(self.B_a, self.C_a) + u_lower * np.outer(self.B_u, self.C_u)
-
-    def slip_system(self, k1: float = 0.0):
-        """control.StateSpace of G_T = G/(1 + k1 G): input w = −ψ [m/s²], output v_s [m/s]."""
-        ct = require_control()
-        return ct.ss(
-            self.transformed(k1),
-            -self.B_a[:, None],
-            self.C_a[None, :],
-            [[0.0]],
-            inputs="w",
-            outputs="v_s",
-            states=["e", "v", "v_s"],
-        )
-
-
-def lure_loop(plant: PlantParams, controller: Controller) -> LureLoop:
-    """The Lur'e form of law (18) (``PDController``) or (22) (``SlipController``)."""
-    if not isinstance(plant, PlantParams):
-        raise ValueError(f"plant must be a PlantParams, got {plant!r}")
-    if not isinstance(controller, PDController | SlipController):
-        raise ValueError(
-            f"controller must be law (18) PDController or law (22) SlipController, "
-            f"got {controller!r}"
-        )
-    G3 = controller.G3 if isinstance(controller, SlipController) else 0.0
-    u_max = math.inf if controller.u_max is None else controller.u_max
-    return LureLoop(plant.c, controller.G1, controller.G2, G3, u_max)
+def slip_system(loop: SlipLoop, k1: float = 0.0):
+    """control.StateSpace of G_T = G/(1 + k1 G): input w = −ψ [m/s²], output v_s [m/s]."""
+    ct = require_control()
+    return ct.ss(
+        loop.transformed(k1),
+        -loop.B_a[:, None],
+        loop.C_a[None, :],
+        [[0.0]],
+        inputs="w",
+        outputs="v_s",
+        states=["e", "v", "v_s"],
+    )
 
 
 @dataclass(frozen=True)
@@ -258,7 +199,7 @@ def popov_margin(
 
 
 def frequency_test(
-    loop: LureLoop,
+    loop: SlipLoop,
     sector: Sector,
     criterion: str = "popov",
     *,
@@ -274,7 +215,7 @@ def frequency_test(
         raise ValueError(f"criterion must be 'circle' or 'popov', got {criterion!r}")
     if criterion == "popov" and not sector.memoryless:
         raise ValueError("the Popov criterion needs a memoryless friction; use 'circle'")
-    sys = loop.slip_system(0.0)
+    sys = slip_system(loop, 0.0)
     if criterion == "circle":
         q = 0.0
     if q is not None:

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
+from mjtraction.analysis.sliploop import SlipLoop, slip_loop
 from mjtraction.control.laws import PDController, SlipController
 from mjtraction.friction import Coulomb, SoftCoulomb
 
@@ -152,17 +153,17 @@ class Certificate:
     gamma_e: float = math.inf  # γ_e of :func:`error_bound` [-]
 
 
-def _common_lyapunov(c, G1, G2, G3, n_lo, n_hi) -> bool:
+def _common_lyapunov(loop: SlipLoop, n_lo: float, n_hi: float) -> bool:
     """Is there P ≻ 0 with A(N)'P + PA(N) ≺ 0 at N = n_lo and n_hi (hence between: affine)?
 
-    A(N) is the loop (e, v, v_s) with a = N v_s. Candidates: Lyapunov solutions at the ends
-    and the geometric mean, with weights on v_s from 1e-3 to 1e3; the first that passes is a
-    proof (the vertex test is exact), a miss only means no certificate.
+    A(N) is the loop (e, v, v_s) with a = N v_s (:meth:`SlipLoop.closed`). Candidates:
+    Lyapunov solutions at the ends and the geometric mean, with weights on v_s from 1e-3 to
+    1e3; the first that passes is a proof (the vertex test is exact), a miss only means no
+    certificate.
     """
     from scipy.linalg import solve_continuous_lyapunov
 
-    def A(N):
-        return np.array([[0.0, 1.0, 0.0], [0.0, 0.0, N], [-G1, -G2, -c * N - G3]])
+    A = loop.closed
 
     for n in (n_lo, math.sqrt(n_lo * n_hi), n_hi):
         for wt in (1e3, 1.0, 1e-3, 1e2, 1e1):
@@ -184,12 +185,10 @@ def certificate_for(plant, friction, controller, observer, engine) -> Certificat
         return None
     if not isinstance(controller, PDController | SlipController):
         return None
-    G1, G2 = controller.G1, controller.G2
-    G3 = controller.G3 if isinstance(controller, SlipController) else 0.0
+    loop = slip_loop(plant, controller)
+    c, G1, G2, G3, u_max = loop.c, loop.G1, loop.G2, loop.G3, loop.u_max
     if not (G1 > 0 and G2 > 0):  # the rolling loop c s² + G2 s + G1 must be Hurwitz
         return None
-    c = plant.c
-    u_max = math.inf if controller.u_max is None else controller.u_max
     gamma = _drive_gain(c, G1, G2, G3)
     if not math.isfinite(gamma):
         return None
@@ -216,7 +215,7 @@ def certificate_for(plant, friction, controller, observer, engine) -> Certificat
             S = gamma * z / s
             if not (S < c * K * math.tanh(z) * (1 - 1e-9) and S <= u_max):
                 continue
-            if _common_lyapunov(c, G1, G2, G3, K * math.tanh(z) / (z / s), K * s):
+            if _common_lyapunov(loop, K * math.tanh(z) / (z / s), K * s):
                 return Certificate(**common, kind="soft", level=K, band=z / s, rate=s, dead=z / s)
     return None
 

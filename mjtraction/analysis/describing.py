@@ -32,7 +32,8 @@ from mjtraction.analysis.convergence import (
     slip_growing,
 )
 from mjtraction.analysis.harmonic import harmonic_balance
-from mjtraction.control.laws import LinearLaw, SlipController, linear_law
+from mjtraction.analysis.sliploop import slip_loop
+from mjtraction.control.laws import LinearLaw, SlipController
 from mjtraction.friction import FrictionModel, Hysteresis
 from mjtraction.params import PlantParams
 
@@ -137,18 +138,12 @@ def characteristic_polynomial(
     N: float, plant: PlantParams, controller: LinearLaw
 ) -> NDArray[np.float64]:
     """Coefficients [1, a2, a1, a0] of the closed loop with a ≈ N·v_s (derived, see module doc)."""
-    linear_law(controller)
-    g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
-    return np.array([1.0, plant.c * N + g3, N * controller.G2, N * controller.G1])
+    return slip_loop(plant, controller).characteristic(N)
 
 
 def is_stable(N: ArrayLike, plant: PlantParams, controller: LinearLaw) -> NDArray[np.bool_]:
     """Routh-Hurwitz on the derived polynomial: eq. (20) for law (18), corrected (23) for (22)."""
-    linear_law(controller)
-    N = np.asarray(N, dtype=float)
-    g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
-    a2, a1, a0 = plant.c * N + g3, N * controller.G2, N * controller.G1
-    return (a2 > 0) & (a1 > 0) & (a0 > 0) & (a2 * a1 > a0)
+    return slip_loop(plant, controller).stable(N)
 
 
 def printed_slip_criterion(N: ArrayLike, plant: PlantParams, controller: SlipController):
@@ -162,12 +157,7 @@ def critical_gain(plant: PlantParams, controller: LinearLaw) -> float:
     Law (18): N* = G1/(c G2), eq. (20). Law (22): N* = (G1/G2 − G3)/c, which is <= 0, so no
     boundary, whenever G2 G3 >= G1 (the paper's Figure 7 gains: 100 >= 1).
     """
-    linear_law(controller)
-    g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
-    if controller.G2 <= 0:
-        return math.nan
-    n_star = (controller.G1 / controller.G2 - g3) / plant.c
-    return n_star if n_star > 0 else math.nan
+    return slip_loop(plant, controller).critical_gain()
 
 
 def limit_cycle_frequency(plant: PlantParams, controller: LinearLaw) -> float:

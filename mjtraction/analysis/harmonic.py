@@ -45,7 +45,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mjtraction.control.laws import LinearLaw, SlipController, linear_law
+from mjtraction.analysis.sliploop import slip_loop
+from mjtraction.control.laws import LinearLaw
 from mjtraction.friction import FrictionModel
 from mjtraction.params import PlantParams
 
@@ -305,12 +306,8 @@ def slip_loop_response(
     :func:`mjtraction.analysis.describing.characteristic_polynomial`.
     A limit cycle (A, ω) solves G(jω) N(A, ω) = −1.
     """
-    if not isinstance(plant, PlantParams):
-        raise ValueError(f"plant must be a PlantParams, got {plant!r}")
-    linear_law(controller)  # a clear error for laws without the gains G1, G2 (G3)
+    loop = slip_loop(plant, controller)  # a clear error for laws without the gains G1, G2 (G3)
     w = np.asarray(omega, dtype=float)
     if np.any(~np.isfinite(w)) or np.any(w <= 0):
         raise ValueError("omega must be finite and > 0 [rad/s]")
-    g3 = controller.G3 if isinstance(controller, SlipController) else 0.0
-    s = 1j * w
-    return (plant.c * s**2 + controller.G2 * s + controller.G1) / (s**2 * (s + g3))
+    return loop.response(1j * w)

@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from mjtraction.analysis.describing import describing_function
-from mjtraction.control.laws import LinearLaw, SlipController, linear_law
+from mjtraction.analysis.sliploop import SlipLoop, slip_loop
+from mjtraction.control.laws import LinearLaw
 from mjtraction.friction import FrictionModel, Hysteresis
 from mjtraction.params import PlantParams
 
@@ -56,15 +57,13 @@ def require_control():
     return ct
 
 
-def _check(plant, controller) -> float:
-    if not isinstance(plant, PlantParams):
-        raise ValueError(f"plant must be a PlantParams, got {plant!r}")
-    linear_law(controller)  # a clear error for laws without the gains G1, G2 (G3)
+def _check(plant, controller) -> SlipLoop:
+    loop = slip_loop(plant, controller)  # a clear error for laws without the gains G1, G2 (G3)
     if controller.u_max is not None:
         raise ValueError(
             "the linearised slip loop has no torque limit: pass the controller with u_max=None"
         )
-    return controller.G3 if isinstance(controller, SlipController) else 0.0
+    return loop
 
 
 def slip_loop_ss(plant: PlantParams, controller: LinearLaw):
@@ -75,20 +74,24 @@ def slip_loop_ss(plant: PlantParams, controller: LinearLaw):
     (c s² + G2 s + G1)/(s²(s + G3)), the G(s) of
     :func:`mjtraction.analysis.harmonic.slip_loop_response`.
     """
-    g3 = _check(plant, controller)
+    loop = _check(plant, controller)
     ct = require_control()
-    a = [[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [-controller.G1, -controller.G2, -g3]]
-    b = [[0.0], [1.0], [-plant.c]]
-    c = [[0.0, 0.0, -1.0]]
-    return ct.ss(a, b, c, [[0.0]], inputs="a", outputs="-v_s", states=["x", "v", "v_s"])
+    return ct.ss(
+        loop.A,
+        loop.B_a[:, None],
+        -loop.C_a[None, :],
+        [[0.0]],
+        inputs="a",
+        outputs="-v_s",
+        states=["x", "v", "v_s"],
+    )
 
 
 def slip_loop_tf(plant: PlantParams, controller: LinearLaw):
     """control.TransferFunction G(s) = (c s² + G2 s + G1)/(s²(s + G3)) from a to −v_s [s]."""
-    g3 = _check(plant, controller)
+    loop = _check(plant, controller)
     ct = require_control()
-    num = [plant.c, controller.G2, controller.G1]
-    return ct.tf(num, [1.0, g3, 0.0, 0.0], inputs="a", outputs="-v_s")
+    return ct.tf(list(loop.num), list(loop.den), inputs="a", outputs="-v_s")
 
 
 def closed_loop_ss(N: float, plant: PlantParams, controller: LinearLaw):

@@ -1,7 +1,7 @@
 """Proved stability regions of the slip loop: a Lyapunov function found by an LMI, checked
 numerically, whose level set bounds the steps for which convergence is *proved*.
 
-Lur'e form (:class:`mjtraction.analysis.absolute.LureLoop`), ξ = (e, v, v_s), e = x − x_r:
+Lur'e form (:class:`mjtraction.analysis.sliploop.SlipLoop`), ξ = (e, v, v_s), e = x − x_r:
 ξ' = A0 ξ + B_a a + B_u u with a = φ(v_s) (friction, sector [k1, k2] on |v_s| <= V) and
 u = sat(y_u), y_u = C_u ξ = −G1 e − G2 v − G3 v_s (saturation, sector [u_max/U, 1] on
 |y_u| <= U, U >= u_max; U = u_max: the torque limit is never reached). With each channel
@@ -53,7 +53,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mjtraction.analysis.absolute import LureLoop, Sector, friction_sector, lure_loop
+from mjtraction.analysis.absolute import Sector, friction_sector
+from mjtraction.analysis.sliploop import SlipLoop, slip_loop
 from mjtraction.control.conic import Cone, affine_rows, require_clarabel, solve, svec
 
 __all__ = [
@@ -89,7 +90,7 @@ class LyapunovCertificate:
     0 otherwise).
     """
 
-    loop: LureLoop
+    loop: SlipLoop
     sector: Sector
     u_range: float
     P: NDArray
@@ -146,7 +147,7 @@ def _phi_integral(model, v_s: NDArray) -> NDArray:
     raise ValueError(f"no friction integral for {model.name}")
 
 
-def _channels(loop: LureLoop, sector: Sector, u_range: float):
+def _channels(loop: SlipLoop, sector: Sector, u_range: float):
     """[(B_i, C_i, l_i, 1/δ_i)] of the friction and (if U > u_max) the saturation."""
     inv = 0.0 if math.isinf(sector.upper) else 1.0 / sector.width
     ch = [(loop.B_a, loop.C_a, sector.lower, inv)]
@@ -157,7 +158,7 @@ def _channels(loop: LureLoop, sector: Sector, u_range: float):
     return ch, loop.transformed(sector.lower, u_lower)
 
 
-def lmi_matrix(loop: LureLoop, sector: Sector, u_range: float, P, q: float, tau) -> NDArray:
+def lmi_matrix(loop: SlipLoop, sector: Sector, u_range: float, P, q: float, tau) -> NDArray:
     """M of the module doc (NumPy), symmetric, (3 + channels) square."""
     ch, AT = _channels(loop, sector, u_range)
     B = np.stack([c[0] for c in ch], 1)
@@ -171,7 +172,7 @@ def lmi_matrix(loop: LureLoop, sector: Sector, u_range: float, P, q: float, tau)
     return 0.5 * (M + M.T)
 
 
-def _slabs(loop: LureLoop, sector: Sector, u_range: float) -> list[tuple[NDArray, float]]:
+def _slabs(loop: SlipLoop, sector: Sector, u_range: float) -> list[tuple[NDArray, float]]:
     slabs = [(loop.C_a, sector.v_max)]
     if math.isfinite(u_range):
         slabs.append((loop.C_u, u_range))
@@ -298,7 +299,7 @@ def _lmi_program(loop, sector, U, ch, slabs, popov: bool, polish: float | None, 
 
 
 def solve_lmi(
-    loop: LureLoop,
+    loop: SlipLoop,
     sector: Sector,
     u_range: float | None = None,
     criterion: str = "popov",
@@ -426,7 +427,7 @@ def prove_step(
     (default u_max·[1, 1.25, 1.6, 2, 2.5, 3.2, 4]); each (V, U) is one LMI (:func:`solve_lmi`),
     and the best is refined by a golden-section search on log V at its U. None: nothing proved.
     """
-    loop = lure_loop(plant, controller)
+    loop = slip_loop(plant, controller)
     if slip_ranges is None:
         slip_ranges = default_slip_ranges(plant, friction, controller)
     vs = np.asarray(slip_ranges, dtype=float)

@@ -24,10 +24,10 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mjtraction.analysis.absolute import lure_loop
 from mjtraction.analysis.describing import critical_amplitude, critical_gain
 from mjtraction.analysis.regions import default_slip_ranges, prove_step
 from mjtraction.analysis.scope import DESCRIBING_FUNCTION, PROVE, Scope
+from mjtraction.analysis.sliploop import slip_loop
 from mjtraction.control.laws import linear_law
 
 if TYPE_CHECKING:
@@ -135,7 +135,7 @@ def predicted_step(case: Case) -> float:
     amp = critical_amplitude(case.friction, plant, ctrl)
     if not amp > 0:
         return math.nan
-    loop = lure_loop(plant, ctrl)
+    loop = slip_loop(plant, ctrl)
     lam, vec = np.linalg.eig(loop.transformed(n_star))
     i = int(np.argmax(np.abs(lam.imag)))
     coef = np.linalg.solve(vec, np.array([-1.0, 0.0, 0.0], dtype=complex))
