@@ -110,3 +110,18 @@ def test_importing_render_does_not_load_mujoco():
     code = "import sys, mjtraction.render, mjtraction.paper; print('mujoco' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_every_package_folder_is_shipped():
+    """pyproject.toml lists the packages by name: a folder missing from the list is left out of
+    a non-editable install (``pip install .``), which an editable checkout would not show."""
+    import tomllib
+
+    conf = tomllib.loads((ROOT.parent / "pyproject.toml").read_text(encoding="utf-8"))
+    listed = set(conf["tool"]["setuptools"]["packages"])
+    folders = {
+        ".".join(("mjtraction", *p.parent.relative_to(ROOT).parts))
+        for p in ROOT.rglob("__init__.py")
+        if "__pycache__" not in p.parts
+    }
+    assert folders - listed == set()

@@ -112,8 +112,8 @@ class SlipLoop:
 
     def response(self, s: ArrayLike) -> NDArray[np.complex128]:
         """G(s) at complex frequencies ``s`` (s = jω: the frequency response) [s]."""
-        s = np.asarray(s, dtype=complex)
-        return (self.c * s**2 + self.G2 * s + self.G1) / (s**2 * (s + self.G3))
+        z: NDArray[np.complex128] = np.asarray(s, dtype=np.complex128)
+        return (self.c * z**2 + self.G2 * z + self.G1) / (z**2 * (z + self.G3))
 
     # ------------------------------------------------------------------ the N-closed loop
     def characteristic(self, N: ArrayLike) -> NDArray[np.float64]:
