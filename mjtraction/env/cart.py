@@ -1,4 +1,4 @@
-"""A Gymnasium environment on the MuJoCo cart (the optional extra ``mjtraction[rl]``).
+"""TractionCart-v1: the paper's step on the MuJoCo cart, raw units (``mjtraction.env``).
 
 >>> import gymnasium, mjtraction.env  # importing registers the environment  # doctest: +SKIP
 >>> env = gymnasium.make("mjtraction/TractionCart-v1")  # doctest: +SKIP
@@ -53,22 +53,14 @@ deterministic: the environment has no randomness of its own (``seed`` is accepte
 from __future__ import annotations
 
 import math
-import sys
 from typing import Any
 
 import numpy as np
 
-from mjtraction.render.gl import RenderError, make_renderer, use_gl
-
-if "mujoco" not in sys.modules:  # before the engines import it: MuJoCo reads MUJOCO_GL once
-    try:
-        use_gl(None)
-    except RenderError:  # an unusable MUJOCO_GL: render() says so when asked to render
-        pass
-
-from mjtraction.case import Case  # after the GL choice: the engines import mujoco
+from mjtraction.case import Case  # (the package's __init__ chose the GL backend first)
 from mjtraction.engines.cart import Cart
 from mjtraction.errors import Diverged, SimulationError
+from mjtraction.render.gl import make_renderer
 
 try:
     import gymnasium
@@ -78,7 +70,7 @@ except ImportError as e:  # pragma: no cover - exercised only without the extra
         "mjtraction.env needs Gymnasium: pip install 'mjtraction[rl]' (or gymnasium)"
     ) from e
 
-__all__ = ["ENV_ID", "TractionCartEnv", "default_case", "register"]
+__all__ = ["ENV_ID", "TractionCartEnv", "default_case"]
 
 ENV_ID = "mjtraction/TractionCart-v1"
 
@@ -234,18 +226,3 @@ class TractionCartEnv(gymnasium.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def register() -> None:
-    """Register :data:`ENV_ID` with Gymnasium (done on import; repeated calls are no-ops)."""
-    if ENV_ID in gymnasium.registry:
-        return
-    case = default_case()
-    gymnasium.register(
-        id=ENV_ID,
-        entry_point="mjtraction.env:TractionCartEnv",
-        max_episode_steps=round(case.duration / (20 * 1e-3)),
-    )
-
-
-register()
