@@ -278,13 +278,16 @@ class Cart:
         return passive
 
     # -- stepping -----------------------------------------------------------------------
-    def step(self, torque: float) -> dict[str, float]:
-        """One physics step with drive torque τ [N m]; the observations after it."""
+    def step(self, torque: float, n: int = 1) -> dict[str, float]:
+        """n physics steps with drive torque τ [N m] held; the observations after them
+        (one call of n steps is n calls of one, bit for bit, without their overhead)."""
         torque = float(torque)
         if not math.isfinite(torque):
             raise ValueError(f"torque must be finite, got {torque!r}")
+        if int(n) != n or n < 1:
+            raise ValueError(f"n must be an integer >= 1 (physics steps), got {n!r}")
         with self._using():
-            self._steps(1, torque)
+            self._steps(int(n), torque)
         return self.observe()
 
     def closed_loop_step(self, n: int = 1) -> None:

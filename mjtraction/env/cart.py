@@ -192,8 +192,7 @@ class TractionCartEnv(gymnasium.Env):
         a = min(max(self._action(action), -1.0), 1.0)
         tau = self.torque(a)
         try:
-            for _ in range(self.frame_skip):
-                o = self.cart.step(tau)
+            o = self.cart.step(tau, self.frame_skip)
         except Diverged as e:
             return self._obs.copy(), -10.0, True, False, {"diverged": str(e)}
         except SimulationError as e:  # a NaN or inf from a model: failed, said as such

@@ -194,8 +194,7 @@ class TractionTaskEnv(gymnasium.Env):
         x0 = self._x0
         left = 1.0 - self._k / self._n  # the episode's time left before this step, [-]
         try:
-            for _ in range(self.frame_skip):
-                o = self.cart.step(tau)
+            o = self.cart.step(tau, self.frame_skip)
         except (Diverged, SimulationError) as e:
             worst = -task.worst_rate() * left
             return self._obs.copy(), worst, True, False, {"failed": str(e)}
