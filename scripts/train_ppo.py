@@ -81,7 +81,9 @@ def main() -> None:
         if args.save is not None:
             args.save.mkdir(parents=True, exist_ok=True)
             model.save(args.save / f"ppo_tracking_seed{seed}")
-        got = evaluate(lambda env, obs, m=model: m.predict(obs, deterministic=True)[0], args.episodes)
+        got = evaluate(
+            lambda env, obs, m=model: m.predict(obs, deterministic=True)[0], args.episodes
+        )
         means.append(statistics.mean(got))
         print(
             f"PPO seed {seed}: {statistics.mean(got):.4f} ± {statistics.stdev(got):.4f} "

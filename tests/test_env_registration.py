@@ -46,6 +46,30 @@ print(type(envs).__name__, obs.shape, vobs.shape)
     assert p.stdout.split() == ["SyncVectorEnv", "(4,)", "(2,", "4)"]
 
 
+def test_the_suite_from_a_process_that_imported_nothing_of_mjtraction():
+    # The module-prefixed id imports mjtraction.env, which registers every id; make_vec
+    # then takes the ids' vector_entry_point (the native vector env) by default
+    code = """
+import sys, gymnasium
+assert not any(m.startswith("mjtraction") for m in sys.modules)
+env = gymnasium.make("mjtraction.env:mjtraction/Braking-v0")
+obs, _ = env.reset(seed=0)
+envs = gymnasium.make_vec("mjtraction.env:mjtraction/Launch-v0", num_envs=2)
+vobs, _ = envs.reset(seed=0)
+print(type(envs).__name__, obs.shape, vobs.shape)
+"""
+    p = _run(code)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["TractionVectorEnv", "(8,)", "(2,", "8)"]
+
+
+def test_a_bare_id_needs_the_import_first():
+    # Gymnasium 1.x loads no plugins: the failure a user meets, stated here so that a
+    # Gymnasium that brings entry points back shows up as this test failing
+    p = _run("import gymnasium; gymnasium.make('mjtraction/Tracking-v0')")
+    assert p.returncode != 0 and "NamespaceNotFound" in p.stderr
+
+
 def test_make_vec_steps_the_copies_independently():
     envs = gymnasium.make_vec(ENV_ID, num_envs=2)
     assert isinstance(envs, gymnasium.vector.SyncVectorEnv)

@@ -84,7 +84,7 @@ def test_options_fix_the_draw_and_the_observation_follows():
 
 def test_braking_starts_rolling_at_v0_without_slip():
     env = TractionTaskEnv("braking")
-    obs, info = env.reset(seed=0, options={"v0": 12.0, "surface": "wet-asphalt"})
+    obs, _ = env.reset(seed=0, options={"v0": 12.0, "surface": "wet-asphalt"})
     d = dict(zip(env.names, obs, strict=True))
     # V = v0 for braking: v/V and rω/V are 1 to rounding (ω = v0/r, then r·ω)
     assert d["v"] == 1.0 and d["wheel_speed"] == pytest.approx(1.0, rel=1e-15)
@@ -198,6 +198,7 @@ def test_launch_rewards_distance_as_a_fraction_of_the_ideal():
     total = 0.0
     for _ in range(5):
         _, r, term, trunc, info = env.step([1 / 6])
+        assert not (term or trunc)
         total += r
     x_ideal = 0.5 * G * SURFACES["snow"].mu_peak * 5.0**2
     assert total == pytest.approx(info["x"] / x_ideal, rel=1e-12)
@@ -235,6 +236,7 @@ def test_make_vec_gives_the_native_vector_env_with_next_step_autoreset():
     _, r1, te1, tr1, _ = envs.step(act)
     _, r2, te2, tr2, _ = envs.step(act)
     assert not (te1 | tr1).any() and tr2.all() and not te2.any()  # 2 steps of 20 ms
+    assert np.all(r1 < 0) and np.all(r2 < 0)  # away from the target: a cost each step
     obs3, r3, te3, tr3, _ = envs.step(act)  # the autoreset step
     assert not (te3 | tr3).any() and np.all(r3 == 0.0)
     assert np.all(obs3[:, -1] == 0.0)  # the time term of a fresh episode
