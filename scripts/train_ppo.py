@@ -64,11 +64,14 @@ def main() -> None:
     ap.add_argument("--save", type=Path, default=None)
     args = ap.parse_args()
     try:
+        import torch
         from stable_baselines3 import PPO
         from stable_baselines3.common.env_util import make_vec_env
     except ImportError:
         raise SystemExit("train_ppo.py needs Stable-Baselines3: pip install '.[rl]'") from None
 
+    torch.set_num_threads(1)  # a small MLP: threads only contend (measured: 1042 s for 8192
+    # steps with torch's default threads on the loaded 2-core machine)
     law = SlipController()
     ref = evaluate(lambda env, obs: law22(env, obs, law), args.episodes)
     print(f"law (22): {statistics.mean(ref):.4f} ± {statistics.stdev(ref):.4f}")
