@@ -77,9 +77,10 @@ def test_options_fix_the_draw_and_the_observation_follows():
     np.testing.assert_array_equal(obs, [-1.0, 0, 0, 0, 0, 0, 0.4, 0])
     # one option changes that quantity alone: the other draws are the seed's
     _, info2 = env.reset(seed=0, options={"noise": 0.0, "mass": 2.0})
+    assert env.cart.mass == pytest.approx(2.0, rel=1e-12)  # MuJoCo's, from its mass matrix
     _, info3 = env.reset(seed=0)
     assert info2["draw"].target == info3["draw"].target
-    assert env._carts[("paper", 2.0)].mass == pytest.approx(2.0, rel=1e-12)
+    assert env.cart.mass == pytest.approx(1.0, rel=1e-12)
 
 
 def test_braking_starts_rolling_at_v0_without_slip():

@@ -108,7 +108,6 @@ class TractionTaskEnv(gymnasium.Env):
         self._carts: dict[tuple[str, float], Cart] = {}
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         self.cart: Cart | None = None
-        self._noise = np.zeros(n)
         self._noisy = np.array([name in _NOISY for name in self.names])
 
     # -- the episode's cart -----------------------------------------------------------
