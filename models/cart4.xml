@@ -20,14 +20,14 @@
   open differential per driven axle or independent wheel torques), the torque limits
   (ctrlrange), the contact mode and the per-wheel friction of the road.
 
-  Contact settings as models/cart.xml (native friction mode): elliptic cone, impratio 100,
-  condim 3 wheels with priority over the floor, solref (0.01, 1), solimp (0.99, 0.999,
-  0.001, 0.5, 2).
+  Contact settings as models/cart.xml (native friction mode): elliptic cone, impratio 1e6,
+  condim 3 wheels, solref (0.005, 1), solimp (0.03, 0.03, 0.001, 0.5, 2); the wheels touch
+  the floor only through the explicit pairs of scene4.xml (solreffriction, issue 24).
 -->
 <mujoco model="traction_cart4">
   <compiler angle="radian" autolimits="true"/>
 
-  <option timestep="0.001" integrator="Euler" cone="elliptic" impratio="100"
+  <option timestep="0.001" integrator="Euler" cone="elliptic" impratio="1000000"
           noslip_iterations="0" solver="Newton" tolerance="1e-10" iterations="100"/>
 
   <default>
@@ -40,8 +40,8 @@
         <joint type="hinge" axis="0 1 0"/>
       </default>
       <default class="wheel">
-        <geom type="sphere" size="0.1" contype="1" conaffinity="1" condim="3" priority="1"
-              friction="0.10193679918450561 0 0" solref="0.01 1" solimp="0.99 0.999 0.001 0.5 2"
+        <geom type="sphere" size="0.1" contype="0" conaffinity="0" condim="3" priority="1"
+              friction="0.10193679918450561 0 0" solref="0.005 1" solimp="0.03 0.03 0.001 0.5 2"
               group="3" rgba="0.15 0.15 0.15 0.3"/>
       </default>
       <default class="visual">

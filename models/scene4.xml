@@ -24,4 +24,23 @@
     <geom name="floor" type="plane" size="0 0 0.05" material="groundplane" friction="0 0 0"/>
     <camera name="overview" mode="targetbody" target="chassis" pos="0 -6 2"/>
   </worldbody>
+
+  <!-- The wheels touch the floor through these pairs only (the wheel geoms have contype 0):
+       a pair has solreffriction, the friction rows' own reference (as scene.xml; issue 24,
+       docs/mujoco.md). build_cart4 sets them per mode: the native settings, or condim 1
+       with the pre-issue-24 normal for injected friction. -->
+  <contact>
+    <pair name="contact_fl_floor" geom1="contact_fl" geom2="floor" condim="3"
+          friction="0.10193679918450561 0.10193679918450561 0 0 0" solref="0.005 1"
+          solreffriction="0.3 1" solimp="0.03 0.03 0.001 0.5 2"/>
+    <pair name="contact_fr_floor" geom1="contact_fr" geom2="floor" condim="3"
+          friction="0.10193679918450561 0.10193679918450561 0 0 0" solref="0.005 1"
+          solreffriction="0.3 1" solimp="0.03 0.03 0.001 0.5 2"/>
+    <pair name="contact_rl_floor" geom1="contact_rl" geom2="floor" condim="3"
+          friction="0.10193679918450561 0.10193679918450561 0 0 0" solref="0.005 1"
+          solreffriction="0.3 1" solimp="0.03 0.03 0.001 0.5 2"/>
+    <pair name="contact_rr_floor" geom1="contact_rr" geom2="floor" condim="3"
+          friction="0.10193679918450561 0.10193679918450561 0 0 0" solref="0.005 1"
+          solreffriction="0.3 1" solimp="0.03 0.03 0.001 0.5 2"/>
+  </contact>
 </mujoco>

@@ -147,24 +147,77 @@ def test_reduced_model_at_rest_and_rolling_closed_forms():
 
 
 # --------------------------------------------------------------------------- split-μ, drives
-def test_split_mu_braking_yaws_toward_the_high_mu_side():
+def test_split_mu_braking_with_rolling_high_mu_wheels_holds_the_heading():
     # Native contact, 5 m/s, the same dry-friction brake torque 0.1 N m on every wheel
-    # (no motor rotors: armature 0, so the low-μ wheels lock). Left μ = 0.82, right 0.16:
-    # the left wheels brake harder, the yaw moment (track/2)(F_left − F_right) turns the
-    # nose left (+yaw). The mirrored road must give the mirrored yaw, a uniform road none.
+    # (no motor rotors: armature 0). Left μ = 0.82, right 0.16: the low-μ (right) wheels
+    # lock, the high-μ (left) ones keep rolling. The yaw moment (track/2)(F_left − F_right)
+    # is there, but the two rolling left wheels stand in line along x: the car can only yaw
+    # if one of them slides sideways, and the lateral force that prevents it (≤ 0.4 N) is far
+    # inside their cones (≥ 2 N). Coulomb: no yaw. Measured 2.4e-6 rad after 1.5 s (the
+    # stiction's creep at impratio 1e6). Before issue 24 (impratio 100 on the wheel geoms)
+    # this run yawed 1.78e-3 rad and the test asserted that: the creep of a softer stiction,
+    # not the physics (with the wheel-floor pairs it is 2.4e-6). Mirrored road: mirrored yaw.
     p = Cart4Params(armature=0.0)
     case = _torque_case(0.0, duration=1.5)
     runs = {}
     for name, split in (("left", (1.0, 0.2)), ("right", (0.2, 1.0)), ("uniform", None)):
         runs[name] = Cart4(case, p, contact="native", split=split, brake=0.1, v0=5.0).run()
     yaw = {k: r.yaw[-1] for k, r in runs.items()}
-    assert yaw["left"] > 1e-3  # measured 1.78e-3 rad, toward the high-μ (left) side
+    assert 0.0 < yaw["left"] < 1e-5  # toward the high-μ side, held by the rolling wheels
     assert yaw["right"] == pytest.approx(-yaw["left"], rel=1e-6)
     assert abs(yaw["uniform"]) < 1e-9
     left = runs["left"]
     assert np.min(left.slip["fr"][300:]) < -1.0  # the low-μ wheels lock (slip = −v)
     assert np.all(np.abs(left.slip["fl"][300:]) < 0.05)  # the high-μ ones keep rolling
     assert runs["uniform"].trajectory.v[-1] < left.trajectory.v[-1]  # split-μ stops later
+
+
+def _sliding_yaw(p: Cart4Params, mus, v0: float, t: float) -> float:
+    """Yaw [rad] at t of a rigid planar car whose four wheels all slide (Coulomb, forces
+    μ_i N_i against each contact point's velocity; N_i: the static axle loads plus the
+    braking transfer m a h / L, half per wheel, a = the mean μ g): independent of MuJoCo."""
+    from scipy.integrate import solve_ivp
+
+    m, g, h, L = p.mass, p.g, p.cg_height, p.wheelbase
+    y = p.track / 2
+    xs, ys = (p.cg_front, p.cg_front, -p.cg_rear, -p.cg_rear), (y, -y, y, -y)
+    a = (mus[0] + mus[1]) * g / 2  # each side carries m g / 2
+    nf = (m * g * p.cg_rear / L + m * a * h / L) / 2
+    nr = (m * g * p.cg_front / L - m * a * h / L) / 2
+    ns = (nf, nf, nr, nr)
+    iz = p.chassis_izz + p.chassis_mass * p.chassis_com()[0] ** 2
+    iz += sum(
+        p.wheel_mass * (x * x + yy * yy) + p.wheel_inertia for x, yy in zip(xs, ys, strict=True)
+    )
+
+    def f(_t, s):
+        vx, vy, w, _ = s
+        fx = fy = mz = 0.0
+        for mu, n, x, yy in zip(mus, ns, xs, ys, strict=True):
+            cx, cy = vx - w * yy, vy + w * x
+            speed = math.hypot(cx, cy)
+            ex, ey = -mu * n * cx / speed, -mu * n * cy / speed
+            fx, fy, mz = fx + ex, fy + ey, mz + x * ey - yy * ex
+        return [fx / m + w * vy, fy / m - w * vx, mz / iz, w]
+
+    sol = solve_ivp(f, (0.0, t), [v0, 0.0, 0.0, 0.0], method="LSODA", rtol=1e-10, atol=1e-12)
+    return float(sol.y[3, -1])
+
+
+def test_split_mu_braking_with_locked_wheels_yaws_as_a_sliding_rigid_car():
+    # Brake 1 N m on every wheel (> μ N r = 0.29 N m: all four lock within ~15 ms) on the
+    # split-μ road: every wheel slides, nothing holds the heading, the car yaws toward the
+    # high-μ side. Against the planar sliding-car ODE above at 0.1 s: measured −0.95 %.
+    # Tolerance 3 %: the ODE starts locked (the wheels need ~15 ms to stop: +6 % at 0.05 s)
+    # and ignores the frictionloss brake's creep (the wheels slowly spin up again: −5 % at
+    # 0.2 s), the suspension's pitch and roll, the contacts' depth.
+    p = Cart4Params(armature=0.0)
+    mu = 8.0 / p.g
+    res = Cart4(_torque_case(0.0, duration=0.1), p, contact="native", split=(1.0, 0.2),
+                brake=1.0, v0=5.0).run()  # fmt: skip
+    expected = _sliding_yaw(p, (mu, 0.2 * mu, mu, 0.2 * mu), 5.0, 0.1)
+    assert expected > 0.05  # a real yaw, toward the high-μ (left) side
+    assert res.yaw[-1] == pytest.approx(expected, rel=0.03)
 
 
 def test_open_differential_splits_the_torque_equally_whatever_the_speeds():

@@ -9,7 +9,7 @@ buy a spinning wheel's deceleration with normal force.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -38,7 +38,7 @@ def set_pair(pair: mujoco.MjsPair, wheel: mujoco.MjsGeom, native: NativeContact)
 def friction_schedule(
     model: mujoco.MjModel,
     native: NativeContact,
-    level: float,
+    level: float | Sequence[float],
     pairs: list[int] | None = None,
 ) -> Callable[..., None] | None:
     """The per-step friction reference of the wheel-floor pairs, or None (ceiling 0).
@@ -56,7 +56,9 @@ def friction_schedule(
     covers a drive along the slip, the second term a drive against it.
 
     pairs: the pair ids (default :func:`wheel_pairs`); ``schedule(v_s, u, i)`` with an index
-    i sets pairs[i] alone (the four-wheel cart: one slip per wheel)."""
+    i sets pairs[i] alone (the four-wheel cart: one slip per wheel). level may then be one
+    per pair [m/s²]: each contact's own Coulomb slip deceleration A_ii·μ_i·N_i (a light
+    undriven wheel's is ten times a driven one's; one level for all starves it)."""
     ceiling = float(native.friction_ceiling)
     if ceiling == 0.0:
         return None
@@ -64,10 +66,15 @@ def friction_schedule(
     psr = model.pair_solreffriction
     t0 = float(psr[pairs[0], 0])
     two_over_dw = 2.0 / float(model.pair_solimp[pairs[0], 1])
-    base = ceiling * check_positive("level", level)
+    levels = [level] if isinstance(level, (int, float)) else list(level)
+    if len(levels) not in (1, len(pairs)):
+        raise ValueError(f"level needs 1 or {len(pairs)} values (one per pair), got {level!r}")
+    bases = [ceiling * check_positive("level", float(lv)) for lv in levels]
+    bases = bases * len(pairs) if len(bases) == 1 else bases
 
     def schedule(v_s: float, u: float, i: int | None = None) -> None:
         against = -u if v_s > 0.0 else u
+        base = bases[0 if i is None else i]
         t = two_over_dw * abs(v_s) / (base + (against if against > 0.0 else 0.0))
         psr[pairs if i is None else pairs[i], 0] = t if t > t0 else t0
 

@@ -36,7 +36,14 @@ import mujoco
 
 from mjtraction import assets
 from mjtraction.engines import callback
-from mjtraction.engines.cartmodel import CONTACTS, GEOM_CONTACT, INTEGRATORS, NativeContact
+from mjtraction.engines.cartmodel import (
+    CONES,
+    CONTACTS,
+    GEOM_CONTACT,
+    INTEGRATORS,
+    NativeContact,
+)
+from mjtraction.engines.contactpairs import set_pair
 from mjtraction.params import check_positive
 from mjtraction.vehicles.params import (
     WHEELS,
@@ -77,9 +84,11 @@ def build_cart4(
 
     mu: the road's friction coefficient [-] (native contact); split: (left, right) scale
     factors of it; brake: dry-friction brake torque per wheel [N m]; u_max: drive limit
-    [m/s²] (None: unlimited); dt: time step [s]; native: contact settings (default
-    :data:`~mjtraction.engines.cartmodel.GEOM_CONTACT`, the one-axle cart's before issue 24:
-    the wheel geoms collide, so ``solreffriction`` and ``friction_ceiling`` are not used).
+    [m/s²] (None: unlimited); dt: time step [s]; native: the native mode's contact settings
+    (default :class:`~mjtraction.engines.cartmodel.NativeContact`, the one-axle cart's), set
+    on the wheel-floor pairs. Injected friction keeps the frictionless condim-1 normal of
+    before issue 24 (:data:`~mjtraction.engines.cartmodel.GEOM_CONTACT`'s solref/solimp):
+    it carries no friction, so nothing there hops.
     """
     p = Cart4Params() if params is None else params
     if not isinstance(p, Cart4Params):
@@ -97,8 +106,8 @@ def build_cart4(
     dt = check_positive("dt", dt)
     if u_max is not None:
         u_max = check_positive("u_max", u_max)
-    # the geoms collide (no pairs): solreffriction and friction_ceiling do not apply here
-    native = native or GEOM_CONTACT
+    # the wheel-floor pairs collide; injected friction keeps the stiff frictionless normal
+    native = (native or NativeContact()) if contact == "native" else GEOM_CONTACT
     L, lf, lr, h, r = p.wheelbase, p.cg_front, p.cg_rear, p.cg_height, p.radius
 
     spec = mujoco.MjSpec.from_file(str(assets.scene4_path()))
@@ -106,11 +115,9 @@ def build_cart4(
     opt.timestep = dt
     opt.integrator = INTEGRATORS[integrator]
     opt.gravity = [0.0, 0.0, -p.g]
-    if contact == "native":
-        opt.impratio = native.impratio
-        opt.noslip_iterations = int(native.noslip_iterations)
-    else:
-        opt.noslip_iterations = 0
+    opt.impratio = native.impratio
+    opt.noslip_iterations = int(native.noslip_iterations) if contact == "native" else 0
+    opt.cone = CONES[native.cone]
 
     chassis = spec.body("chassis")
     chassis.pos = [0.0, 0.0, h]
@@ -152,6 +159,7 @@ def build_cart4(
         else:
             geom.condim = 1
             geom.friction = [0.0, 0.0, 0.0]
+        set_pair(spec.pair(f"contact_{w}_floor"), geom, native)
         tyre = spec.geom(f"tyre_{w}")
         tyre.size = [r, tyre.size[1], 0.0]
         spoke = spec.geom(f"spoke_{w}")
