@@ -79,12 +79,13 @@ def grid(args: argparse.Namespace) -> None:
     for mu in (0.1, 0.2, 0.5, 1.0):
         for demand in (1.5, 3.0, 10.0):
             print(_row("one axle", mu, demand, duration=args.duration), flush=True)
-    for mu in (0.1, 0.2, 0.5, 1.0):  # rear drive; slip and cone not measured (NaN)
+    for mu in (0.1, 0.2, 0.5, 1.0):  # rear drive; cone: Σ|F| / (μ ΣN) of the driven wheels
         for demand in (1.5, 3.0, 10.0):
             p = probe4(mu, demand, duration=args.duration)
             print(
                 f"| four wheels | {mu:g} | {demand:g} | {100 * p.contact:.1f} % | "
-                f"{100 * p.normal_rms:.1f} % | {p.peak_traction:.3f} | - | - |",
+                f"{100 * p.normal_rms:.1f} % | {p.peak_traction:.3f} | {p.cone:.3f} | "
+                f"{p.slip_error:+.1e} |",
                 flush=True,
             )
 

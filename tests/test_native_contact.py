@@ -14,7 +14,7 @@ from mjtraction.engines.cartmodel import (
     physical_params,
     rest_pose,
 )
-from mjtraction.engines.contactprobe import Variant, probe
+from mjtraction.engines.contactprobe import Variant, probe, probe4
 
 # Short runs: 1.5 s, measured over the last 1 s (the hop of the old settings starts within
 # 0.1 s: the slip, which feeds it, grows from the first step).
@@ -87,3 +87,28 @@ def test_bad_probe_input():
         NativeContact(solreffriction=(0.0, 1.0))
     with pytest.raises(ValueError, match="margin"):
         NativeContact(margin=-1e-3)
+
+
+@pytest.mark.parametrize(("mu", "demand"), [(0.2, 3.0), (1.0, 10.0)])
+def test_the_four_wheel_carts_spinning_wheels_stay_on_the_ground(mu, demand):
+    # Rear drive, constant torque demand·c·g·μ·J/r from rest (c = 1.49): the issue's
+    # done-when figures on the four-wheel cart's shipped model, and its driven wheels'
+    # traction on the cone, Σ|F| = μ ΣN to 1e-6 (Coulomb sliding). Measured: contact 100 %,
+    # normal RMS 1.6e-7 / 7.0e-7 of m g, cone 1.000, slip vs the injected Coulomb run
+    # +1.6e-4 / +6.3e-5.
+    p = probe4(mu, demand, **RUN)
+    assert p.contact >= 0.99
+    assert p.normal_rms <= 0.10
+    assert p.cone == pytest.approx(1.0, abs=1e-6)
+    # The slip against the injected Coulomb four-wheel cart (its normal forces are the
+    # previous step's, its contact points at the nominal radius): 1e-3 relative allows the
+    # native contact's depth (δ/2r ≈ 4e-4 on the one-axle cart, the same order here).
+    assert p.slip_error == pytest.approx(0.0, abs=1e-3)
+
+
+def test_the_four_wheel_cart_hops_with_the_old_settings():
+    # The failure side on the four-wheel cart: GEOM_CONTACT on its pairs (no solreffriction,
+    # no schedule) hops as before issue 24 (measured 7.1 % of steps in contact at 3 s).
+    p = probe4(0.2, 3.0, native=GEOM_CONTACT, coulomb=False, **RUN)
+    assert p.contact < 0.5
+    assert p.normal_rms > 0.5

@@ -213,11 +213,15 @@ def probe4(
     drive: str = "rear",
     duration: float = 3.0,
     window: float = 2.0,
+    coulomb: bool = True,
 ) -> Probe:
-    """The four-wheel cart's :func:`probe` (``drive`` wheels; no Coulomb run: slip NaN):
-    contact = share of steps with every driven wheel pushing, normal_rms over the whole
-    cart's m g, peak_traction = max Σ|F_i| / (μ m g) (the driven wheels' share of the load
-    at most, when they stay down), cone NaN."""
+    """The four-wheel cart's :func:`probe`: constant total torque demand·c·g·μ·J/r on the
+    ``drive`` wheels from rest. contact = share of steps with every driven wheel pushing,
+    normal_rms over the whole cart's m g, peak_traction = max Σ|F_i| / (μ m g), cone = max
+    over steps of Σ_driven |F_i| / (μ Σ_driven N_i) (1: the driven wheels slide on the cone),
+    slip = the driven wheels' mean slip at the end, slip_coulomb the same on the injected
+    engine with Coulomb friction (``coulomb``), accel over g μ."""
+    from mjtraction.specstrings import make_friction
     from mjtraction.vehicles.cart4 import Cart4  # lazy: vehicles imports the engines
 
     check_positive("mu", mu)
@@ -232,6 +236,7 @@ def probe4(
     weight = cart.mass * g
     driven = list(cart.driven)
     ok, normal, traction = 0, np.empty(tail), np.empty(tail)
+    cone = 0.0
     for i in range(n):
         obs = cart.step(torque)
         k = i - (n - tail)
@@ -242,12 +247,25 @@ def probe4(
         ok += all(cart.normal[j] > 0.0 for j in driven)
         normal[k] = cart.normal.sum()
         traction[k] = np.abs(cart.traction).sum()
+        n_d = sum(cart.normal[j] for j in driven)
+        if n_d > 0.0:
+            cone = max(cone, sum(abs(cart.traction[j]) for j in driven) / (mu * n_d))
+    slip = float(np.mean([cart.slip[j] for j in driven]))
+    slip_c = math.nan
+    if coulomb:
+        ref_case = Case.from_specs(
+            friction="coulomb", g_mu_max=g * mu, output_dt=1e-3, duration=duration
+        )
+        ref = Cart4(ref_case, drive=drive, contact="injected")
+        for _ in range(n):
+            ref.step(torque)
+        slip_c = float(np.mean([ref.slip[j] for j in driven]))
     return Probe(
         contact=ok / tail,
         normal_rms=float(np.sqrt(np.mean((normal - weight) ** 2)) / weight),
         peak_traction=float(traction.max() / (mu * weight)),
-        cone=math.nan,
-        slip=math.nan,
-        slip_coulomb=math.nan,
+        cone=cone,
+        slip=slip,
+        slip_coulomb=slip_c,
         accel=(obs["v"] - v0) / ((tail - 1) * 1e-3) / (g * mu),
     )
