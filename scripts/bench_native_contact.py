@@ -1,6 +1,6 @@
 """Does native contact keep a spinning wheel on the ground? (issue 24; docs/mujoco.md)
 
-    PYTHONPATH=. python scripts/bench_native_contact.py grid     # defaults, both carts
+    PYTHONPATH=. python scripts/bench_native_contact.py grid     # defaults, both carts (~2 min)
     PYTHONPATH=. python scripts/bench_native_contact.py sweep    # one setting at a time
     PYTHONPATH=. python scripts/bench_native_contact.py one --mu 0.2 --demand 3 \
         --set impratio=100 --set solref=0.01,1
@@ -81,11 +81,11 @@ def grid(args: argparse.Namespace) -> None:
             print(_row("one axle", mu, demand, duration=args.duration), flush=True)
     for mu in (0.1, 0.2, 0.5, 1.0):  # rear drive; cone: Σ|F| / (μ ΣN) of the driven wheels
         for demand in (1.5, 3.0, 10.0):
-            p = probe4(mu, demand, duration=args.duration)
+            p = probe4(mu, demand, duration=args.duration4, window=args.duration4 - 0.5)
             print(
                 f"| four wheels | {mu:g} | {demand:g} | {100 * p.contact:.1f} % | "
                 f"{100 * p.normal_rms:.1f} % | {p.peak_traction:.3f} | {p.cone:.3f} | "
-                f"{p.slip_error:+.1e} |",
+                f"{p.slip_error:+.1e} | yaw {p.extra['yaw']:.0e} |",
                 flush=True,
             )
 
@@ -127,6 +127,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("what", choices=("grid", "sweep", "one"))
     ap.add_argument("--duration", type=float, default=3.0, help="run length [s] (window 2 s)")
+    ap.add_argument(
+        "--duration4",
+        type=float,
+        default=1.5,
+        help="four-wheel run length [s] (window: all but 0.5 s); at 3 s, μ = 1 spins out",
+    )
     ap.add_argument("--mu", type=float, default=0.2)
     ap.add_argument("--demand", type=float, default=3.0)
     ap.add_argument("--dt", type=float, default=1e-3)

@@ -220,7 +220,9 @@ def probe4(
     normal_rms over the whole cart's m g, peak_traction = max Σ|F_i| / (μ m g), cone = max
     over steps of Σ_driven |F_i| / (μ Σ_driven N_i) (1: the driven wheels slide on the cone),
     slip = the driven wheels' mean slip at the end, slip_coulomb the same on the injected
-    engine with Coulomb friction (``coulomb``), accel over g μ."""
+    engine with Coulomb friction (``coulomb``), accel over g μ, extra["yaw"] the largest
+    |yaw| [rad] (a spinning rear axle has no lateral grip: the car spins out, e-folding at
+    m l_f v / (I_z + m l_f²), docs/vehicles.md; the grid keeps its runs short of that)."""
     from mjtraction.specstrings import make_friction
     from mjtraction.vehicles.cart4 import Cart4  # lazy: vehicles imports the engines
 
@@ -236,9 +238,10 @@ def probe4(
     weight = cart.mass * g
     driven = list(cart.driven)
     ok, normal, traction = 0, np.empty(tail), np.empty(tail)
-    cone = 0.0
+    cone = yaw = 0.0
     for i in range(n):
         obs = cart.step(torque)
+        yaw = max(yaw, abs(obs["yaw"]))
         k = i - (n - tail)
         if k < 0:
             continue
@@ -268,4 +271,5 @@ def probe4(
         slip=slip,
         slip_coulomb=slip_c,
         accel=(obs["v"] - v0) / ((tail - 1) * 1e-3) / (g * mu),
+        extra={"yaw": yaw},
     )
