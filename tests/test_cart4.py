@@ -70,6 +70,34 @@ def test_load_transfer_under_steady_acceleration_is_mah_over_L(contact):
     assert np.std(res.n_rear[late]) < 1e-3 * transfer
 
 
+def _full_transfer(p: Cart4Params, a: float) -> float:
+    """The rear axle's load gain [N] at steady acceleration a [m/s²] (docs/vehicles.md,
+    "The whole load transfer"): m a h / L, plus the four wheels' spin-up 4 I_w a / (r L),
+    amplified by the sprung chassis' pitch θ = ΔN / (k L): its centre of mass moves back
+    by (h + z_c − r) θ and up by (x_c + L/2 − l_f) θ."""
+    L, h, r = p.wheelbase, p.cg_height, p.radius
+    cx, cz = p.chassis_com()
+    eps = p.chassis_mass * (p.g * (h + cz - r) + a * (cx + L / 2 - p.cg_front))
+    eps /= p.stiffness * L**2
+    return (p.mass * a * h / L + 4 * p.wheel_inertia * a / (r * L)) / (1.0 - eps)
+
+
+# Measured (ΔN / full − 1): injected −1.8e-5 (defaults), +6.1e-5 (l_f 0.3, h 0.2); native
+# −1.68e-3, +8.3e-4: the soft native normal (0.08 mm deep) moves it by that, not derived.
+@pytest.mark.parametrize(("contact", "rtol"), [("injected", 2e-4), ("native", 3e-3)])
+@pytest.mark.parametrize("geometry", [{}, {"cg_front": 0.3, "cg_height": 0.2}])
+def test_the_whole_load_transfer_is_accounted_for(contact, rtol, geometry):
+    # Default wheels (I_w = 2e-4: the spin-up is 5.3 % of m a h / L), rear drive rolling.
+    p = Cart4Params(**geometry)
+    res = Cart4(_torque_case(3.0), p, drive="rear", contact=contact).run()
+    tr, late = res.trajectory, slice(700, None)
+    a = np.polyfit(tr.t[late], tr.v[late], 1)[0]
+    full = _full_transfer(p, a)
+    assert full / (p.mass * a * p.cg_height / p.wheelbase) - 1 > 0.04  # beyond m a h / L
+    assert np.mean(res.n_rear[late]) - p.static_rear == pytest.approx(full, rel=rtol)
+    assert p.static_front - np.mean(res.n_front[late]) == pytest.approx(full, rel=rtol)
+
+
 @pytest.mark.parametrize("drive", ["rear", "all"])
 def test_injected_coulomb_sticks_with_the_force_from_mujocos_dynamics(drive):
     # Injected Coulomb friction far below its limit: every wheel must roll without slipping.
