@@ -57,7 +57,7 @@ def test_load_transfer_under_steady_acceleration_is_mah_over_L(contact):
     # the quasi-static formula leaves out: the wheels' spin angular momentum, Σ I_w a / r
     # in the pitch balance (Σ I_w / (m r h) = 0.27 % with these wheels), the pitch of the
     # sprung chassis moving the centre of mass back (≈ 0.4 %), the contacts' depth (< 0.2 %).
-    # Measured: +0.73 % (both contact modes).
+    # Measured: +0.74 % injected, +0.55 % native (its soft normal; the whole formula below).
     p = Cart4Params(wheel_inertia=1e-5)
     res = Cart4(_torque_case(3.0), p, drive="rear", contact=contact).run()
     tr, late = res.trajectory, slice(700, None)

@@ -168,10 +168,9 @@ GEOM_CONTACT = NativeContact(
     solreffriction=(0.0, 0.0),
     friction_ceiling=0.0,
 )
-"""The native settings before issue 24, still the four-wheel cart's default: models/cart4.xml
-collides through its wheel geoms (no pairs: no solreffriction, no friction schedule). With
-pairs, these defaults and a per-wheel schedule it stayed down at μ = 0.2 but not at μ = 1,
-and its static loads and split-μ braking moved (docs/mujoco.md): left for later."""
+"""The native settings before issue 24 (stiff normal, impratio 100, MuJoCo's fixed friction
+reference): the hop's failure side in the tests, and the injected four-wheel cart's
+frictionless condim-1 normal (build_cart4 puts its solref/solimp on the pairs)."""
 
 
 def physical_params(case: Case, physical: PhysicalParams | None = None) -> PhysicalParams:

@@ -223,7 +223,6 @@ def probe4(
     engine with Coulomb friction (``coulomb``), accel over g μ, extra["yaw"] the largest
     |yaw| [rad] (a spinning rear axle has no lateral grip: the car spins out, e-folding at
     m l_f v / (I_z + m l_f²), docs/vehicles.md; the grid keeps its runs short of that)."""
-    from mjtraction.specstrings import make_friction
     from mjtraction.vehicles.cart4 import Cart4  # lazy: vehicles imports the engines
 
     check_positive("mu", mu)
