@@ -64,7 +64,9 @@ def check_pair(free, held, a, b) -> None:
     # the wheel speed itself, MuJoCo's axle velocity at the end
     w_free, w_held = free.data.qvel[free._iw], held.data.qvel[held._iw]
     assert abs(w_free - w_held) <= TOL * max(1.0, abs(w_held))
-    assert np.ptp(a.x) > 0.2  # the cart went somewhere: not a comparison of two rests
+    # the cart went somewhere: not a comparison of two rests (the least, 0.149 m: the LuGre
+    # tyre on the 8 % grade's low-μ patch, whose traction at small slip is the softest)
+    assert np.ptp(a.x) > 0.1
 
 
 FAST = [("lugre", "slip"), ("coulomb", "pd"), ("adhesion", "slip"), ("hysteresis", "pd")]

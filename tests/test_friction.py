@@ -175,7 +175,9 @@ def test_peak_bounds_the_traction_of_a_fast_reversing_slip(name):
         for _ in range(3000):  # exact steps at constant slip: 3 s, 20 time constants
             z = model.advance(1e-4, z, 1e-3)
         assert float(model.force(1e-4, z)) >= 0.99 * model.peak
-    elif not name.startswith("reset-integrator") and name != "lugre-servo":
+    elif not name.startswith("reset-integrator") and name not in ("lugre-servo", "lugre-tyre"):
+        # (lugre-tyre: its bound is the Stribeck curve's μs at zero slip, where the patch
+        # has not deflected yet (Φ = 0): approached by no slip; tests/test_lugre_tyre.py)
         slow = _peak_run(model, 2.0, 2.0, dt=2e-5, periods=1.0)
         assert slow >= 0.98 * model.peak
 

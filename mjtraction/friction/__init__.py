@@ -18,6 +18,7 @@ from mjtraction.friction.models import (
     Hysteresis,
     LuGre,
     LuGreServo,
+    LuGreTyre,
     ResetIntegrator,
     SoftCoulomb,
 )
@@ -34,6 +35,7 @@ __all__ = [
     "Hysteresis",
     "LuGre",
     "LuGreServo",
+    "LuGreTyre",
     "ResetIntegrator",
     "SoftCoulomb",
     "Surface",

@@ -189,3 +189,29 @@ def _reset_advance(level, z_max, damping, stiction, v_damping, vs, z, dt):
 @kernel(6)
 def _reset_steady(level, z_max, damping, stiction, v_damping, vs):
     return z_max if vs > 0 else (-z_max if vs < 0 else 0.0)
+
+
+@register_jitable
+def lugre_tyre_mu(sigma0, sigma2, mu_c, mu_s, v_stribeck, alpha, patch, v_min, vr, w):
+    """The distributed LuGre tyre's steady-state μ = F/F_n [-] at slip velocity v_r [m/s]
+    and rim speed w = |ω r| [m/s] (uniform normal load over the patch; module doc of
+    :mod:`mjtraction.friction.tyres`): sgn(v_r) g(v_r) Φ(x) + σ2 v_r, Φ(x) = 1 − (1 − e^{−x})/x,
+    x = σ0 |v_r| L / (g(v_r) max(w, v_min)), g(v) = μc + (μs − μc) e^{−|v/vs|^α}; the
+    viscous term's |v_r| is held at 100 m/s (so the traction is bounded)."""
+    avr = abs(vr)
+    if avr == 0.0:
+        return 0.0
+    g = mu_c + (mu_s - mu_c) * math.exp(-((avr / v_stribeck) ** alpha))
+    x = sigma0 * avr * patch / (g * max(w, v_min))
+    phi = x * (0.5 - x / 6.0) if x < 1e-6 else 1.0 + math.expm1(-x) / x
+    visc = sigma2 * (avr if avr < 100.0 else 100.0)
+    mu = g * phi + visc
+    return mu if vr > 0.0 else -mu
+
+
+@kernel(13)
+def _lugre_tyre_force(
+    level, sigma0, sigma2, mu_c, mu_s, v_stribeck, alpha, patch, v_min, vs, z, v, hold
+):
+    mu = lugre_tyre_mu(sigma0, sigma2, mu_c, mu_s, v_stribeck, alpha, patch, v_min, vs, abs(v + vs))
+    return level * mu / mu_s

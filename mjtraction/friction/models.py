@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike
 
 from mjtraction.friction import kernels as k
 from mjtraction.friction.base import Array, FrictionModel
-from mjtraction.friction.tyres import Adhesion, Burckhardt
+from mjtraction.friction.tyres import Adhesion, Burckhardt, LuGreTyre
 from mjtraction.kernels import Kernel
 
 __all__ = [
@@ -54,6 +54,7 @@ __all__ = [
     "Hysteresis",
     "LuGre",
     "LuGreServo",
+    "LuGreTyre",
     "ResetIntegrator",
     "SoftCoulomb",
 ]
@@ -434,6 +435,7 @@ FRICTION_MODELS: dict[str, type[FrictionModel]] = {
         FriedlandHysteresis,
         LuGre,
         LuGreServo,
+        LuGreTyre,
         ResetIntegrator,
     )
 }

@@ -2,7 +2,9 @@
 
 - :class:`Adhesion`: Pacejka's magic formula (eq. 2 of the paper, Figure 2);
 - :class:`Burckhardt`: Burckhardt's exponential curve, the one ABS literature tabulates per
-  road surface (:mod:`mjtraction.friction.surfaces` holds the published sets).
+  road surface (:mod:`mjtraction.friction.surfaces` holds the published sets);
+- :class:`LuGreTyre`: the steady state of the distributed LuGre tyre model (Canudas de Wit,
+  Tsiotras et al.), a function of the slip velocity and the rim speed.
 
 Both are written, like every built-in model, as one scalar kernel
 (:mod:`mjtraction.friction.kernels`), so they run on every engine and compiled path, and both
@@ -25,7 +27,7 @@ from mjtraction.friction.base import Array, FrictionModel
 from mjtraction.kernels import Kernel
 from mjtraction.params import check_finite
 
-__all__ = ["Adhesion", "Burckhardt"]
+__all__ = ["Adhesion", "Burckhardt", "LuGreTyre"]
 
 _ATAN_HALF_PI = math.atan(math.pi / 2)  # sup of atan(atan x): the E = 1 argument's bound
 
@@ -189,3 +191,86 @@ class Burckhardt(_SlipRatioModel):
         """
         slope = (self.c1 * self.c2 - self.c3) / (self.mu_peak * self.v_min)  # φ'(0)/v_min
         return 2.0 / (c * self.level * slope)
+
+
+@dataclass(frozen=True)
+class LuGreTyre(_SlipRatioModel):
+    """The distributed LuGre tyre model's steady state (uniform normal load over the patch).
+
+    C. Canudas de Wit, P. Tsiotras, "Dynamic tire friction models for vehicle traction
+    control", Proc. 38th IEEE CDC, 1999; C. Canudas de Wit, P. Tsiotras, E. Velenis, M. Basset,
+    G. Gissinger, "Dynamic friction models for road/tire longitudinal interaction", Vehicle
+    System Dynamics 39(3), 2003. The bristle deflection z(ζ, t) along the patch ζ ∈ [0, L]
+    obeys ∂z/∂t = v_r − (σ0 |v_r| / g(v_r)) z − |ω r| ∂z/∂ζ, z(0) = 0 (a bristle enters the
+    patch undeflected), g(v) = μc + (μs − μc) e^{−|v/vs|^α}, and the force is
+    F = (F_n / L) ∫ (σ0 z + σ1 ∂z/∂t + σ2 v_r) dζ. In steady state (∂z/∂t = 0) the ODE in ζ
+    gives z = (v_r/C0)(1 − e^{−C0 ζ/|ωr|}), C0 = σ0|v_r|/g, and
+
+        F/F_n = sgn(v_r) g(v_r) (1 − (1 − e^{−x})/x) + σ2 v_r,  x = σ0 |v_r| L / (g(v_r) |ω r|),
+
+    (σ1 drops out). Slip formulation: v_r = v_s (rim minus ground, > 0 drives) and
+    |ω r| = |v + v_s|, floored at ``v_min``; a locked wheel (ω = 0) slides at g(v_r) + σ2 v_r,
+    and near zero slip μ = (σ0 L/2 + σ2 |ω r|) v_r/|ω r|, the brush model's longitudinal
+    stiffness σ0 L/2 per unit slip ratio.
+
+    The traction is level·μ/μs, so ``level`` is g·μs [m/s²] (μ <= g(v) <= μs, plus the
+    viscous σ2 v_r, whose |v_r| is held at 100 m/s: ``peak``). Defaults: the parameter set
+    quoted for the 1999 paper's steady-state figure (σ0 = 40 1/m, σ1 = 4.9487 s/m, σ2 =
+    0.0018 s/m, μc = 0.5, μs = 0.9, vs = 12.5 m/s, α = 1/2, L = 0.25 m; docs/friction.md says
+    where the set was read). σ1 is kept for the dynamic (lumped) model and does not enter here.
+
+    sigma0: bristle stiffness [1/m]; sigma1: bristle damping [s/m]; sigma2: viscous [s/m];
+    mu_c, mu_s: Coulomb and static coefficients [-], 0 < mu_c <= mu_s; v_stribeck [m/s];
+    alpha: Stribeck exponent [-], > 0; patch: contact-patch length L [m]; v_min: the rim
+    speed's floor [m/s]
+    """
+
+    sigma0: float = 40.0
+    sigma1: float = 4.9487
+    sigma2: float = 0.0018
+    mu_c: float = 0.5
+    mu_s: float = 0.9
+    v_stribeck: float = 12.5
+    alpha: float = 0.5
+    patch: float = 0.25
+    v_min: float = 0.1
+
+    name: ClassVar[str] = "lugre-tyre"
+    kernel_fields: ClassVar[tuple[str, ...]] = (
+        "level",
+        "sigma0",
+        "sigma2",
+        "mu_c",
+        "mu_s",
+        "v_stribeck",
+        "alpha",
+        "patch",
+        "v_min",
+    )
+    force_kernel: ClassVar[Kernel] = k._lugre_tyre_force
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._positive("sigma0", "mu_c", "mu_s", "v_stribeck", "alpha", "patch", "v_min")
+        self._positive("sigma1", "sigma2", allow_zero=True)
+        if self.mu_c > self.mu_s:
+            raise ValueError(
+                f"lugre-tyre.mu_c must be <= mu_s, got mu_c = {self.mu_c:g}, mu_s = {self.mu_s:g}"
+            )
+
+    def mu(self, v_r: float, rim: float) -> float:
+        """F/F_n [-] at slip velocity v_r [m/s] and rim speed |ω r| = rim [m/s]."""
+        p = self.params()[1:]
+        return float(k.lugre_tyre_mu(*p, float(v_r), abs(float(rim))))
+
+    @property
+    def peak(self) -> float:
+        """level·(1 + 100 σ2/μs): μ <= g <= μs plus the held viscous term [m/s²]."""
+        return self.level * (1.0 + 100.0 * self.sigma2 / self.mu_s)
+
+    def max_stable_dt(self, c: float) -> float:
+        """Explicit Euler on the slip: the largest slope ∂a/∂v_s is at zero slip and the
+        lowest rim speed, level (σ0 L/(2 v_min) + σ2)/μs [1/s per m/s]; stable for
+        dt < 2/(c·slope)."""
+        slope = self.level * (self.sigma0 * self.patch / (2.0 * self.v_min) + self.sigma2)
+        return 2.0 / (c * slope / self.mu_s)
