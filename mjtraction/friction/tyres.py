@@ -260,8 +260,20 @@ class LuGreTyre(_SlipRatioModel):
 
     def mu(self, v_r: float, rim: float) -> float:
         """F/F_n [-] at slip velocity v_r [m/s] and rim speed |ω r| = rim [m/s]."""
-        p = self.params()[1:]
-        return float(k.lugre_tyre_mu(*p, float(v_r), abs(float(rim))))
+        return float(
+            k.lugre_tyre_mu(
+                self.sigma0,
+                self.sigma2,
+                self.mu_c,
+                self.mu_s,
+                self.v_stribeck,
+                self.alpha,
+                self.patch,
+                self.v_min,
+                float(v_r),
+                abs(float(rim)),
+            )
+        )
 
     @property
     def peak(self) -> float:

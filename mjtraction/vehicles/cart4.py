@@ -46,10 +46,10 @@ from mjtraction.case import Case, Trajectory, whole_multiple
 from mjtraction.closedloop import RUNAWAY, ClosedLoop
 from mjtraction.engines import callback
 from mjtraction.engines.cartmodel import CONTACTS, NativeContact
-from mjtraction.engines.contactpairs import friction_schedule
 from mjtraction.errors import Diverged, SimulationError
 from mjtraction.params import check_finite, check_positive
 from mjtraction.vehicles.model import actuator_wheels, build_cart4
+from mjtraction.vehicles.native import native_schedule
 from mjtraction.vehicles.params import (
     WHEELS,
     Cart4Params,
@@ -180,7 +180,11 @@ class Cart4:
         self._settle()
         callback.register(self)
         self.reset()
-        self._schedule = self._make_schedule(native) if contact == "native" else None
+        self._schedule = (
+            native_schedule(m, self.data, self.wheels, p, case.plant.g_mu_max / p.g, split, native)
+            if contact == "native"
+            else None
+        )
         if contact == "injected":
             self._check_stable(dt)
 
@@ -238,53 +242,6 @@ class Cart4:
             out[f"n_{w}"] = float(self.normal[i])
             out[f"slip_{w}"] = float(self.slip[i])
         return out
-
-    def _contact_inertia(self) -> np.ndarray:
-        """A_ii [1/kg]: each contact point's longitudinal inverse inertia at the present
-        pose, G M⁻¹ Gᵀ's diagonal (:mod:`.wheels`)."""
-        d, ws = self.data, self.wheels
-        ws.slips(d, np.zeros(4))
-        G = ws.jacobians(d).copy()
-        X = np.zeros_like(G)
-        mujoco.mj_solveM(self.model, d, X, G)
-        return np.einsum("ij,ij->i", G, X)
-
-    def _make_schedule(self, native: NativeContact | None):
-        """Each wheel's friction reference capped per step (contactpairs.friction_schedule)
-        at its own Coulomb slip deceleration A_ii·μ_i·N_i,max: N_i,max the corner's static
-        load plus the largest load transfer the road allows, m·g·μ·h/L over two wheels
-        (docs/vehicles.md, "Native contact")."""
-        m, p = self.model, self.params
-        mu = self.case.plant.g_mu_max / p.g
-        scales = (
-            [1.0] * 4
-            if self.split is None
-            else [self.split[0 if w[1] == "l" else 1] for w in WHEELS]
-        )
-        top = mu * max(scales)
-        a_ii = self._contact_inertia()
-        levels = []
-        for i, w in enumerate(WHEELS):
-            static = p.static_front if w[0] == "f" else p.static_rear
-            n_max = 0.5 * (static + p.mass * p.g * top * p.cg_height / p.wheelbase)
-            levels.append(float(a_ii[i]) * mu * scales[i] * n_max)
-        pairs = [int(m.pair(f"contact_{w}_floor").id) for w in WHEELS]
-        schedule = friction_schedule(m, native or NativeContact(), levels, pairs)
-        if schedule is None:
-            return None
-        spin, r = self.wheels.spin_dofs, self.r
-        per_torque = [r / (float(m.dof_armature[dof]) + p.wheel_inertia) for dof in spin]
-        brake = [float(m.dof_frictionloss[dof]) for dof in spin]
-        d, slip = self.data, np.zeros(4)
-
-        def step() -> None:  # before mj_step: each wheel's slip and the torque on it
-            self.wheels.slips(d, slip)
-            for i, dof in enumerate(spin):
-                w = float(d.qvel[dof])
-                tau = float(d.qfrc_actuator[dof]) - (math.copysign(brake[i], w) if w else 0.0)
-                schedule(float(slip[i]), tau * per_torque[i], i)
-
-        return step
 
     def _check_stable(self, dt: float) -> None:
         """The stable explicit step of the friction model at each wheel's c_i = A_ii N_i/g."""
