@@ -49,6 +49,7 @@ from mjtraction.engines.cartmodel import CONTACTS, NativeContact
 from mjtraction.errors import Diverged, SimulationError
 from mjtraction.params import check_finite, check_positive
 from mjtraction.vehicles.model import actuator_wheels, build_cart4
+from mjtraction.vehicles.native import native_schedule
 from mjtraction.vehicles.params import (
     WHEELS,
     Cart4Params,
@@ -61,7 +62,8 @@ from mjtraction.vehicles.wheels import WheelSet, stick_solve
 
 __all__ = ["Cart4", "simulate_cart4"]
 
-SETTLE_TIME = 0.5  # [s] suspension and contacts settle before t = 0 (decay time ~0.04 s)
+SETTLE_TIME = 1.0  # [s] suspension and contacts settle before t = 0 (decay time 0.066 s
+# measured on the soft native normal: 0.5 s left 4.6e-4 N of the weight unsettled, 1 s 2e-7 N)
 INTEGRATORS4 = ("Euler", "implicitfast")  # one passive-callback call per step
 
 
@@ -178,6 +180,11 @@ class Cart4:
         self._settle()
         callback.register(self)
         self.reset()
+        self._schedule = (
+            native_schedule(m, self.data, self.wheels, p, case.plant.g_mu_max / p.g, split, native)
+            if contact == "native"
+            else None
+        )
         if contact == "injected":
             self._check_stable(dt)
 
@@ -342,7 +349,7 @@ class Cart4:
         driven, spin = self.driven, ws.spin_dofs
         advances = [f.scalar_advance() for f in self.frictions]
         injected, inv_m = self.contact == "injected", 1.0 / self.mass
-        uses = self._laws
+        uses, schedule = self._laws, self._schedule
         for _ in range(n):
             x, v = float(d.qpos[0]), float(d.qvel[0])
             if ctrl is None:
@@ -366,6 +373,8 @@ class Cart4:
             else:
                 for a, tau, (lo, hi) in zip(self._act_ids, ctrl, self._limits, strict=True):
                     d.ctrl[a] = min(max(tau, lo), hi)
+            if schedule is not None:
+                schedule()
             calls = s.calls
             mujoco.mj_step(m, d)
             if s.calls == calls:
