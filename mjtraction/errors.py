@@ -5,9 +5,11 @@ from __future__ import annotations
 __all__ = [
     "Diverged",
     "NativeFrictionWarning",
+    "PluginError",
     "SchedulerError",
     "SimulationError",
     "SlowPathWarning",
+    "SpecError",
 ]
 
 
@@ -24,6 +26,17 @@ class Diverged(SimulationError):
     def __init__(self, message: str, t: float = float("nan")) -> None:
         super().__init__(message)
         self.t = t
+
+
+class SpecError(ValueError):
+    """A SPEC string (mjtraction.specstrings) that names an unknown model or key, or a bad
+    value."""
+
+
+class PluginError(SpecError):
+    """A plug-in (mjtraction.registry) that cannot be used: an unknown name, a ``module:Name``
+    that does not import or is not of its kind, an installed entry point that fails to load.
+    A ValueError, so the CLI reports it on one line with exit status 2."""
 
 
 class SchedulerError(RuntimeError):

@@ -4,11 +4,12 @@ The paper's road is flat and uniform and nothing but the tyre acts on the cart. 
 :class:`Road` adds, each off by default:
 
 - a **friction profile** s(x) [-] that multiplies the friction model's level at the wheel's
-  contact point x (the cart's position on the paper cart): ``uniform`` (s = 1), ``patch``
-  (s = ``scale`` on [start, start + length), an ice patch), ``step`` (s = ``scale`` from
-  ``start`` on, a μ jump), ``table`` (s linear between (x, s) rows of a CSV file, held
-  constant beyond its ends; found by bisection, O(log rows) per step:
-  :func:`bisect_interp`);
+  contact point x (the cart's position on the paper cart), an object (:class:`Profile`):
+  ``uniform`` (s = 1), ``patch`` (s = ``scale`` on [start, start + length), an ice patch),
+  ``step`` (s = ``scale`` from ``start`` on, a μ jump), ``table`` (s linear between (x, s)
+  rows of a CSV file, held constant beyond its ends; found by bisection, O(log rows) per
+  step: :func:`bisect_interp`), or anyone's, registered in :data:`PROFILES` like the
+  built-ins (:mod:`mjtraction.registry`; docs/extending.md);
 - a **grade** θ = atan(grade/100), positive uphill in +x: gravity's component g sin θ acts
   along the road and the normal force is m g cos θ, so the friction level is × cos θ;
 - **rolling resistance** C_rr m g cos θ opposing the motion (its sign smoothed as
@@ -30,10 +31,11 @@ from __future__ import annotations
 
 import bisect
 import csv
+import functools
 import io
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -42,21 +44,245 @@ from numpy.typing import NDArray
 
 from mjtraction.files.inputfile import read_input
 from mjtraction.params import check_finite, check_positive
+from mjtraction.registry import Registry, subclass_of
 
-__all__ = ["KINDS", "MAX_GRADE", "MAX_TABLE_BYTES", "MAX_TABLE_ROWS", "Road", "bisect_interp"]
+__all__ = [
+    "KINDS",
+    "MAX_GRADE",
+    "MAX_TABLE_BYTES",
+    "MAX_TABLE_ROWS",
+    "PROFILES",
+    "Patch",
+    "Profile",
+    "Road",
+    "Step",
+    "Table",
+    "Uniform",
+    "bisect_interp",
+]
 
-KINDS = ("uniform", "patch", "step", "table")
+KINDS = ("uniform", "patch", "step", "table")  # the built-in profiles (PROFILES has them all)
 MAX_GRADE = 100.0  # [%] 45°: steeper is a wall, not a road
 MAX_SCALE = 100.0  # a friction profile's largest factor [-]
 MAX_TABLE_ROWS = 1_000_000
 MAX_TABLE_BYTES = 64 * 2**20  # a road CSV's largest size: 10^6 rows of two 17-digit numbers
 
 
+ScaleKernel = Callable[[float, NDArray], float]
+"""fn(x [m], params) -> s [-]: a profile's scalar kernel (plain Python over floats that numba
+compiles; params a 1-D float64 array, read by index)."""
+
+
+class Profile:
+    """A friction profile s(x) [-]: the factor on the friction level at contact point x [m].
+
+    Write a ``@dataclass(frozen=True)`` subclass with a class attribute ``name``, its
+    parameters as fields (validated in ``__post_init__``; they are its SPEC keys), and
+
+    - :meth:`mu_scale_kernel`, returning ``(fn, params)`` with fn(x, params) -> s plain
+      Python over floats (``math``, ``if``, indexing params) that numba can compile: the
+      compiled loops call it by this capability, and :meth:`mu_scale` follows from it; or
+    - :meth:`mu_scale` alone, for a float x and for arrays (NumPy), if no kernel fits: the
+      runs that use the profile then take the Python paths.
+
+    s must lie in (0, 100] wherever the cart goes (not checked per step). Register it with
+    ``@register_road("name")`` or an entry point in group ``mjtraction.roads``
+    (:mod:`mjtraction.registry`), then ``--road name:key=value`` or
+    ``Road(mu_profile=MyProfile(...))``.
+    """
+
+    name: ClassVar[str] = ""
+    uniform: ClassVar[bool] = False  # s = 1 everywhere: the engines skip the lookup
+
+    def mu_scale_kernel(self) -> tuple[ScaleKernel, NDArray] | None:
+        """(fn, params), or None where the profile has no scalar kernel."""
+        return None
+
+    @functools.cached_property
+    def _kernel(self) -> tuple[ScaleKernel, NDArray]:
+        found = self.mu_scale_kernel()
+        if found is None:
+            raise NotImplementedError(
+                f"road profile {self.name or type(self).__name__} defines neither "
+                "mu_scale(x) nor mu_scale_kernel()"
+            )
+        fn, params = found
+        return fn, np.ascontiguousarray(params, dtype=float)
+
+    def mu_scale(self, x: Any) -> Any:
+        """s(x) [-]: a float for a float x, an array of x's shape for an array."""
+        fn, params = self._kernel
+        if np.ndim(x) == 0:
+            return float(fn(float(x), params))
+        xs = np.asarray(x, dtype=float)
+        flat = np.fromiter((fn(float(v), params) for v in xs.ravel()), float, xs.size)
+        return flat.reshape(xs.shape)
+
+    def describe(self) -> str:
+        """One line for reports and logs."""
+        return self.name or type(self).__name__
+
+
+def _uniform_kernel(x: float, p: NDArray) -> float:
+    return 1.0
+
+
+def _patch_kernel(x: float, p: NDArray) -> float:
+    """p = (start, length, scale): scale on [start, start + length), 1 elsewhere."""
+    return p[2] if x >= p[0] and x < p[0] + p[1] else 1.0
+
+
+def _table_kernel(x: float, p: NDArray) -> float:
+    """p = (x_0..x_{n-1}, s_0..s_{n-1}): :func:`bisect_interp` over the array, for numba."""
+    n = len(p) // 2
+    if x != x:
+        return math.nan
+    lo, hi = 0, n
+    while lo < hi:  # bisect_right over p[:n]
+        mid = (lo + hi) // 2
+        if x < p[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    j = lo - 1
+    if j < 0:
+        return p[n]
+    if j >= n - 1:
+        return p[2 * n - 1]
+    x0, s0, x1, s1 = p[j], p[n + j], p[j + 1], p[n + j + 1]
+    if x == x0:
+        return s0
+    slope = (s1 - s0) / (x1 - x0)
+    s = slope * (x - x0) + s0
+    if s != s:  # an infinite span: NumPy's fallbacks
+        s = slope * (x - x1) + s1
+        if s != s and s0 == s1:
+            s = s0
+    return s
+
+
+@dataclass(frozen=True)
+class Uniform(Profile):
+    """s = 1 everywhere: the paper's road."""
+
+    name: ClassVar[str] = "uniform"
+    uniform: ClassVar[bool] = True
+
+    def mu_scale_kernel(self) -> tuple[ScaleKernel, NDArray]:
+        return _uniform_kernel, np.zeros(0)
+
+    def mu_scale(self, x: Any) -> Any:
+        return 1.0 if np.ndim(x) == 0 else np.ones(np.shape(x))
+
+
+def _band(x: Any, start: float, length: float, scale: float) -> Any:
+    inside = (x >= start) & (x < start + length)
+    if np.ndim(inside) == 0:
+        return scale if inside else 1.0
+    return np.where(inside, scale, 1.0)
+
+
+@dataclass(frozen=True)
+class Patch(Profile):
+    """s = scale on [start, start + length), 1 elsewhere: an ice patch.
+
+    start [m]; length [m] > 0; scale [-] in (0, 100]
+    """
+
+    start: float = 0.0
+    length: float = math.inf
+    scale: float = 1.0
+
+    name: ClassVar[str] = "patch"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", check_finite("road.start", self.start))
+        length = float(self.length)
+        if not length > 0:
+            raise ValueError(f"road.length must be > 0, got {self.length!r}")
+        object.__setattr__(self, "length", length)
+        object.__setattr__(self, "scale", _scale("road.scale", self.scale))
+
+    def mu_scale_kernel(self) -> tuple[ScaleKernel, NDArray]:
+        return _patch_kernel, np.array([self.start, self.length, self.scale])
+
+    def mu_scale(self, x: Any) -> Any:
+        return _band(x, self.start, self.length, self.scale)
+
+    def describe(self) -> str:
+        return f"patch ×{self.scale:g} on [{self.start:g}, {self.start + self.length:g}) m"
+
+
+@dataclass(frozen=True)
+class Step(Profile):
+    """s = scale from start on, 1 before: a μ jump. start [m]; scale [-] in (0, 100]"""
+
+    start: float = 0.0
+    scale: float = 1.0
+
+    name: ClassVar[str] = "step"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", check_finite("road.start", self.start))
+        object.__setattr__(self, "scale", _scale("road.scale", self.scale))
+
+    def mu_scale_kernel(self) -> tuple[ScaleKernel, NDArray]:
+        return _patch_kernel, np.array([self.start, math.inf, self.scale])
+
+    def mu_scale(self, x: Any) -> Any:
+        return _band(x, self.start, math.inf, self.scale)
+
+    def describe(self) -> str:
+        return f"×{self.scale:g} from {self.start:g} m on"
+
+
+@dataclass(frozen=True)
+class Table(Profile):
+    """s linear between rows (x [m], s [-]), held beyond the ends; 2 to 10^6 rows, x
+    strictly increasing, s in (0, 100] (see :meth:`Road.from_csv`)."""
+
+    xs: tuple[float, ...] = ()
+    ss: tuple[float, ...] = ()
+
+    name: ClassVar[str] = "table"
+
+    def __post_init__(self) -> None:
+        xs, ss = tuple(float(v) for v in self.xs), tuple(float(v) for v in self.ss)
+        _check_table(xs, ss)
+        object.__setattr__(self, "xs", xs)
+        object.__setattr__(self, "ss", ss)
+
+    @functools.cached_property
+    def _arrays(self) -> tuple[NDArray, NDArray]:  # made once: np.interp on tuples converts
+        return np.array(self.xs), np.array(self.ss)
+
+    def mu_scale_kernel(self) -> tuple[ScaleKernel, NDArray]:
+        return _table_kernel, np.concatenate(self._arrays)
+
+    def mu_scale(self, x: Any) -> Any:
+        if isinstance(x, float) or np.ndim(x) == 0:  # one cart, each step: a bisection
+            return bisect_interp(self.xs, self.ss, float(x))
+        return np.interp(x, *self._arrays)  # a binary search per element, in C
+
+    def describe(self) -> str:
+        return f"table of {len(self.xs)} points"
+
+
+PROFILES: Registry[type[Profile]] = Registry(
+    "roads",
+    "road",
+    {cls.name: cls for cls in (Uniform, Patch, Step, Table)},
+    subclass_of(Profile, "a road profile"),
+)
+"""The road profiles a SPEC names: the built-ins and plug-ins (:mod:`mjtraction.registry`)."""
+
+
 @dataclass(frozen=True)
 class Road:
     """The road and what resists motion on it (see the module doc); default: the paper's.
 
-    kind: 'uniform', 'patch', 'step' or 'table' (the friction profile s(x))
+    kind: the friction profile's name: 'uniform', 'patch', 'step' or 'table' with the four
+        fields below as its parameters, or (set from it) ``mu_profile``'s
     start: where the patch or step begins [m]
     length: the patch's length [m] (patch only)
     scale: the friction level's factor on the patch / after the step [-], in (0, 100]
@@ -66,6 +292,11 @@ class Road:
     drag: aerodynamic drag per unit mass ρ C_d A / (2 m) [1/m], >= 0
     g: gravitational acceleration [m/s²] (grade and rolling resistance)
     v_roll: the speed over which rolling resistance changes sign, tanh(v / v_roll) [m/s]
+    mu_profile: a :class:`Profile` object (a built-in or anyone's) in place of kind and
+        its four fields, which then stay at their defaults; :attr:`friction_profile` is the
+        profile either way
+
+    The grade is one number, not a function of x: the MuJoCo cart tilts gravity once.
     """
 
     kind: str = "uniform"
@@ -78,24 +309,17 @@ class Road:
     drag: float = 0.0
     g: float = 9.81
     v_roll: float = 0.01
+    mu_profile: Profile | None = None
 
-    # the table as float arrays, made once (np.interp on the tuples converted them per call)
-    _arrays: tuple[NDArray, NDArray] | None = field(
-        default=None, init=False, repr=False, compare=False
-    )
+    # the profile object, from mu_profile or from kind and its fields
+    _profile: Profile = field(default_factory=Uniform, init=False, repr=False, compare=False)
 
     name: ClassVar[str] = "road"
 
     def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f"road kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
         set_ = object.__setattr__
-        set_(self, "start", check_finite("road.start", self.start))
-        length = float(self.length)
-        if not length > 0:
-            raise ValueError(f"road.length must be > 0, got {self.length!r}")
-        set_(self, "length", length)
-        set_(self, "scale", _scale("road.scale", self.scale))
+        set_(self, "_profile", self._make_profile())
+        set_(self, "kind", self._profile.name or type(self._profile).__name__)
         grade = check_finite("grade", self.grade)
         if abs(grade) > MAX_GRADE:
             raise ValueError(f"grade must be within ±{MAX_GRADE:g} %, got {grade:g}")
@@ -106,15 +330,52 @@ class Road:
         set_(self, "drag", check_positive("road.drag", self.drag, allow_zero=True))
         set_(self, "g", check_positive("road.g", self.g))
         set_(self, "v_roll", check_positive("road.v_roll", self.v_roll))
-        xs, ss = (tuple(float(v) for v in col) for col in self.table)
+
+    def _make_profile(self) -> Profile:
+        prof = self.mu_profile
+        if prof is not None:
+            if not isinstance(prof, Profile):
+                raise ValueError(
+                    f"road.mu_profile must be a mjtraction.road.Profile, got {type(prof).__name__}"
+                )
+            default = (self.start, self.length, self.scale, self.table) == (
+                0.0,
+                math.inf,
+                1.0,
+                ((), ()),
+            )
+            if self.kind not in ("uniform", prof.name) or not default:
+                raise ValueError(
+                    "road: with mu_profile, give the profile's parameters on the profile, "
+                    "not as road.kind, start, length, scale or table"
+                )
+            return prof
+        if self.kind not in KINDS:
+            raise ValueError(
+                f"road kind must be one of {', '.join(KINDS)}, got {self.kind!r} (a "
+                f"registered profile ({', '.join(PROFILES)}) is Road(mu_profile=...))"
+            )
+        set_ = object.__setattr__
+        set_(self, "start", check_finite("road.start", self.start))
+        length = float(self.length)
+        if not length > 0:
+            raise ValueError(f"road.length must be > 0, got {self.length!r}")
+        set_(self, "length", length)
+        set_(self, "scale", _scale("road.scale", self.scale))
+        xs, ss = self.table
         if self.kind == "table":
-            _check_table(xs, ss)
-        elif xs or ss:
+            table = Table(tuple(xs), tuple(ss))
+            set_(self, "table", (table.xs, table.ss))
+            return table
+        if xs or ss:
             raise ValueError(f"road.table is for kind 'table', not {self.kind!r}")
-        set_(self, "table", (xs, ss))
-        set_(self, "_arrays", (np.array(xs), np.array(ss)) if xs else None)
-        if self.kind == "step" and not math.isinf(self.length):
+        if self.kind == "step" and not math.isinf(float(self.length)):
             raise ValueError("a road step has no length (it holds from start on): use a patch")
+        if self.kind == "patch":
+            return Patch(self.start, self.length, self.scale)
+        if self.kind == "step":
+            return Step(self.start, self.scale)
+        return Uniform()
 
     # -- construction -------------------------------------------------------------------
     @classmethod
@@ -149,9 +410,19 @@ class Road:
 
     # -- what the engines ask -------------------------------------------------------------
     @property
+    def friction_profile(self) -> Profile:
+        """The friction profile s(x), an object (:class:`Profile`)."""
+        return self._profile
+
+    def mu_scale_kernel(self) -> tuple[ScaleKernel, NDArray] | None:
+        """The profile's scalar kernel (fn, params), s = fn(x, params), or None where it has
+        none (then only the Python paths can run it); the level's factor is s·cos θ."""
+        return self._profile.mu_scale_kernel()
+
+    @property
     def uniform(self) -> bool:
         """True when the friction level is the same everywhere (s = 1)."""
-        return self.kind == "uniform"
+        return self._profile.uniform
 
     @property
     def flat(self) -> bool:
@@ -174,17 +445,7 @@ class Road:
 
     def profile(self, x: Any) -> Any:
         """s(x) [-], the friction profile alone (floats stay floats, arrays broadcast)."""
-        if self.kind == "uniform":
-            return 1.0 if np.ndim(x) == 0 else np.ones(np.shape(x))
-        if self.kind == "table":
-            if isinstance(x, float) or np.ndim(x) == 0:  # one cart, each step: a bisection
-                return bisect_interp(self.table[0], self.table[1], float(x))
-            assert self._arrays is not None  # made for every table
-            return np.interp(x, *self._arrays)  # a binary search per element, in C
-        inside = (x >= self.start) & (x < self.start + self.length)
-        if np.ndim(inside) == 0:
-            return self.scale if inside else 1.0
-        return np.where(inside, self.scale, 1.0)
+        return self._profile.mu_scale(x)
 
     def level_scale(self, x: Any) -> Any:
         """The friction level's factor at contact point x [m]: s(x)·cos θ [-]."""
@@ -205,13 +466,7 @@ class Road:
 
     def describe(self) -> str:
         """One line for reports and logs."""
-        parts = {
-            "uniform": "uniform",
-            "patch": f"patch ×{self.scale:g} on [{self.start:g}, {self.start + self.length:g}) m",
-            "step": f"×{self.scale:g} from {self.start:g} m on",
-            "table": f"table of {len(self.table[0])} points",
-        }
-        out = [parts[self.kind]]
+        out = [self._profile.describe()]
         if self.grade:
             out.append(f"grade {self.grade:g} %")
         if self.rolling:

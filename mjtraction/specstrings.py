@@ -10,12 +10,18 @@ friction SPEC plus the gains K1 and K2. A road SPEC is ``uniform``,
 ``patch:start=X0,length=L,scale=S``, ``step:at=X0,scale=S`` or ``table:file=road.csv``
 (columns x [m], scale [-]; see :class:`mjtraction.road.Road`). The controller ``brake:u=U``
 is an open-loop dry-friction brake of capacity U [m/s²].
+
+Plug-ins (:mod:`mjtraction.registry`, docs/extending.md): a friction, controller or road
+name may be one registered by a decorator or an installed package's entry point, or a
+direct reference ``module:Name`` to a class, the SPEC's keys after a second colon:
+``mypkg.tyres:MyTyre:c1=1.2,scale=0.5``. Unknown names list what is registered.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import Any
 
 from mjtraction.control.devices import Actuator, Sensors
@@ -24,12 +30,20 @@ from mjtraction.control.laws import Controller
 from mjtraction.control.mpc import MPCController
 from mjtraction.control.observer import SlipObserver
 from mjtraction.control.slipcontrol import SLIP_CONTROLLERS
+from mjtraction.errors import SpecError
 from mjtraction.friction import FRICTION_MODELS, SURFACES, FrictionModel, surface
 from mjtraction.params import PlantParams
-from mjtraction.road import KINDS, Road
+from mjtraction.registry import Registry, split_reference, subclass_of
+from mjtraction.road import KINDS, PROFILES, Profile, Road
 
-CONTROLLERS = {**_LAWS, **SLIP_CONTROLLERS, MPCController.name: MPCController}
-"""Every controller a SPEC can name: the paper's laws and mjtraction.control.slipcontrol's."""
+CONTROLLERS: Registry[type[Controller]] = Registry(
+    "controllers",
+    "controller",
+    {**_LAWS, **SLIP_CONTROLLERS, MPCController.name: MPCController},
+    subclass_of(Controller, "a controller"),
+)
+"""Every controller a SPEC can name: the paper's laws, mjtraction.control.slipcontrol's and
+plug-ins (:mod:`mjtraction.registry`)."""
 
 __all__ = [
     "SpecError",
@@ -42,10 +56,6 @@ __all__ = [
     "make_sensors",
     "parse_spec",
 ]
-
-
-class SpecError(ValueError):
-    """A SPEC string that names an unknown model or key, or a bad value."""
 
 
 def parse_spec(text: str, what: str = "spec") -> tuple[str, dict[str, float]]:
@@ -82,14 +92,21 @@ def _build(cls: type, keys: dict[str, float], allowed: list[str], label: str, **
         )
     try:
         return cls(**fixed, **keys)
-    except ValueError as e:
+    except (TypeError, ValueError) as e:  # TypeError: a plug-in's field without a default
         raise SpecError(f"{label}: {e}") from None
 
 
+def _named(text: str, what: str) -> tuple[str, dict[str, float], str | None]:
+    """(name, keys, reference): a SPEC split, its name a ``module:Name`` reference or not."""
+    ref, rest = split_reference(text) if isinstance(text, str) else (None, text)
+    if ref is None:
+        return (*parse_spec(text, what), None)
+    _, keys = parse_spec(f"x:{rest}", what)
+    return ref, keys, ref
+
+
 def _friction(name: str, keys: dict[str, float], g_mu_max: float, extra: tuple[str, ...] = ()):
-    if name not in FRICTION_MODELS:
-        raise SpecError(f"unknown friction '{name}'; allowed: {', '.join(FRICTION_MODELS)}")
-    cls = FRICTION_MODELS[name]
+    cls = FRICTION_MODELS.lookup(name)
     own = {k: v for k, v in keys.items() if k not in extra}
     scale = own.pop("scale", 1.0)
     if scale <= 0:
@@ -130,7 +147,7 @@ def make_friction(spec: str | FrictionModel, g_mu_max: float = 1.0) -> FrictionM
         return spec
     if isinstance(spec, str) and spec.strip().partition(":")[0].strip() == "surface":
         return _surface_friction(spec)
-    name, keys = parse_spec(spec, "friction")
+    name, keys, _ = _named(spec, "friction")
     return _friction(name, keys, g_mu_max)
 
 
@@ -138,10 +155,8 @@ def make_controller(spec: str | Controller, u_max: float | None = None) -> Contr
     """A controller from a SPEC (``pd`` or ``slip``), saturated at ``u_max`` [m/s²]."""
     if isinstance(spec, Controller):
         return spec
-    name, keys = parse_spec(spec, "controller")
-    if name not in CONTROLLERS:
-        raise SpecError(f"unknown controller '{name}'; allowed: {', '.join(CONTROLLERS)}")
-    cls = CONTROLLERS[name]
+    name, keys, _ = _named(spec, "controller")
+    cls = CONTROLLERS.lookup(name)
     allowed = _fields(cls, ("u_max",))
     return _build(cls, keys, allowed, f"controller {name}", u_max=u_max)
 
@@ -150,7 +165,7 @@ def make_observer(spec: str | SlipObserver | None, plant: PlantParams) -> SlipOb
     """An observer from a friction SPEC plus K1, K2; it knows the plant's c."""
     if spec is None or isinstance(spec, SlipObserver):
         return spec
-    name, keys = parse_spec(spec, "observer")
+    name, keys, _ = _named(spec, "observer")
     gains = {k: keys[k] for k in ("K1", "K2") if k in keys}
     friction = _friction(name, keys, plant.g_mu_max, extra=("K1", "K2"))
     if friction.n_states:
@@ -164,18 +179,24 @@ def make_observer(spec: str | SlipObserver | None, plant: PlantParams) -> SlipOb
 _ROAD_KEYS = {"uniform": (), "patch": ("start", "length", "scale"), "step": ("at", "scale")}
 
 
-def make_road(spec: str | Road, **extra: float) -> Road:
-    """A road from a SPEC (see the module doc); ``extra`` (grade, rolling, drag) are set on
-    it. A Road passes through, with ``extra`` applied where given non-zero."""
+def make_road(spec: str | Road | Profile, **extra: float) -> Road:
+    """A road from a SPEC (see the module doc) or a Profile; ``extra`` (grade, rolling,
+    drag) are set on it. A Road passes through, with ``extra`` applied where given
+    non-zero."""
     if isinstance(spec, Road):
         changes: dict[str, Any] = {k: v for k, v in extra.items() if v}
         return dataclasses.replace(spec, **changes) if changes else spec
+    if isinstance(spec, Profile):
+        return _road(lambda: Road(mu_profile=spec, **extra))
     if not isinstance(spec, str) or not spec.strip():
         raise SpecError("road must be a non-empty string like 'uniform' or 'patch:start=10'")
     name, _, rest = spec.strip().partition(":")
     name = name.strip()
-    if name not in KINDS:
-        raise SpecError(f"unknown road '{name}'; allowed: {', '.join(KINDS)}")
+    if name not in KINDS:  # a registered profile, a module:Name reference, or unknown
+        pname, keys, _ = _named(spec, "road")
+        cls = PROFILES.lookup(pname)
+        profile = _build(cls, keys, _fields(cls, ()), f"road {pname}")
+        return _road(lambda: Road(mu_profile=profile, **extra))
     try:
         if name == "table":
             key, eq, path = rest.partition("=")
@@ -197,6 +218,13 @@ def make_road(spec: str | Road, **extra: float) -> Road:
         return Road(kind=name, **fields, **more)
     except SpecError:
         raise
+    except ValueError as e:
+        raise SpecError(str(e) if str(e).startswith(("road", "grade")) else f"road: {e}") from None
+
+
+def _road(make: Callable[[], Road]) -> Road:
+    try:
+        return make()
     except ValueError as e:
         raise SpecError(str(e) if str(e).startswith(("road", "grade")) else f"road: {e}") from None
 

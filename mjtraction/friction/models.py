@@ -44,6 +44,7 @@ from mjtraction.friction import kernels as k
 from mjtraction.friction.base import Array, FrictionModel
 from mjtraction.friction.tyres import Adhesion, Burckhardt
 from mjtraction.kernels import Kernel
+from mjtraction.registry import Registry, subclass_of
 
 __all__ = [
     "FRICTION_MODELS",
@@ -423,17 +424,23 @@ class ResetIntegrator(FrictionModel):
         return self.level * (self.stiction + _fading_peak(self.damping, self.v_damping))
 
 
-FRICTION_MODELS: dict[str, type[FrictionModel]] = {
-    cls.name: cls
-    for cls in (
-        Adhesion,
-        Burckhardt,
-        Coulomb,
-        SoftCoulomb,
-        Hysteresis,
-        FriedlandHysteresis,
-        LuGre,
-        LuGreServo,
-        ResetIntegrator,
-    )
-}
+FRICTION_MODELS: Registry[type[FrictionModel]] = Registry(
+    "friction",
+    "friction",
+    {
+        cls.name: cls
+        for cls in (
+            Adhesion,
+            Burckhardt,
+            Coulomb,
+            SoftCoulomb,
+            Hysteresis,
+            FriedlandHysteresis,
+            LuGre,
+            LuGreServo,
+            ResetIntegrator,
+        )
+    },
+    subclass_of(FrictionModel, "a friction model"),
+)
+"""The friction models a SPEC names: the built-ins and plug-ins (:mod:`mjtraction.registry`)."""
