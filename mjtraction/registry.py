@@ -100,7 +100,7 @@ class Registry(Mapping[str, T], Generic[T]):
     def _entry_points(self) -> dict[str, list[metadata.EntryPoint]]:
         if self._points is None:
             found: dict[str, list[metadata.EntryPoint]] = {}
-            for ep in metadata.entry_points(group=self.group):
+            for ep in _installed().select(group=self.group):
                 if ep.name not in self._builtins:  # a built-in's name stays the built-in's
                     found.setdefault(ep.name, []).append(ep)
             self._points = found
@@ -108,8 +108,14 @@ class Registry(Mapping[str, T], Generic[T]):
 
     def refresh(self) -> None:
         """Read the installed entry points again (after installing a plug-in in-process)."""
+        _installed.cache_clear()
         self._points = None
         self._loaded.clear()
+
+    def known(self) -> list[str]:
+        """The built-in and registered names, without reading the installed plug-ins (for
+        help texts: reading the metadata costs ~25 ms)."""
+        return [*self._builtins, *self._own]
 
     def __iter__(self) -> Iterator[str]:
         seen = {**self._builtins, **self._own}
@@ -176,6 +182,8 @@ class Registry(Mapping[str, T], Generic[T]):
     def lookup(self, name: str) -> T:
         """The object registered as ``name``, or a ``module:Name`` reference imported; an
         unknown name is a PluginError listing the registered names."""
+        if not isinstance(name, str):
+            raise PluginError(f"a {self.what} name must be a string, got {name!r}")
         ref, _ = split_reference(name)
         if ref is not None and ref == name.strip():
             return self.resolve(ref)
@@ -219,6 +227,12 @@ def subclass_of(base: type, noun: str) -> Callable[[str, Any], Any]:
         return obj
 
     return check
+
+
+@functools.cache
+def _installed() -> metadata.EntryPoints:
+    """Every installed entry point, read once per process (all groups: one scan)."""
+    return metadata.entry_points()
 
 
 def _dist(ep: metadata.EntryPoint) -> str:

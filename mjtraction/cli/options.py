@@ -45,9 +45,10 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
     g = p.add_argument_group("plant and engine")
     g.add_argument(
         "--engine",
-        choices=tuple(ENGINES),
         default="analytic",
-        help="analytic: eqs. (15)-(17) with SciPy; mujoco: the MJCF cart (default: %(default)s)",
+        metavar="ENGINE",
+        help="analytic: eqs. (15)-(17) with SciPy; mujoco: the MJCF cart; or an engine "
+        "plug-in's name or module:Name (docs/extending.md) (default: %(default)s)",
     )
     g.add_argument(
         "--contact",
@@ -83,7 +84,8 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         "--friction",
         default=None,
         metavar="SPEC",
-        help=f"plant friction: {', '.join(FRICTION_MODELS)}; every SPEC takes scale "
+        help=f"plant friction: {', '.join(FRICTION_MODELS.known())}, a plug-in or module:Name; "
+        "every SPEC takes scale "
         "(× g·μmax); soft-coulomb takes sharpness (default: coulomb)",
     )
     g.add_argument(
@@ -195,7 +197,7 @@ def add_case_options(p: argparse.ArgumentParser, *, duration: float) -> None:
         default=None,
         metavar="DT",
         help="output sampling interval [s] (default: "
-        + ", ".join(f"{e.name} {e.output_dt:g}" for e in ENGINES.values())
+        + ", ".join(f"{e.name} {e.output_dt:g}" for e in map(ENGINES.__getitem__, ENGINES.known()))
         + ")",
     )
     g.add_argument(
@@ -317,7 +319,7 @@ def case_and_options(args: argparse.Namespace) -> tuple[Case, dict]:
             )
     elif args.contact is not None:
         raise UsageError("--contact applies only to --engine mujoco")
-    engine = ENGINES[args.engine]
+    engine = ENGINES.lookup(args.engine)
     output_dt = args.output_dt
     if args.dt is not None:
         if args.output_dt is not None or args.physics_dt is not None:

@@ -25,6 +25,7 @@ from typing import Any
 
 from mjtraction.case import Case, Trajectory
 from mjtraction.engines.batching import BatchResult
+from mjtraction.registry import Registry
 
 __all__ = ["ENGINES", "Engine", "check_options", "simulate", "simulate_batch"]
 
@@ -70,53 +71,63 @@ def _mujoco_batch(cases: Sequence[Case], **options: Any) -> BatchResult:
     return simulate_batch_mujoco(cases, **options)
 
 
-ENGINES: dict[str, Engine] = {
-    e.name: e
-    for e in (
-        Engine(
-            "analytic",
-            "the reduced model (15)-(17), SciPy per case, Rosenbrock batches",
-            0.01,
-            ("method", "rtol", "atol", "max_step", "compiled"),
-            ("max_step", "bound", "compiled"),
-            _analytic,
-            _analytic_batch,
-        ),
-        Engine(
-            "mujoco",
-            "the MJCF cart in MuJoCo, passive callback per case, mujoco.batch batches",
-            0.001,
-            (
-                "contact",
-                "physics_dt",
-                "physical",
-                "integrator",
-                "native",
-                "control_dt",
-                "wheel_contacts",
-                "compiled",
+def _check_engine(label: str, obj: Any) -> Engine:
+    if not isinstance(obj, Engine):
+        raise ValueError(f"{label} is {obj!r}, not an mjtraction.engines.Engine")
+    return obj
+
+
+ENGINES: Registry[Engine] = Registry(
+    "engines",
+    "engine",
+    {
+        e.name: e
+        for e in (
+            Engine(
+                "analytic",
+                "the reduced model (15)-(17), SciPy per case, Rosenbrock batches",
+                0.01,
+                ("method", "rtol", "atol", "max_step", "compiled"),
+                ("max_step", "bound", "compiled"),
+                _analytic,
+                _analytic_batch,
             ),
-            (
-                "nthread",
-                "physics_dt",
-                "integrator",
-                "bound",
-                "control_dt",
-                "wheel_contacts",
-                "compiled",
-                "rolling_tail",
+            Engine(
+                "mujoco",
+                "the MJCF cart in MuJoCo, passive callback per case, mujoco.batch batches",
+                0.001,
+                (
+                    "contact",
+                    "physics_dt",
+                    "physical",
+                    "integrator",
+                    "native",
+                    "control_dt",
+                    "wheel_contacts",
+                    "compiled",
+                ),
+                (
+                    "nthread",
+                    "physics_dt",
+                    "integrator",
+                    "bound",
+                    "control_dt",
+                    "wheel_contacts",
+                    "compiled",
+                    "rolling_tail",
+                ),
+                _mujoco,
+                _mujoco_batch,
             ),
-            _mujoco,
-            _mujoco_batch,
-        ),
-    )
-}
+        )
+    },
+    _check_engine,
+)
+"""The engines by name: the built-ins and plug-ins (:mod:`mjtraction.registry`)."""
 
 
 def _engine(name: str) -> Engine:
-    if name not in ENGINES:
-        raise ValueError(f"unknown engine {name!r}; allowed: {', '.join(ENGINES)}")
-    return ENGINES[name]
+    return ENGINES.lookup(name)
 
 
 def check_options(engine: str, options: Mapping[str, Any], *, batch: bool = False) -> Engine:

@@ -5,7 +5,10 @@ from rest, the headline is the time to ``distance`` [m]; ``brake``: from v0, the
 the stopping distance against the ideal v0²/(2·g μ_peak)), a default controller SPEC, and a
 ``[case]`` table of :meth:`mjtraction.Case.from_specs` arguments. ``mjtraction scenario
 list`` and ``mjtraction scenario run NAME`` are the CLI; :func:`run` and :func:`metrics` the
-Python API. The metrics are computed from the trajectory alone:
+Python API. Anyone's scenario (a :class:`Scenario`, a TOML file of the same form, or a function
+returning either) enters :data:`SCENARIOS` by ``@register_scenario`` or an entry point in
+group ``mjtraction.scenarios`` (:mod:`mjtraction.registry`); :func:`names` and :func:`load`,
+and so the CLI and the benchmark, find it. The metrics are computed from the trajectory alone:
 
 - ``distance`` [m] travelled, ``duration`` [s];
 - accelerate: ``time_to`` [s], the first time x >= distance (NaN if never);
@@ -23,17 +26,20 @@ Python API. The metrics are computed from the trajectory alone:
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mjtraction.case import Case, Trajectory
 from mjtraction.control.slipcontrol import DRY_PEAK
+from mjtraction.registry import Registry
 
-__all__ = ["KINDS", "Scenario", "load", "metrics", "names", "run"]
+__all__ = ["KINDS", "SCENARIOS", "Scenario", "from_toml", "load", "metrics", "names", "run"]
 
 KINDS = ("accelerate", "brake")
 
@@ -71,18 +77,56 @@ class Scenario:
         return Case.from_specs(x_r=0.0, controller=controller or self.controller, **self.case)
 
 
-def names() -> list[str]:
-    """The scenarios in the package, sorted."""
+def from_toml(path: str | os.PathLike, name: str | None = None) -> Scenario:
+    """The scenario in a TOML file of the packaged ones' form; name: default the file's stem."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(f"scenario file {str(path)!r} cannot be read: {e}") from None
+    try:
+        return Scenario(name=name or path.stem, **data)
+    except TypeError as e:  # a key Scenario does not have, or one missing
+        raise ValueError(f"scenario file {str(path)!r}: {e}") from None
+
+
+def _packaged() -> dict[str, Scenario]:
     files = resources.files(__package__).iterdir()
-    return sorted(p.name[: -len(".toml")] for p in files if p.name.endswith(".toml"))
+    stems = sorted(p.name[: -len(".toml")] for p in files if p.name.endswith(".toml"))
+    root = resources.files(__package__)
+    return {
+        n: Scenario(name=n, **tomllib.loads(root.joinpath(f"{n}.toml").read_text())) for n in stems
+    }
+
+
+def _check(label: str, obj: Any) -> Scenario:
+    """A Scenario; a TOML path or a function of no arguments returning one is made one."""
+    if callable(obj) and not isinstance(obj, Scenario):
+        try:
+            obj = obj()
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{label}: calling {obj!r} failed: {e}") from None
+    if isinstance(obj, (str, os.PathLike)):
+        obj = from_toml(obj)
+    if not isinstance(obj, Scenario):
+        raise ValueError(
+            f"{label} is {obj!r}, not a Scenario (or a TOML path, or a function returning one)"
+        )
+    return obj
+
+
+SCENARIOS: Registry[Scenario] = Registry("scenarios", "scenario", _packaged(), _check)
+"""The scenarios by name: the packaged TOML files and plug-ins (:mod:`mjtraction.registry`)."""
+
+
+def names() -> list[str]:
+    """The scenarios: the packaged ones, sorted, then the registered and installed ones."""
+    return list(SCENARIOS)
 
 
 def load(name: str) -> Scenario:
     """The scenario called ``name`` (a ValueError listing the names if there is none)."""
-    if name not in names():
-        raise ValueError(f"unknown scenario {name!r}; allowed: {', '.join(names())}")
-    data = tomllib.loads(resources.files(__package__).joinpath(f"{name}.toml").read_text())
-    return Scenario(name=name, **data)
+    return SCENARIOS.lookup(name)
 
 
 def metrics(scenario: Scenario, traj: Trajectory) -> dict[str, float]:
