@@ -179,6 +179,10 @@ class Registry(Mapping[str, T], Generic[T]):
 
         return add if obj is None else add(obj)
 
+    def unregister(self, name: str) -> None:
+        """Remove a name registered by :meth:`register` (a KeyError for any other)."""
+        del self._own[name]
+
     def lookup(self, name: str) -> T:
         """The object registered as ``name``, or a ``module:Name`` reference imported; an
         unknown name is a PluginError listing the registered names."""
