@@ -41,7 +41,7 @@ import functools
 import importlib
 from collections.abc import Callable, Iterator, Mapping
 from importlib import metadata
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, TypeVar, cast
 
 from mjtraction.errors import PluginError
 
@@ -189,7 +189,7 @@ class Registry(Mapping[str, T], Generic[T]):
         if not isinstance(name, str):
             raise PluginError(f"a {self.what} name must be a string, got {name!r}")
         ref, _ = split_reference(name)
-        if ref is not None and ref == name.strip():
+        if ref is not None and ref == name.strip() and ref.partition(":")[0] not in self:
             return self.resolve(ref)
         try:
             return self[name]
@@ -236,7 +236,8 @@ def subclass_of(base: type, noun: str) -> Callable[[str, Any], Any]:
 @functools.cache
 def _installed() -> metadata.EntryPoints:
     """Every installed entry point, read once per process (all groups: one scan)."""
-    return metadata.entry_points()
+    # Python >= 3.10 returns EntryPoints (typeshed still allows the older SelectableGroups)
+    return cast("metadata.EntryPoints", metadata.entry_points())
 
 
 def _dist(ep: metadata.EntryPoint) -> str:
@@ -254,7 +255,8 @@ def split_reference(text: str) -> tuple[str | None, str]:
     A reference is a dotted module path, a colon and a dotted attribute name with no '='
     in it; the SPEC's ``key=value`` list may follow after a second colon. So
     ``mypkg.tyres:MyTyre:c1=1.2`` is a reference with keys c1, while ``pd:G1=1`` (a name
-    and keys) and ``table:file=C:/road.csv`` are not.
+    and keys) and ``table:file=C:/road.csv`` are not. The lookups also read ``NAME:word``
+    as a SPEC where NAME is a registered name (``coulomb:eps``: a missing ``=value``).
     """
     parts = text.strip().split(":", 2)
     if len(parts) >= 2 and _ident(parts[0].strip()) and _ident(parts[1].strip()):

@@ -30,9 +30,7 @@ stick-slip model resolves sticking on a grade or under a brake with no change of
 from __future__ import annotations
 
 import bisect
-import csv
 import functools
-import io
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -42,7 +40,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from mjtraction.files.inputfile import read_input
+from mjtraction.files.tablefile import read_two_columns
 from mjtraction.params import check_finite, check_positive
 from mjtraction.registry import Registry, subclass_of
 
@@ -65,6 +63,7 @@ KINDS = ("uniform", "patch", "step", "table")  # the built-in profiles (PROFILES
 MAX_GRADE = 100.0  # [%] 45°: steeper is a wall, not a road
 MAX_SCALE = 100.0  # a friction profile's largest factor [-]
 MAX_TABLE_ROWS = 1_000_000
+_UNSET = (0.0, math.inf, 1.0, ((), ()))  # Road's start, length, scale, table by default
 MAX_TABLE_BYTES = 64 * 2**20  # a road CSV's largest size: 10^6 rows of two 17-digit numbers
 
 
@@ -85,10 +84,8 @@ class Profile:
     - :meth:`mu_scale` alone, for a float x and for arrays (NumPy), if no kernel fits: the
       runs that use the profile then take the Python paths.
 
-    s must lie in (0, 100] wherever the cart goes (not checked per step). Register it with
-    ``@register_road("name")`` or an entry point in group ``mjtraction.roads``
-    (:mod:`mjtraction.registry`), then ``--road name:key=value`` or
-    ``Road(mu_profile=MyProfile(...))``.
+    s must lie in (0, 100] wherever the cart goes (not checked per step). Registered
+    (:mod:`mjtraction.registry`), it is ``--road name:key=value``; docs/extending.md.
     """
 
     name: ClassVar[str] = ""
@@ -295,7 +292,6 @@ class Road:
     mu_profile: a :class:`Profile` object (a built-in or anyone's) in place of kind and
         its four fields, which then stay at their defaults; :attr:`friction_profile` is the
         profile either way
-
     The grade is one number, not a function of x: the MuJoCo cart tilts gravity once.
     """
 
@@ -338,13 +334,8 @@ class Road:
                 raise ValueError(
                     f"road.mu_profile must be a mjtraction.road.Profile, got {type(prof).__name__}"
                 )
-            default = (self.start, self.length, self.scale, self.table) == (
-                0.0,
-                math.inf,
-                1.0,
-                ((), ()),
-            )
-            if self.kind not in ("uniform", prof.name) or not default:
+            legacy = (self.start, self.length, self.scale, self.table)
+            if self.kind not in ("uniform", prof.name) or legacy != _UNSET:
                 raise ValueError(
                     "road: with mu_profile, give the profile's parameters on the profile, "
                     "not as road.kind, start, length, scale or table"
@@ -373,9 +364,7 @@ class Road:
             raise ValueError("a road step has no length (it holds from start on): use a patch")
         if self.kind == "patch":
             return Patch(self.start, self.length, self.scale)
-        if self.kind == "step":
-            return Step(self.start, self.scale)
-        return Uniform()
+        return Step(self.start, self.scale) if self.kind == "step" else Uniform()
 
     # -- construction -------------------------------------------------------------------
     @classmethod
@@ -385,28 +374,10 @@ class Road:
         The file must be a regular file of at most MAX_TABLE_BYTES (a FIFO, a device or a
         folder is refused before anything is read), UTF-8 text (a leading byte-order mark
         is allowed) and hold at most MAX_TABLE_ROWS rows."""
-        path = os.fspath(path)
-        data = read_input(path, limit=MAX_TABLE_BYTES, what="road file")
-        try:
-            text = data.decode("utf-8-sig")  # a BOM (Excel's "CSV UTF-8") is not a header
-        except UnicodeDecodeError:
-            raise ValueError(f"road file {str(path)!r} is not a UTF-8 text CSV") from None
-        rows = list(csv.reader(io.StringIO(text, newline="")))
-        if not rows or [c.strip() for c in rows[0][:2]] != ["x", "scale"]:
-            raise ValueError(f"road file {str(path)!r} must start with the header row 'x,scale'")
-        body = [r for r in rows[1:] if any(c.strip() for c in r)]
-        if len(body) > MAX_TABLE_ROWS:
-            raise ValueError(f"road file {str(path)!r} has over {MAX_TABLE_ROWS} rows")
-        xs, ss = [], []
-        for i, row in enumerate(body, start=2):
-            if len(row) != 2:
-                raise ValueError(f"road file {str(path)!r}, line {i}: expected 2 columns")
-            try:
-                xs.append(float(row[0]))
-                ss.append(float(row[1]))
-            except ValueError:
-                raise ValueError(f"road file {str(path)!r}, line {i}: not numbers: {row}") from None
-        return cls(kind="table", table=(tuple(xs), tuple(ss)), **kw)
+        table = read_two_columns(
+            path, ("x", "scale"), limit=MAX_TABLE_BYTES, max_rows=MAX_TABLE_ROWS, what="road file"
+        )
+        return cls(kind="table", table=table, **kw)
 
     # -- what the engines ask -------------------------------------------------------------
     @property
@@ -425,7 +396,7 @@ class Road:
         return self._profile.uniform
 
     @property
-    def flat(self) -> bool:
+    def flat(self) -> bool:  # no grade
         return self.grade == 0.0
 
     @property

@@ -96,9 +96,12 @@ def _build(cls: type, keys: dict[str, float], allowed: list[str], label: str, **
         raise SpecError(f"{label}: {e}") from None
 
 
-def _named(text: str, what: str) -> tuple[str, dict[str, float], str | None]:
-    """(name, keys, reference): a SPEC split, its name a ``module:Name`` reference or not."""
+def _named(text: str, what: str, known: Registry[Any]) -> tuple[str, dict[str, float], str | None]:
+    """(name, keys, reference): a SPEC split, its name a ``module:Name`` reference or not (a
+    name the registry knows, ``coulomb:eps``, is a SPEC, whatever follows)."""
     ref, rest = split_reference(text) if isinstance(text, str) else (None, text)
+    if ref is not None and ref.partition(":")[0] in known:
+        ref = None
     if ref is None:
         return (*parse_spec(text, what), None)
     _, keys = parse_spec(f"x:{rest}", what)
@@ -147,7 +150,7 @@ def make_friction(spec: str | FrictionModel, g_mu_max: float = 1.0) -> FrictionM
         return spec
     if isinstance(spec, str) and spec.strip().partition(":")[0].strip() == "surface":
         return _surface_friction(spec)
-    name, keys, _ = _named(spec, "friction")
+    name, keys, _ = _named(spec, "friction", FRICTION_MODELS)
     return _friction(name, keys, g_mu_max)
 
 
@@ -155,7 +158,7 @@ def make_controller(spec: str | Controller, u_max: float | None = None) -> Contr
     """A controller from a SPEC (``pd`` or ``slip``), saturated at ``u_max`` [m/s²]."""
     if isinstance(spec, Controller):
         return spec
-    name, keys, _ = _named(spec, "controller")
+    name, keys, _ = _named(spec, "controller", CONTROLLERS)
     cls = CONTROLLERS.lookup(name)
     allowed = _fields(cls, ("u_max",))
     return _build(cls, keys, allowed, f"controller {name}", u_max=u_max)
@@ -165,7 +168,7 @@ def make_observer(spec: str | SlipObserver | None, plant: PlantParams) -> SlipOb
     """An observer from a friction SPEC plus K1, K2; it knows the plant's c."""
     if spec is None or isinstance(spec, SlipObserver):
         return spec
-    name, keys, _ = _named(spec, "observer")
+    name, keys, _ = _named(spec, "observer", FRICTION_MODELS)
     gains = {k: keys[k] for k in ("K1", "K2") if k in keys}
     friction = _friction(name, keys, plant.g_mu_max, extra=("K1", "K2"))
     if friction.n_states:
@@ -186,17 +189,18 @@ def make_road(spec: str | Road | Profile, **extra: float) -> Road:
     if isinstance(spec, Road):
         changes: dict[str, Any] = {k: v for k, v in extra.items() if v}
         return dataclasses.replace(spec, **changes) if changes else spec
+    more: dict[str, Any] = extra  # grade, rolling, drag: Road's float fields
     if isinstance(spec, Profile):
-        return _road(lambda: Road(mu_profile=spec, **extra))
+        return _road(lambda: Road(mu_profile=spec, **more))
     if not isinstance(spec, str) or not spec.strip():
         raise SpecError("road must be a non-empty string like 'uniform' or 'patch:start=10'")
     name, _, rest = spec.strip().partition(":")
     name = name.strip()
     if name not in KINDS:  # a registered profile, a module:Name reference, or unknown
-        pname, keys, _ = _named(spec, "road")
+        pname, keys, _ = _named(spec, "road", PROFILES)
         cls = PROFILES.lookup(pname)
         profile = _build(cls, keys, _fields(cls, ()), f"road {pname}")
-        return _road(lambda: Road(mu_profile=profile, **extra))
+        return _road(lambda: Road(mu_profile=profile, **more))
     try:
         if name == "table":
             key, eq, path = rest.partition("=")
@@ -214,7 +218,6 @@ def make_road(spec: str | Road | Profile, **extra: float) -> Road:
         if "at" in keys:
             keys["start"] = keys.pop("at")
         fields: dict[str, Any] = keys  # the spec's numbers, named as Road's fields
-        more: dict[str, Any] = extra
         return Road(kind=name, **fields, **more)
     except SpecError:
         raise

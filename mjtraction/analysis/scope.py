@@ -69,7 +69,7 @@ def case_features(case: Case) -> list[str]:
         "u-max": getattr(case.controller, "u_max", None) is not None,
         "observer": case.observer is not None,
         "control-dt": case.control_dt is not None,
-        "road": road.kind != "uniform",
+        "road": not road.uniform,
         "grade": road.grade != 0,
         "rolling": road.rolling != 0,
         "drag": road.drag != 0,
