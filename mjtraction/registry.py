@@ -57,6 +57,7 @@ __all__ = [
     "registry",
     "split_reference",
     "subclass_of",
+    "trusted_class",
 ]
 
 T = TypeVar("T")
@@ -179,6 +180,14 @@ class Registry(Mapping[str, T], Generic[T]):
 
         return add if obj is None else add(obj)
 
+    def holds_class(self, ref: str) -> bool:
+        """True when ``module:QualName`` is a class registered here (by :meth:`register`, or
+        an installed entry point's value, not imported by this test)."""
+        for obj in (*self._own.values(), *self._loaded.values()):
+            if isinstance(obj, type) and f"{obj.__module__}:{obj.__qualname__}" == ref:
+                return True
+        return any(ep.value.strip() == ref for eps in self._entry_points().values() for ep in eps)
+
     def unregister(self, name: str) -> None:
         """Remove a name registered by :meth:`register` (a KeyError for any other)."""
         del self._own[name]
@@ -272,6 +281,12 @@ def registry(kind: str) -> Registry[Any]:
     module, attr = KINDS[kind]
     found: Registry[Any] = getattr(importlib.import_module(module), attr)
     return found
+
+
+def trusted_class(ref: str) -> bool:
+    """True when ``module:QualName`` is a plug-in class of any registry: a case file naming
+    it may be rebuilt (mjtraction.files.caseio), as one naming mjtraction's own may."""
+    return any(registry(kind).holds_class(ref) for kind in KINDS)
 
 
 def register(kind: str, name: str | None = None, obj: Any = None, *, replace: bool = False) -> Any:

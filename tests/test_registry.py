@@ -232,6 +232,25 @@ def test_module_reference(tmp_path, monkeypatch):
         make_road("userlaws:Gentle")
 
 
+def test_saved_case_with_a_plugin_loads_back(tmp_path, monkeypatch):
+    # A case file naming a plug-in's class is rebuilt once that class is registered (the
+    # user installed or imported it); before, it is refused like any foreign class.
+    from mjtraction import Case
+    from mjtraction.files.caseio import case_from_dict, case_to_dict
+
+    (tmp_path / "userroads.py").write_text(_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    case = Case.from_specs(road="userroads:Wave:amp=0.25", x_r=2.0)
+    doc = case_to_dict(case)
+    with pytest.raises(ValueError, match="not one of mjtraction's own or a registered"):
+        case_from_dict(doc)
+    register_road("test-wave")(type(case.road.friction_profile))
+    try:
+        assert case_from_dict(doc) == case
+    finally:
+        PROFILES.unregister("test-wave")
+
+
 @pytest.mark.parametrize(
     "text, ref, rest",
     [

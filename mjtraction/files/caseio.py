@@ -3,7 +3,8 @@ result carries (CSV header lines, NetCDF attributes, Parquet metadata, sweep res
 
 :func:`case_to_dict` writes a :class:`~mjtraction.case.Case` as plain JSON values: each model
 (friction, controller, observer, road, sensors, actuator, estimator, plant) by its class
-(``module:QualName``, only mjtraction's own classes are rebuilt) and its init fields, tuples
+(``module:QualName``; only mjtraction's own classes and registered plug-ins' are rebuilt,
+:mod:`mjtraction.registry`) and its init fields, tuples
 and arrays tagged so that :func:`case_from_dict` gives back an equal case.
 :func:`provenance` adds the engine, its options and the package versions;
 :func:`load` reads a saved trajectory back with its case.
@@ -78,10 +79,12 @@ def _encode(value: Any) -> Any:
 
 def _class(name: str) -> type:
     module, _, qual = name.partition(":")
-    if not (module == "mjtraction" or module.startswith(_OWN)) or not qual:
+    own = module == "mjtraction" or module.startswith(_OWN)
+    if not qual or not (own or _plugin(name)):
         raise ValueError(
-            f"the case names class {name!r}, not one of mjtraction's own: it cannot be rebuilt "
-            "from the file (the data can: Trajectory.load_columns)"
+            f"the case names class {name!r}, not one of mjtraction's own or a registered "
+            "plug-in's: it cannot be rebuilt from the file (the data can: "
+            "Trajectory.load_columns)"
         )
     obj: Any = importlib.import_module(module)
     for part in qual.split("."):
@@ -89,6 +92,13 @@ def _class(name: str) -> type:
     if not (isinstance(obj, type) and dataclasses.is_dataclass(obj)):
         raise ValueError(f"the case names {name!r}, which is not a model class")
     return obj
+
+
+def _plugin(name: str) -> bool:
+    """A class registered as a plug-in (mjtraction.registry), installed or by decorator."""
+    from mjtraction.registry import trusted_class
+
+    return trusted_class(name)
 
 
 def _decode(value: Any) -> Any:
