@@ -339,6 +339,8 @@ def test_scenario_registration(tmp_path):
         scenarios.SCENARIOS.unregister("my-launch")
     with pytest.raises(ValueError, match="unknown scenario 'my-launch'; allowed: brake-dry"):
         scenarios.load("my-launch")
+    with pytest.raises(ValueError, match="built-in function sqrt>, not a Scenario"):
+        scenarios.load("math:sqrt")  # a builtin named by module:Name is never called
     (tmp_path / "bad.toml").write_text('kind = "accelerate"\n')
     with pytest.raises(ValueError, match=r"scenario file .*bad\.toml"):
         scenarios.SCENARIOS.register("bad", tmp_path / "bad.toml")

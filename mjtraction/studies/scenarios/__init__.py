@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
+import types
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -100,8 +101,9 @@ def _packaged() -> dict[str, Scenario]:
 
 
 def _check(label: str, obj: Any) -> Scenario:
-    """A Scenario; a TOML path or a function of no arguments returning one is made one."""
-    if callable(obj) and not isinstance(obj, Scenario):
+    """A Scenario; a TOML path or a Python function of no arguments returning one is made
+    one (only a ``def``: a ``module:Name`` naming a builtin such as os.abort is not called)."""
+    if isinstance(obj, types.FunctionType):
         try:
             obj = obj()
         except (TypeError, ValueError) as e:
