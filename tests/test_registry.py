@@ -371,3 +371,24 @@ def test_example_plugins_equal_the_builtins_they_mirror(site, monkeypatch):
 
             registry(kind).unregister(name)
         sys.modules.pop("tyrelab", None)
+
+
+def test_engine_registration():
+    # An engine of one's own (here the analytic engine under another name) is what simulate
+    # and the CLI run by that name; anything but an Engine is refused by name.
+    from mjtraction import Case, simulate
+    from mjtraction.engines import ENGINES, Engine
+    from mjtraction.registry import register_engine
+
+    mine = dataclasses.replace(ENGINES["analytic"], name="test-engine")
+    register_engine("test-engine", mine)
+    try:
+        case = Case(duration=2.0)
+        a, b = simulate(case, "analytic"), simulate(case, "test-engine")
+        np.testing.assert_array_equal(a.x, b.x)
+        with pytest.raises(ValueError, match=r"unknown option.*bogus.*test-engine"):
+            simulate(case, "test-engine", bogus=1)
+    finally:
+        ENGINES.unregister("test-engine")
+    with pytest.raises(ValueError, match=r"not an mjtraction\.engines\.Engine"):
+        register_engine("test-bad", Engine)
