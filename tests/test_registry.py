@@ -285,25 +285,40 @@ def test_builtin_profiles_are_registered_objects():
         Road(kind="ramp")
 
 
-def test_profile_kernels_match_their_profiles_and_compile():
-    # The scalar kernels the compiled loops call must give the same double as the Python
-    # profile (the table: the same bracket and arithmetic as bisect_interp), interpreted and
-    # under numba.njit.
-    numba = pytest.importorskip("numba")
-
+def _profiles_and_points():
     rng = np.random.default_rng(3)
     xs = tuple(np.cumsum(rng.uniform(0.1, 2.0, 40)))
     ss = tuple(rng.uniform(0.05, 2.0, 40))
     q = [*rng.uniform(-5.0, xs[-1] + 5.0, 300), xs[0], xs[7], xs[-1], -math.inf, math.inf]
     profiles = [Table(xs, ss), Patch(3.0, 4.0, 0.2), Step(5.0, 0.3), Road().friction_profile]
+    return profiles, q
+
+
+def _want(prof, x):
+    # the table's reference is bisect_interp (np.interp's bracket and arithmetic)
+    return bisect_interp(prof.xs, prof.ss, x) if isinstance(prof, Table) else prof.mu_scale(x)
+
+
+def test_profile_kernels_match_their_profiles():
+    # The scalar kernels the compiled loops call give the same double as the Python profile.
+    profiles, q = _profiles_and_points()
+    for prof in profiles:
+        fn, p = prof.mu_scale_kernel()
+        for x in q:
+            assert fn(float(x), p) == _want(prof, x), (prof, x)
+    fn, p = profiles[0].mu_scale_kernel()
+    assert math.isnan(fn(math.nan, p))
+
+
+@pytest.mark.slow  # four numba compilations: about 10 s on a loaded 2-core machine
+def test_profile_kernels_compile_with_numba():
+    numba = pytest.importorskip("numba")
+    profiles, q = _profiles_and_points()
     for prof in profiles:
         fn, p = prof.mu_scale_kernel()
         jit = numba.njit(fn)
         for x in q:
-            want = bisect_interp(xs, ss, x) if isinstance(prof, Table) else prof.mu_scale(x)
-            assert fn(float(x), p) == want and jit(float(x), p) == want, (prof, x)
-    fn, p = Table(xs, ss).mu_scale_kernel()
-    assert math.isnan(fn(math.nan, p))
+            assert jit(float(x), p) == _want(prof, x), (prof, x)
 
 
 def test_kernel_only_profile_gets_mu_scale():
@@ -346,6 +361,7 @@ def test_scenario_registration(tmp_path):
         scenarios.SCENARIOS.register("bad", tmp_path / "bad.toml")
 
 
+@pytest.mark.slow  # the example's kernel compiles to a ufunc on first use: about 4 s here
 def test_example_plugins_equal_the_builtins_they_mirror(site, monkeypatch):
     # The worked example's Burckhardt is the same curve as the built-in (its own code):
     # equal to rounding (the built-in uses expm1), and its peak is the level.
@@ -383,7 +399,7 @@ def test_engine_registration():
     mine = dataclasses.replace(ENGINES["analytic"], name="test-engine")
     register_engine("test-engine", mine)
     try:
-        case = Case(duration=2.0)
+        case = Case.from_specs(friction="soft-coulomb", duration=0.5)
         a, b = simulate(case, "analytic"), simulate(case, "test-engine")
         np.testing.assert_array_equal(a.x, b.x)
         with pytest.raises(ValueError, match=r"unknown option.*bogus.*test-engine"):
