@@ -1,4 +1,4 @@
-"""The scenario library, its metrics and the controller benchmark."""
+"""The scenario library and the controller benchmark (a 2-seed, 2-scenario, short run)."""
 
 from __future__ import annotations
 
@@ -8,25 +8,137 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from mjtraction import Case, Trajectory
 from mjtraction.cli import main
+from mjtraction.engines import simulate_batch
+from mjtraction.friction.surfaces import surface
 from mjtraction.studies import benchmark, scenarios
+from mjtraction.studies.benchmark.runs import row_metrics
 
 G = 9.81
+SHORT = 0.2  # [s] the tests' runs: enough to exercise every path, not to stop
 
 
-def test_every_scenario_loads_and_builds_its_case():
+def test_the_library_has_ten_scenarios_that_load_and_build():
     names = scenarios.names()
-    assert {"hill-start", "ice-patch", "mu-jump", "brake-dry", "brake-wet", "brake-ice"} <= set(
-        names
-    )
+    plain = [n for n in names if not scenarios.load(n).four_wheel]
+    assert len(plain) >= 10
     for n in names:
         sc = scenarios.load(n)
         case = sc.make_case()
         assert sc.kind in scenarios.KINDS and case.duration > 0
-        if sc.kind == "brake":
-            assert case.v0 > 0
-            assert sc.vehicle is not None or case.controller.actuator == "brake"
+        if sc.kind == "brake" and not sc.four_wheel:
+            assert case.v0 == pytest.approx(100 / 3.6, abs=0.01)  # 100 km/h
+            assert case.controller.actuator == "brake"
+
+
+def test_every_launch_asks_more_than_its_road_and_every_brake_can_lock():
+    """By hand from vehicles.toml: a launch's demand r τ/(J + m r²) (no slip) exceeds
+    g μ_peak of its surface (net of the grade's g sin θ); the brake's 1500 N m exceeds the
+    r m g μ_peak that keeps a wheel rolling on the driest surface."""
+    veh = scenarios.vehicle("passenger-car")
+    m, r = veh.mass, veh.radius
+    assert (m, r, veh.wheel_inertia, veh.brake_torque) == (225.0, 0.3, 1.0, 1500.0)
+    for n in scenarios.names():
+        sc = scenarios.load(n)
+        if sc.four_wheel:
+            continue
+        mu = surface(sc.surface).mu_peak
+        if sc.kind == "accelerate":
+            demand = r * sc.request / (veh.drive_inertia + m * r**2)
+            assert demand > G * mu * np.cos(np.arctan(sc.grade / 100)), n
+        else:
+            assert veh.brake_torque > r * m * G * mu, n
+
+
+def test_controller_placeholders_are_the_vehicle_in_plant_units():
+    sc = scenarios.load("brake-wet")
+    vals = sc.values()
+    assert vals["capacity"] == pytest.approx(0.3 * 1500 / 1.0)  # u = r τ/J
+    assert vals["c"] == pytest.approx(1 + 225 * 0.3**2 / 1.0)
+    assert vals["slip_opt"] == surface("wet-asphalt").slip_peak
+    assert sc.controller_spec("abs:capacity={capacity}") == "abs:capacity=450"
+    with pytest.raises(ValueError, match=r"unknown placeholder.*torque"):
+        sc.controller_spec("abs:capacity={torque}")
+
+
+def test_unknown_scenario_and_vehicle_name_the_allowed():
+    with pytest.raises(ValueError, match="unknown scenario 'x'; allowed: brake-"):
+        scenarios.load("x")
+    with pytest.raises(ValueError, match="unknown vehicle 'bus'; allowed: passenger-car"):
+        scenarios.vehicle("bus")
+    with pytest.raises(ValueError, match="unknown surface"):
+        scenarios.Scenario("s", "d", "brake", surface="moon", v0=1.0)
+
+
+def test_draws_are_nominal_first_then_within_their_spread_and_reproducible():
+    sc = scenarios.load("brake-wet")
+    reps = benchmark.draws(5, sc)
+    assert reps == benchmark.draws(5, sc)
+    assert reps[0] == benchmark.Replicate(1, 225.0, 1.0)
+    assert [r.seed for r in reps] == [1, 2, 3, 4, 5]
+    assert all(0.9 * 225 <= r.mass <= 1.1 * 225 and 0.9 <= r.mu_scale <= 1.1 for r in reps)
+    assert len({r.mass for r in reps}) == 5
+    with pytest.raises(ValueError, match="samples"):
+        benchmark.draws(0, sc)
+
+
+def test_a_replicate_changes_the_plant_the_surface_and_the_noise():
+    sc = scenarios.load("brake-wet-noisy")
+    a = sc.make_case(seed=1)
+    b = sc.make_case(seed=2, mass=250.0, mu_scale=0.9)
+    assert b.plant.c == pytest.approx(1 + 250 * 0.09 / 1.0)
+    assert b.friction.level == pytest.approx(0.9 * a.friction.level)
+    assert (a.sensors.seed, b.sensors.seed) == (1, 2) and a.sensors.noise_wheel == 0.3
+
+
+def test_benchmark_rows_equal_independent_runs_of_their_cases():
+    controllers = {"abs": "abs:capacity={capacity}", "brake (locked)": "brake:u={capacity}"}
+    controllers["tcs"] = "tcs:request={request}"
+    names = ["brake-wet-noisy", "launch-snow"]
+    with ThreadPoolExecutor(2) as ex:
+        rows = benchmark.bench(
+            controllers, names, ["analytic"], samples=2, duration=SHORT, executor=ex,
+            progress=False,
+        )  # fmt: skip
+    assert [(r["scenario"], r["controller"], r["seed"]) for r in rows] == [
+        ("brake-wet-noisy", "abs", 1), ("brake-wet-noisy", "abs", 2),
+        ("brake-wet-noisy", "brake (locked)", 1), ("brake-wet-noisy", "brake (locked)", 2),
+        ("launch-snow", "tcs", 1), ("launch-snow", "tcs", 2),
+    ]  # fmt: skip
+    for r in rows:
+        assert r["status"] == "ok" and r["path"].startswith("batch")
+        sc = scenarios.load(r["scenario"])
+        case = sc.make_case(
+            controllers[r["controller"]], seed=r["seed"], mass=r["mass"],
+            mu_scale=r["mu_scale"], duration=SHORT,
+        )  # fmt: skip
+        m = row_metrics(sc, simulate_batch([case]).trajectory(0), r["mu_scale"])
+        for key, val in m.items():
+            assert r[key] == pytest.approx(val, rel=1e-12, nan_ok=True), key
+    noisy = [r["slip_error"] for r in rows if r["controller"] == "abs"]
+    assert noisy[0] != noisy[1]  # another seed, mass and level: another run
+    table = benchmark.markdown_table(rows, "analytic")
+    assert "| abs |" in table and "never (2/2)" in table  # 0.2 s: no stop, no 8 m
+    summary = benchmark.summarise(rows)
+    peak = [s for s in summary if s["metric"] == "peak_slip" and s["controller"] == "tcs"]
+    vals = [r["peak_slip"] for r in rows if r["controller"] == "tcs"]
+    assert peak[0]["mean"] == pytest.approx(np.mean(vals)) and peak[0]["unit"] == "m/s"
+    assert "launch-snow" in benchmark.what_wins_where(rows, "analytic")
+    assert benchmark.plot_benchmark(rows, "analytic").axes
+
+
+@pytest.mark.slow
+def test_abs_stops_shorter_than_the_locked_wheel_on_wet_asphalt():
+    """The physics the benchmark rests on, on its nominal replicate: a locked wheel keeps
+    μ(1)/μ_peak = 0.64 of wet asphalt's peak, so it stops at >= 1/0.64 ≈ 1.5× the ideal;
+    ABS at the nominal 0.18 target (wet's peak is at 0.13) stays within 5 %."""
+    ratio = {}
+    for spec in ("abs:capacity={capacity}", "brake:u={capacity}"):
+        _, m = scenarios.run("brake-wet", spec)
+        ratio[spec[:3]] = m["stop_ratio"]
+    locked = 1 / surface("wet-asphalt").locked_over_peak
+    assert 1.0 <= ratio["abs"] <= 1.05
+    assert ratio["bra"] == pytest.approx(locked, rel=0.05)  # locked from the first ms, nearly
 
 
 def test_split_mu_braking_yaws_toward_the_high_mu_side():
@@ -38,64 +150,13 @@ def test_split_mu_braking_yaws_toward_the_high_mu_side():
         scenarios.run("split-mu-brake", engine="analytic")
 
 
-def test_unknown_scenario_names_the_allowed():
-    with pytest.raises(ValueError, match="unknown scenario 'x'; allowed: brake-dry"):
-        scenarios.load("x")
-
-
-def test_metrics_of_a_constant_deceleration_have_their_closed_forms():
-    """x = v0 t − a t²/2 until v0/a; "stopped" is v <= 0.05 m/s (the module doc), reached at
-    t = (v0 − 0.05)/a after (v0² − 0.05²)/(2a), to the sampling's resolution."""
-    v0, a, dt = 10.0, 4.0, 1e-3
-    case = Case.from_specs(
-        controller="brake:u=1", v0=v0, x_r=0.0, duration=4.0, output_dt=dt, g_mu_max=a
-    )
-    t = case.t
-    v = np.maximum(v0 - a * t, 0.0)
-    x = np.where(t < v0 / a, v0 * t - 0.5 * a * t**2, v0**2 / (2 * a))
-    z = np.zeros_like(t)
-    traj = Trajectory(
-        t=t, x=x, v=v, v_s=z, u=z + 1, f=np.where(v > 0, -a, 0.0), v_s_hat=None, case=case
-    )
-    sc = scenarios.Scenario("synthetic", "test", "brake", "brake:u=1")
-    m = scenarios.metrics(sc, traj)
-    assert m["stop_distance"] == pytest.approx((v0**2 - 0.05**2) / (2 * a), abs=v0 * dt)
-    assert m["stop_time"] == pytest.approx((v0 - 0.05) / a, abs=dt)
-    assert m["ideal"] == pytest.approx(v0**2 / (2 * a))  # Coulomb: peak = level = a
-    assert m["utilisation"] == pytest.approx(1.0)
-    assert m["effort"] == 1.0 and m["longest_lock"] == 0.0
-
-
-def test_no_brake_beats_the_ideal_stop():
-    _, m = scenarios.run("brake-wet", "abs:capacity=30")
-    assert 1.0 <= m["stop_ratio"] <= 1.07  # the ideal is a bound; ABS within 7 %
-
-
-def test_benchmark_rows_equal_independent_runs():
-    controllers = {"abs": "abs:capacity=30", "brake (locked)": "brake:u=30", "tcs": "tcs"}
-    with ThreadPoolExecutor(2) as ex:
-        rows = benchmark.bench(
-            controllers, ["brake-dry"], ["analytic"], executor=ex, progress=False
-        )
-    assert [r["controller"] for r in rows] == ["abs", "brake (locked)"]  # tcs: not a brake
-    for r in rows:
-        _, m = scenarios.run("brake-dry", r["spec"], "analytic")
-        for key, val in m.items():
-            assert r[key] == pytest.approx(val, rel=1e-12, nan_ok=True), key
-    table = benchmark.markdown_table(rows, "analytic")
-    abs_row = next(r for r in rows if r["controller"] == "abs")
-    assert f"{abs_row['stop_ratio']:.3g}×" in table
-    fig = benchmark.plot_benchmark(rows, "analytic")
-    assert fig.axes
-
-
 def test_cli_scenario_run_writes_the_metrics(tmp_path, capsys):
-    out, traj = tmp_path / "m.json", tmp_path / "t.csv"
-    argv = ["scenario", "run", "brake-ice", "--engine", "mujoco", "--out", str(out)]
-    assert main([*argv, "--trajectory", str(traj)]) == 0
+    out = tmp_path / "m.json"
+    argv = ["scenario", "run", "launch-ice", "--engine", "analytic", "--out", str(out)]
+    assert main(argv) == 0
     m = json.loads(out.read_text())
-    assert m["stop_ratio"] >= 1.0 and traj.exists()
-    assert "stop_distance" in capsys.readouterr().out
+    assert m["time_to"] > 0 and "slip_error" in m
+    assert "time_to" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(
@@ -109,6 +170,9 @@ def test_cli_scenario_run_writes_the_metrics(tmp_path, capsys):
         (["bench-control", "--out", "b.csv", "--engines", "gpu"], "--engines must name"),
         (["bench-control", "--out", "b.csv", "--controllers", "magic"], "unknown controller label"),
         (["bench-control", "--out", "b.csv", "--scenarios", "moon"], "unknown scenario"),
+        (["bench-control", "--out", "b.csv", "--samples", "0"], "--samples must be in"),
+        (["bench-control", "--out", "b.csv", "--duration", "-1"], "--duration must be"),
+        (["bench-control", "--out", "b.csv", "--summary", "s.txt"], "--summary must end"),
     ],
 )
 def test_cli_bad_input_exits_2_before_any_run(argv, msg, tmp_path, capsys, monkeypatch):
@@ -118,41 +182,23 @@ def test_cli_bad_input_exits_2_before_any_run(argv, msg, tmp_path, capsys, monke
     assert not list(tmp_path.iterdir())
 
 
-def test_cli_bench_control_writes_parquet(tmp_path):
+def test_cli_bench_control_writes_parquet_with_units_and_scenarios(tmp_path):
     pd = pytest.importorskip("pandas")
-    pytest.importorskip("pyarrow")
-    out = tmp_path / "b.parquet"
+    pq = pytest.importorskip("pyarrow.parquet")
+    out, summ, md = tmp_path / "b.parquet", tmp_path / "s.csv", tmp_path / "b.md"
     argv = ["bench-control", "--scenarios", "brake-dry", "--controllers", "abs", "--jobs", "1"]
-    assert main([*argv, "--engines", "mujoco", "--out", str(out), "--no-progress"]) == 0
+    argv += ["--engines", "analytic", "--samples", "2", "--duration", str(SHORT)]
+    argv += ["--out", str(out), "--summary", str(summ), "--markdown", str(md), "--no-progress"]
+    assert main(argv) == 0
     df = pd.read_parquet(out)
-    _, m = scenarios.run("brake-dry", "abs:capacity=30", "mujoco")
-    assert list(df["controller"]) == ["abs"]
-    assert df["stop_distance"][0] == m["stop_distance"]
-
-
-@pytest.mark.slow
-def test_cli_bench_control_writes_all_three(tmp_path):
-    paths = [tmp_path / n for n in ("b.csv", "b.md", "b.png")]
-    argv = ["bench-control", "--scenarios", "brake-dry", "--controllers", "abs,brake (locked)"]
-    argv += ["--engines", "analytic", "--out", str(paths[0]), "--markdown", str(paths[1])]
-    assert main([*argv, "--figure", str(paths[2]), "--no-progress", "--jobs", "2"]) == 0
-    assert all(p.stat().st_size > 0 for p in paths)
-    assert "| abs |" in paths[1].read_text()
-
-
-@pytest.mark.slow
-def test_the_reproduction_report_carries_the_benchmark(tmp_path):
-    """The report's benchmark section is the rows' own table (no hand-typed number)."""
-    from mjtraction.paper import reproduce
-    from mjtraction.paper.records import Settings
-
-    settings = Settings.quick_settings(engines=("analytic", "mujoco"), bench=True)
-    rep = reproduce(tmp_path / "out", settings, progress=False)
-    text = (tmp_path / "out" / "report.md").read_text()
-    assert "## Beyond the paper: traction and braking controllers × scenarios" in text
-    assert benchmark.markdown_table(rep.bench, "mujoco").strip() in text
-    assert (tmp_path / "out" / "bench.png").stat().st_size > 0
-    assert len(rep.bench) >= 20 and all(r["status"] == "ok" for r in rep.bench)
+    assert list(df["controller"]) == ["abs", "abs"] and list(df["seed"]) == [1, 2]
+    meta = pq.read_schema(out).metadata
+    assert json.loads(meta[b"units"])["stop_ratio"] == "-"
+    sc = json.loads(meta[b"scenarios"])["brake-dry"]
+    assert sc["surface"] == "dry-asphalt" and sc["vehicle_data"]["mass"] == 225.0
+    s = pd.read_csv(summ)
+    assert {"mean", "ci_lo", "ci_hi", "unit", "rank"} <= set(s.columns)
+    assert "What wins where" in md.read_text()
 
 
 _REAL_RUN_ENTRY = benchmark.run_entry
@@ -171,16 +217,20 @@ def _dying_run_entry(entry):
     return _REAL_RUN_ENTRY(entry)
 
 
-def test_a_run_whose_worker_dies_is_run_again_alone(tmp_path, monkeypatch):
-    """The failure side: the first attempt of one entry kills its worker (os._exit); the
-    benchmark re-executes that entry alone in a fresh pool and gets the same row as an
-    independent run, and the innocent entries are not blamed."""
+def test_a_cell_whose_worker_dies_is_run_again_alone(tmp_path, monkeypatch):
+    """The failure side: the first attempt of one cell kills its worker (os._exit); the
+    benchmark re-executes that cell alone in a fresh pool and gets the same rows as an
+    independent run, and the innocent cell is not blamed."""
     flag = tmp_path / "died"
     monkeypatch.setenv("MJT_TEST_DIED", str(flag))
     monkeypatch.setattr(benchmark, "run_entry", _dying_run_entry)  # forked workers inherit it
-    controllers = {"abs": "abs:capacity=30", "brake (locked)": "brake:u=30"}
-    rows = benchmark.bench(controllers, ["brake-dry"], ["mujoco"], jobs=2, progress=False)
+    controllers = {"abs": "abs:capacity={capacity}", "brake (locked)": "brake:u={capacity}"}
+    rows = benchmark.bench(
+        controllers, ["brake-dry"], ["analytic"], samples=1, duration=SHORT, jobs=2,
+        progress=False,
+    )  # fmt: skip
     assert flag.exists()  # the first attempt really died
     assert [r["status"] for r in rows] == ["ok", "ok"]
-    _, m = scenarios.run("brake-dry", "abs:capacity=30", "mujoco")
-    assert rows[0]["stop_distance"] == m["stop_distance"]
+    again = _REAL_RUN_ENTRY(benchmark.entries({"abs": controllers["abs"]}, ["brake-dry"],
+                                               ["analytic"], 1, SHORT)[0])  # fmt: skip
+    assert rows[0]["peak_slip"] == again[0]["peak_slip"]

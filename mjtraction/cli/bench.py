@@ -57,13 +57,17 @@ def add_parsers(sub) -> None:
         "--controllers", default=None, help="comma-separated labels of the default set (all)"
     )
     p.add_argument(
-        "--controller",
-        action="append",
-        default=[],
-        metavar="[LABEL=]SPEC",
-        help="add a controller to those of --controllers: any controller SPEC, a plug-in's "
-        "name or module:Name[:k=v,...] (docs/extending.md); repeatable; LABEL defaults to "
-        "the SPEC",
+        "--samples", type=int, default=5, help="Monte-Carlo runs per cell (default: %(default)s)"
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="every run's duration [s] (default: each "
+        "scenario's; shorter: a quick look whose stops and distances may be 'never')",
+    )
+    p.add_argument(
+        "--summary", default=None, metavar="FILE", help="mean and 95 %% CI per cell and metric"
     )
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores)")
     add_scheduler_options(p, "--jobs")
@@ -79,7 +83,7 @@ def cmd_scenario(args: argparse.Namespace) -> int:
             raise UsageError("scenario list takes no name")
         for name in scenarios.names():
             sc = scenarios.load(name)
-            print(f"{name:12s} {sc.kind:10s} {sc.description}")
+            print(f"{name:20s} {sc.kind:10s} {sc.description}")
         return 0
     if args.name is None:
         raise UsageError(f"scenario run needs a NAME: one of {', '.join(scenarios.names())}")
@@ -90,7 +94,7 @@ def cmd_scenario(args: argparse.Namespace) -> int:
     for p in outs:
         check_output_path(p, "--out" if str(p) == args.out else "--trajectory")
     sc.make_case(args.controller)  # a bad --controller fails here, before the run
-    if sc.vehicle is not None and args.engine != "mujoco":
+    if sc.four_wheel and args.engine != "mujoco":
         raise UsageError(f"scenario {sc.name} runs the four-wheel cart: add --engine mujoco")
     traj, m = scenarios.run(sc, args.controller, args.engine)
     for key, val in m.items():
@@ -116,7 +120,7 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".csv", ".parquet"):
         raise UsageError(f"--out must end in .csv or .parquet, got {args.out!r}")
-    if out.suffix.lower() == ".parquet":
+    if out.suffix.lower() == ".parquet" or str(args.summary).lower().endswith(".parquet"):
         import importlib.util
 
         if importlib.util.find_spec("pyarrow") is None:
@@ -126,6 +130,13 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
         raise UsageError(f"--markdown must end in .md, got {args.markdown!r}")
     if args.figure is not None and Path(args.figure).suffix.lower() != ".png":
         raise UsageError(f"--figure must end in .png, got {args.figure!r}")
+    if not 1 <= args.samples <= 1000:
+        raise UsageError(f"--samples must be in 1..1000, got {args.samples}")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise UsageError(f"--duration must be a number > 0 [s], got {args.duration:g}")
+    summary = None if args.summary is None else Path(args.summary)
+    if summary is not None and summary.suffix.lower() not in (".csv", ".parquet"):
+        raise UsageError(f"--summary must end in .csv or .parquet, got {args.summary!r}")
     if args.jobs is not None and not 1 <= args.jobs <= 256:
         raise UsageError(f"--jobs must be in 1..256, got {args.jobs}")
     engines = [e.strip() for e in args.engines.split(",") if e.strip()]
@@ -159,9 +170,8 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
                 + ", ".join(controllers)
             )
         controllers = {c: controllers[c] for c in want}
-    controllers = {**controllers, **_added(args.controller, controllers)}
     controllers = _solvable(controllers)
-    paths = [out] + [Path(p) for p in (args.markdown, args.figure) if p is not None]
+    paths = [out] + [Path(p) for p in (args.summary, args.markdown, args.figure) if p is not None]
     for p in paths:
         check_output_path(p, str(p))
     rows = benchmark.bench(
@@ -172,26 +182,34 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         connect_timeout=args.connect_timeout,
         worker_timeout=args.worker_timeout,
+        samples=args.samples,
+        duration=args.duration,
         progress=not args.no_progress,
     )
     import numpy as np
 
     cols = benchmark.rows_to_columns(rows)
+    summ = benchmark.rows_to_columns(benchmark.summarise(rows)) if summary is not None else None
+    meta = _metadata(rows)
     fig = None
     if args.figure is not None:
         fig = benchmark.plot_benchmark(rows, engines[-1])
     try:
         with atomic_paths(*paths) as temps:
-            if out.suffix.lower() == ".parquet":
-                import pandas as pd
-
-                pd.DataFrame(cols).to_parquet(temps[0])
-            else:
-                _write_csv(temps[0], cols, np)
+            _write_table(temps[0], out.suffix.lower(), cols, meta, np)
             i = 1
+            if summ is not None and summary is not None:
+                _write_table(temps[1], summary.suffix.lower(), summ, meta, np)
+                i += 1
             if args.markdown is not None:
                 text = "".join(
-                    f"### {e}\n\n" + benchmark.markdown_table(rows, e) + "\n" for e in engines
+                    f"### {e}\n\nHeadline mean ± 95 % CI half-width (t-interval over "
+                    f"{args.samples} runs) [rank where CIs separate]\n\n"
+                    + benchmark.markdown_table(rows, e)
+                    + "\n### What wins where\n\n"
+                    + benchmark.what_wins_where(rows, e)
+                    + "\n"
+                    for e in engines
                 )
                 Path(temps[i]).write_text(text)
                 i += 1
@@ -207,23 +225,6 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
     for e in engines:
         print(f"\n{e}:\n" + benchmark.markdown_table(rows, e))
     return 0
-
-
-def _added(specs: list[str], taken: dict[str, str]) -> dict[str, str]:
-    """--controller's [LABEL=]SPEC each checked (made once) before any run: label -> SPEC."""
-    from mjtraction.specstrings import make_controller
-
-    out: dict[str, str] = {}
-    for text in specs:
-        head, eq, tail = text.partition("=")
-        label, spec = (head.strip(), tail.strip()) if eq and ":" not in head else (text, text)
-        if not label or not spec:
-            raise UsageError(f"--controller must be [LABEL=]SPEC, got {text!r}")
-        if label in taken or label in out:
-            raise UsageError(f"--controller label {label!r} is taken: give LABEL=SPEC")
-        make_controller(spec)  # an unknown name or a broken plug-in: one line, exit 2
-        out[label] = spec
-    return out
 
 
 def _solvable(controllers: dict[str, str]) -> dict[str, str]:
@@ -243,6 +244,43 @@ def _solvable(controllers: dict[str, str]) -> dict[str, str]:
             file=sys.stderr,
         )
     return out
+
+
+def _metadata(rows: list) -> dict[str, str]:
+    """What the table files carry besides the rows: each metric's unit and each scenario's
+    definition (its TOML data and vehicle), as JSON."""
+    import dataclasses
+
+    from mjtraction.studies import scenarios
+    from mjtraction.studies.benchmark.metrics import UNITS
+
+    defs = {}
+    for name in dict.fromkeys(r["scenario"] for r in rows):
+        sc = scenarios.load(name)
+        d = dataclasses.asdict(sc)
+        if not sc.four_wheel:
+            d["vehicle_data"] = dataclasses.asdict(scenarios.vehicle(sc.vehicle))
+        defs[name] = d
+    return {"units": json.dumps(UNITS), "scenarios": json.dumps(defs, default=str)}
+
+
+def _write_table(path, suffix: str, cols: dict, meta: dict[str, str], np) -> None:
+    """Parquet with ``meta`` in its schema's metadata (units, scenario definitions), or a
+    plain CSV (one header row: the units are the summary's ``unit`` column and the
+    Parquet's metadata)."""
+    if suffix == ".parquet":
+        import pandas as pd
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.Table.from_pandas(pd.DataFrame(cols), preserve_index=False)
+        merged = {
+            **(table.schema.metadata or {}),
+            **{k.encode(): v.encode() for k, v in meta.items()},
+        }
+        pq.write_table(table.replace_schema_metadata(merged), path)
+    else:
+        _write_csv(path, cols, np)
 
 
 def _write_csv(path, cols: dict, np) -> None:

@@ -64,9 +64,7 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         ranks = {s: rank(d) for s, d in cells(rows, engine).items()}
         for m in metrics:
             for s, d in cells(rows, engine, m).items():
-                if all(iv.never == iv.n for iv in d.values()) and m not in (
-                    HEADLINE[kinds[s]],
-                ):
+                if all(iv.never == iv.n for iv in d.values()) and m not in (HEADLINE[kinds[s]],):
                     continue  # a metric this scenario's kind does not have
                 for c, iv in d.items():
                     out.append({

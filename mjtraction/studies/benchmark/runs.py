@@ -124,7 +124,9 @@ def run_entry(entry: Entry) -> list[dict[str, Any]]:
     sc = scenarios.load(entry.scenario)
     reps = entry.replicates
     cases = [
-        sc.make_case(entry.spec, seed=r.seed, mass=r.mass, mu_scale=r.mu_scale, duration=entry.duration)
+        sc.make_case(
+            entry.spec, seed=r.seed, mass=r.mass, mu_scale=r.mu_scale, duration=entry.duration
+        )
         for r in reps
     ]
     opts = engine_options(cases, entry.engine)
@@ -153,7 +155,7 @@ def run_entry(entry: Entry) -> list[dict[str, Any]]:
                 errors.append(f"failed: {err}")
     wall = (time.perf_counter() - t0) / len(cases)
     rows = []
-    for rep, case, traj, err in zip(reps, cases, trajs, errors, strict=True):
+    for rep, traj, err in zip(reps, trajs, errors, strict=True):
         row: dict[str, Any] = {
             "controller": entry.label,
             "spec": sc.controller_spec(entry.spec, mass=rep.mass, mu_scale=rep.mu_scale),

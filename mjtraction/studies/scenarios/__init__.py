@@ -30,7 +30,6 @@ its own fixed brake), ``mjtraction scenario run split-mu-brake --engine mujoco``
 
 from __future__ import annotations
 
-import math
 import string
 import tomllib
 from dataclasses import dataclass, field
@@ -71,8 +70,12 @@ class Vehicle:
 
     def __post_init__(self) -> None:
         for f in ("mass", "radius", "wheel_inertia", "drive_inertia", "brake_torque"):
-            object.__setattr__(self, f, check_positive(f"vehicle {self.name}: {f}", getattr(self, f)))
-        lag = check_positive(f"vehicle {self.name}: actuator_lag", self.actuator_lag, allow_zero=True)
+            object.__setattr__(
+                self, f, check_positive(f"vehicle {self.name}: {f}", getattr(self, f))
+            )
+        lag = check_positive(
+            f"vehicle {self.name}: actuator_lag", self.actuator_lag, allow_zero=True
+        )
         object.__setattr__(self, "actuator_lag", lag)
         if not self.source.strip():
             raise ValueError(f"vehicle {self.name}: source must say where the numbers come from")
@@ -137,15 +140,23 @@ class Scenario:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(f"scenario {self.name}: kind must be one of {KINDS}, got {self.kind!r}")
+            raise ValueError(
+                f"scenario {self.name}: kind must be one of {KINDS}, got {self.kind!r}"
+            )
         if not self.controller:
-            default = "tcs:request={request}" if self.kind == "accelerate" else "abs:capacity={capacity}"
+            default = (
+                "tcs:request={request}" if self.kind == "accelerate" else "abs:capacity={capacity}"
+            )
             object.__setattr__(self, "controller", default)
         for f in ("request", "distance", "duration", "control_dt"):
-            object.__setattr__(self, f, check_positive(f"scenario {self.name}: {f}", getattr(self, f)))
+            object.__setattr__(
+                self, f, check_positive(f"scenario {self.name}: {f}", getattr(self, f))
+            )
         object.__setattr__(self, "v0", check_finite(f"scenario {self.name}: v0", self.v0))
         if self.kind == "brake" and self.cart4 is None and not self.v0 > 0:
-            raise ValueError(f"scenario {self.name}: a brake scenario needs v0 > 0, got {self.v0:g}")
+            raise ValueError(
+                f"scenario {self.name}: a brake scenario needs v0 > 0, got {self.v0:g}"
+            )
         if self.cart4 is None:
             from mjtraction.friction.surfaces import surface
 
