@@ -34,6 +34,16 @@ def test_ideal_stop_is_the_closed_form():
     assert mt.ideal_stop(27.78, 0.8, 9.81) == 27.78**2 / (2 * 9.81 * 0.8)
 
 
+def test_ideal_stop_on_a_road_with_a_step_is_the_piecewise_closed_form():
+    """μ_peak 1 for 20 m, then 0.3: 20 + 0.3 (S − 20) = v0²/(2g) by hand."""
+    v0, g = 27.78, 9.81
+    step = lambda x: np.where(x < 20.0, 1.0, 0.3)  # noqa: E731
+    want = 20.0 + (v0**2 / (2 * g) - 20.0) / 0.3
+    assert mt.ideal_stop_on_road(v0, 1.0, step, g) == pytest.approx(want, abs=1e-3)  # dx
+    flat = mt.ideal_stop_on_road(v0, 0.8, lambda x: np.ones_like(x), g)
+    assert flat == pytest.approx(mt.ideal_stop(v0, 0.8, g), rel=1e-12)
+
+
 def test_mfdd_of_a_constant_deceleration_is_that_deceleration():
     _, x, v = _braking()
     # v² = v0² − 2 a x holds at every sample, so (v_b² − v_e²)/(2 Δs) = a to rounding

@@ -21,6 +21,7 @@ __all__ = [
     "effort",
     "final_yaw",
     "ideal_stop",
+    "ideal_stop_on_road",
     "lock_time",
     "longest_lock",
     "mean_deceleration",
@@ -73,6 +74,31 @@ def _first(mask: Any) -> int | None:
 def ideal_stop(v0: float, mu_peak: float, g: float = 9.81) -> float:
     """The shortest stop from v0 [m/s] at the surface's peak μ [-]: v0²/(2 g μ_peak) [m]."""
     return v0**2 / (2.0 * g * mu_peak)
+
+
+def ideal_stop_on_road(
+    v0: float, mu_peak: float, scale: Any, g: float = 9.81, dx: float = 1e-3
+) -> float:
+    """The shortest stop from v0 [m/s] on a road whose peak is μ_peak·s(x) [-] (``scale``:
+    s of x [m], vectorised: a Road's level_scale): the S with ∫₀^S g μ_peak s(x) dx = v0²/2,
+    decelerating at the peak under the wheel all the way. Midpoint sums on a grid of
+    ``dx`` [m], the last cell solved exactly: exact for a piecewise-constant s to dx at a
+    jump; on a uniform road, :func:`ideal_stop`."""
+    target = v0**2 / (2.0 * g * mu_peak)  # ∫ s dx still to go [m]
+    x0, length = 0.0, 2.0 * target
+    while x0 < 1e5:
+        n = max(1, round(length / dx))
+        mids = x0 + (np.arange(n) + 0.5) * dx
+        s = np.broadcast_to(np.asarray(scale(mids), dtype=float), mids.shape)
+        cum = np.cumsum(s) * dx
+        if cum[-1] >= target:
+            i = int(np.argmax(cum >= target))
+            before = cum[i - 1] if i else 0.0
+            return float(x0 + i * dx + (target - before) / s[i])
+        target -= cum[-1]
+        x0 += n * dx
+        length *= 2.0
+    return math.inf
 
 
 def stop_distance(x: ArrayLike, v: ArrayLike, v_stop: float = V_STOP) -> float:

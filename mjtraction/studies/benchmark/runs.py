@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from mjtraction.errors import SimulationError
+from mjtraction.friction.surfaces import surface
 from mjtraction.studies import scenarios
 from mjtraction.studies.benchmark import metrics as mt
 
@@ -87,7 +88,8 @@ def _physics_dt(case: Any) -> float:
 def row_metrics(sc: scenarios.Scenario, traj: Any, mu_scale: float = 1.0) -> dict[str, float]:
     """The scenario's metrics of one run: :func:`metrics.basic`'s and, accelerate:
     ``time_to`` [s] (the distance), ``time_to_speed`` [s] (10 m/s); brake: stop distance
-    [m], stop time [s], ``ideal`` [m] for the true peak at the start, ``stop_ratio`` [-],
+    [m], stop time [s], ``ideal`` [m] for the true peak under the wheel all the way
+    (:func:`metrics.ideal_stop_on_road` where the road's level changes), ``stop_ratio`` [-],
     ``mfdd`` [m/s²], lock time and longest lock [s]; both: the slip error against the
     surface's true optimal slip, the adhesion utilisation and the effort in N m."""
     case = traj.case
@@ -107,7 +109,11 @@ def row_metrics(sc: scenarios.Scenario, traj: Any, mu_scale: float = 1.0) -> dic
         return out
     out["stop_distance"] = mt.stop_distance(x, v)
     out["stop_time"] = mt.stop_time(t, v)
-    out["ideal"] = mt.ideal_stop(case.v0, sc.mu_peak(mu_scale), scenarios.G)
+    mu = surface(sc.surface).mu_peak * mu_scale  # the surface's, before the road's profile
+    if case.road.uniform:
+        out["ideal"] = mt.ideal_stop(case.v0, mu, scenarios.G)
+    else:
+        out["ideal"] = mt.ideal_stop_on_road(case.v0, mu, case.road.level_scale, scenarios.G)
     out["stop_ratio"] = out["stop_distance"] / out["ideal"]
     out["mfdd"] = mt.mean_deceleration(x, v, case.v0)
     out["lock_time"] = mt.lock_time(t, v, vs)
