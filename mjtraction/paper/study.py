@@ -299,7 +299,8 @@ def run_studies(
         try:
             # MPC left out here: 1.5 ms per QP at 1 kHz would add ~40 s (bench-control has it)
             fast = {k: v for k, v in benchmark.CONTROLLERS.items() if k != "mpc"}
-            bench_rows = benchmark.bench(fast, engines=("mujoco",), progress=progress)
+            # one (nominal) replicate per cell: the Monte-Carlo CIs are bench-control's
+            bench_rows = benchmark.bench(fast, engines=("mujoco",), samples=1, progress=progress)
         except Exception as e:  # beyond the paper: noted, never fatal to the reproduction
             errors["controller benchmark"] = f"{type(e).__name__}: {e}"
         timings["controller benchmark (mujoco)"] = time.perf_counter() - t0

@@ -161,7 +161,7 @@ def run_entry(entry: Entry) -> list[dict[str, Any]]:
                 errors.append(f"failed: {err}")
     wall = (time.perf_counter() - t0) / len(cases)
     rows = []
-    for rep, traj, err in zip(reps, trajs, errors, strict=True):
+    for rep, traj, why in zip(reps, trajs, errors, strict=True):
         row: dict[str, Any] = {
             "controller": entry.label,
             "spec": sc.controller_spec(entry.spec, mass=rep.mass, mu_scale=rep.mu_scale),
@@ -171,7 +171,7 @@ def run_entry(entry: Entry) -> list[dict[str, Any]]:
             "seed": rep.seed,
             "mass": rep.mass if rep.mass is not None else math.nan,
             "mu_scale": rep.mu_scale,
-            "status": err or "ok",
+            "status": why or "ok",
             "path": path,
             "wall_s": wall,
         }

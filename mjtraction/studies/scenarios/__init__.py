@@ -191,11 +191,13 @@ class Scenario:
             "slip_opt": surface(self.surface).slip_peak,
         }
 
-    def controller_spec(self, spec: str | None = None, **values: float) -> str:
+    def controller_spec(
+        self, spec: str | None = None, mass: float | None = None, mu_scale: float = 1.0
+    ) -> str:
         """``spec`` (default: the scenario's) with its placeholders filled (:meth:`values`;
         a ValueError names an unknown one)."""
         spec = spec or self.controller
-        vals = self.values(**values)
+        vals = self.values(mass, mu_scale)
         names = {f for _, f, _, _ in string.Formatter().parse(spec) if f is not None}
         bad = sorted(names - vals.keys())
         if bad:
@@ -233,7 +235,7 @@ class Scenario:
         if spec.split(":")[0].strip() in TRACKING:
             import dataclasses
 
-            law = dataclasses.replace(law, u_max=vals["request"])
+            law = dataclasses.replace(law, u_max=vals["request"])  # type: ignore[call-arg]
             x_r = FAR
         sensors = self.sensors
         if sensors or seed:
