@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
+import mjtraction.studies.benchmark.metrics as mt
 from mjtraction.errors import SimulationError
 from mjtraction.friction.surfaces import surface
 from mjtraction.studies import scenarios
-from mjtraction.studies.benchmark import metrics as mt
 
 __all__ = ["Entry", "Replicate", "draws", "engine_options", "row_metrics", "run_entry"]
 
