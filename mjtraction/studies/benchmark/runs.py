@@ -65,12 +65,18 @@ class Entry:
     duration: float | None = None
 
 
+ANALYTIC_MAX_STEP = 1e-3
+"""[s] the analytic engine's step here. Measured on brake-dry (c = 21.25 braking): at the
+batch's default 2.5 ms the stop went unstable (v jumped to −13 m/s, the locked wheel stuck at
+0.32 m/s); at 1 ms and 0.25 ms the stop time is the same sample (2.45 s ABS, 3.635 s locked)."""
+
+
 def engine_options(cases: Any, engine: str) -> dict[str, Any]:
     """MuJoCo: a physics step below the friction's explicit-Euler bound (0.8 of it, for
     the stiffest of ``cases``: a Case or a list) that divides the control period; the
-    analytic engine: its defaults."""
+    analytic engine: :data:`ANALYTIC_MAX_STEP`."""
     if engine != "mujoco":
-        return {}
+        return {"max_step": ANALYTIC_MAX_STEP}
     cases = [cases] if not isinstance(cases, list | tuple) else cases
     return {"physics_dt": min(_physics_dt(c) for c in cases)}
 
