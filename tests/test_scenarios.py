@@ -12,7 +12,7 @@ from mjtraction.cli import main
 from mjtraction.engines import simulate_batch
 from mjtraction.friction.surfaces import surface
 from mjtraction.studies import benchmark, scenarios
-from mjtraction.studies.benchmark.runs import row_metrics
+from mjtraction.studies.benchmark.runs import engine_options, row_metrics
 
 G = 9.81
 SHORT = 0.2  # [s] the tests' runs: enough to exercise every path, not to stop
@@ -112,7 +112,8 @@ def test_benchmark_rows_equal_independent_runs_of_their_cases():
             controllers[r["controller"]], seed=r["seed"], mass=r["mass"],
             mu_scale=r["mu_scale"], duration=SHORT,
         )  # fmt: skip
-        m = row_metrics(sc, simulate_batch([case]).trajectory(0), r["mu_scale"])
+        traj = simulate_batch([case], **engine_options(case, "analytic")).trajectory(0)
+        m = row_metrics(sc, traj, r["mu_scale"])
         for key, val in m.items():
             assert r[key] == pytest.approx(val, rel=1e-12, nan_ok=True), key
     noisy = [r["slip_error"] for r in rows if r["controller"] == "abs"]
