@@ -352,7 +352,9 @@ def test_scenario_registration(tmp_path):
         )
     finally:
         scenarios.SCENARIOS.unregister("my-launch")
-    with pytest.raises(ValueError, match="unknown scenario 'my-launch'; allowed: brake-dry"):
+    with pytest.raises(
+        ValueError, match="unknown scenario 'my-launch'; allowed: brake-cobblestones"
+    ):
         scenarios.load("my-launch")
     with pytest.raises(ValueError, match="built-in function sqrt>, not a Scenario"):
         scenarios.load("math:sqrt")  # a builtin named by module:Name is never called

@@ -57,6 +57,15 @@ def add_parsers(sub) -> None:
         "--controllers", default=None, help="comma-separated labels of the default set (all)"
     )
     p.add_argument(
+        "--controller",
+        action="append",
+        default=[],
+        metavar="[LABEL=]SPEC",
+        help="add a controller to those of --controllers: any controller SPEC, a plug-in's "
+        "name or module:Name[:k=v,...] (docs/extending.md); repeatable; LABEL defaults to "
+        "the SPEC",
+    )
+    p.add_argument(
         "--samples", type=int, default=5, help="Monte-Carlo runs per cell (default: %(default)s)"
     )
     p.add_argument(
@@ -170,6 +179,7 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
                 + ", ".join(controllers)
             )
         controllers = {c: controllers[c] for c in want}
+    controllers = {**controllers, **_added(args.controller, controllers)}
     controllers = _solvable(controllers)
     paths = [out] + [Path(p) for p in (args.summary, args.markdown, args.figure) if p is not None]
     for p in paths:
@@ -225,6 +235,23 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
     for e in engines:
         print(f"\n{e}:\n" + benchmark.markdown_table(rows, e))
     return 0
+
+
+def _added(specs: list[str], taken: dict[str, str]) -> dict[str, str]:
+    """--controller's [LABEL=]SPEC each checked (made once) before any run: label -> SPEC."""
+    from mjtraction.specstrings import make_controller
+
+    out: dict[str, str] = {}
+    for text in specs:
+        head, eq, tail = text.partition("=")
+        label, spec = (head.strip(), tail.strip()) if eq and ":" not in head else (text, text)
+        if not label or not spec:
+            raise UsageError(f"--controller must be [LABEL=]SPEC, got {text!r}")
+        if label in taken or label in out:
+            raise UsageError(f"--controller label {label!r} is taken: give LABEL=SPEC")
+        make_controller(spec)  # an unknown name or a broken plug-in: one line, exit 2
+        out[label] = spec
+    return out
 
 
 def _solvable(controllers: dict[str, str]) -> dict[str, str]:

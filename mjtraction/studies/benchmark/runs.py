@@ -102,20 +102,26 @@ def row_metrics(sc: scenarios.Scenario, traj: Any, mu_scale: float = 1.0) -> dic
     t, x, v, vs = traj.t, traj.x, traj.v, traj.v_s
     out = mt.basic(traj)
     sign = 1.0 if sc.kind == "accelerate" else -1.0
-    out["slip_error"] = mt.slip_error_rms(v, vs, sc.optimal_slip(), sign)
+    # the raw form has no named surface: its friction model's own peak slip, where it has one
+    opt = getattr(case.friction, "peak_ratio", math.nan) if sc.raw else sc.optimal_slip()
+    out["slip_error"] = mt.slip_error_rms(v, vs, opt, sign)
     available = case.friction.peak * np.asarray(case.road.level_scale(x))
     out["utilisation"] = mt.utilisation(traj.f, available, v)
     if sc.four_wheel:
         return out
-    veh = scenarios.vehicle(sc.vehicle)
-    out["effort_torque"] = out["effort"] * veh.inertia(sc.kind) / veh.radius
+    if not sc.raw:
+        veh = scenarios.vehicle(sc.vehicle)
+        out["effort_torque"] = out["effort"] * veh.inertia(sc.kind) / veh.radius
     if sc.kind == "accelerate":
         out["time_to"] = mt.time_to_distance(t, x, sc.distance)
         out["time_to_speed"] = mt.time_to_speed(t, v, 10.0)
         return out
     out["stop_distance"] = mt.stop_distance(x, v)
     out["stop_time"] = mt.stop_time(t, v)
-    mu = surface(sc.surface).mu_peak * mu_scale  # the surface's, before the road's profile
+    if sc.raw:  # the friction model's peak [m/s²] as μ_peak at g
+        mu = case.friction.peak / scenarios.G
+    else:  # the surface's, before the road's profile
+        mu = surface(sc.surface).mu_peak * mu_scale
     if case.road.uniform:
         out["ideal"] = mt.ideal_stop(case.v0, mu, scenarios.G)
     else:

@@ -30,16 +30,32 @@ its own fixed brake), ``mjtraction scenario run split-mu-brake --engine mujoco``
 
 from __future__ import annotations
 
+import os
 import string
 import tomllib
+import types
 from dataclasses import dataclass, field
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 from mjtraction.case import Case, Trajectory
 from mjtraction.params import check_finite, check_positive
+from mjtraction.registry import Registry
 
-__all__ = ["KINDS", "G", "Scenario", "Vehicle", "load", "metrics", "names", "run", "vehicle"]
+__all__ = [
+    "KINDS",
+    "SCENARIOS",
+    "G",
+    "Scenario",
+    "Vehicle",
+    "from_toml",
+    "load",
+    "metrics",
+    "names",
+    "run",
+    "vehicle",
+]
 
 KINDS = ("accelerate", "brake")
 G = 9.81  # [m/s²]
@@ -153,11 +169,11 @@ class Scenario:
                 self, f, check_positive(f"scenario {self.name}: {f}", getattr(self, f))
             )
         object.__setattr__(self, "v0", check_finite(f"scenario {self.name}: v0", self.v0))
-        if self.kind == "brake" and self.cart4 is None and not self.v0 > 0:
+        if self.kind == "brake" and not (self.case or self.cart4) and not self.v0 > 0:
             raise ValueError(
                 f"scenario {self.name}: a brake scenario needs v0 > 0, got {self.v0:g}"
             )
-        if self.cart4 is None:
+        if not (self.case or self.cart4):
             from mjtraction.friction.surfaces import surface
 
             surface(self.surface)  # names the allowed ones
@@ -166,6 +182,13 @@ class Scenario:
     @property
     def four_wheel(self) -> bool:
         return self.cart4 is not None
+
+    @property
+    def raw(self) -> bool:
+        """The raw form: a ``[case]`` of Case.from_specs arguments (the four-wheel cart, or
+        anyone's scenario of the earlier form); its replicates vary nothing (no surface,
+        vehicle or sensors of the scenario's own to vary)."""
+        return bool(self.case) or self.four_wheel
 
     def values(self, mass: float | None = None, mu_scale: float = 1.0) -> dict[str, float]:
         """What a controller SPEC's placeholders stand for, in the plant's units:
@@ -219,7 +242,7 @@ class Scenario:
         """The case for ``controller`` (a SPEC; default the scenario's), sensor-noise
         ``seed``, quarter-car ``mass`` [kg] (default the vehicle's) and the surface's level
         × ``mu_scale`` [-]; ``duration`` [s] instead of the scenario's (tests)."""
-        if self.four_wheel:
+        if self.raw:
             raw = dict(self.case)
             if duration is not None:
                 raw["duration"] = duration
@@ -273,22 +296,60 @@ class Scenario:
         return surface(self.surface).mu_peak * mu_scale * float(road.profile(0.0))
 
 
-def names() -> list[str]:
-    """The scenarios in the package, sorted."""
-    files = resources.files(__package__).iterdir()
-    return sorted(
+def from_toml(path: str | os.PathLike, name: str | None = None) -> Scenario:
+    """The scenario in a TOML file of the packaged ones' form; name: default the file's stem."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(f"scenario file {str(path)!r} cannot be read: {e}") from None
+    try:
+        return Scenario(name=name or path.stem, **data)
+    except TypeError as e:  # a key Scenario does not have, or one missing
+        raise ValueError(f"scenario file {str(path)!r}: {e}") from None
+
+
+def _packaged() -> dict[str, Scenario]:
+    root = resources.files(__package__)
+    stems = sorted(
         p.name[: -len(".toml")]
-        for p in files
+        for p in root.iterdir()
         if p.name.endswith(".toml") and p.name != "vehicles.toml"
     )
+    return {
+        n: Scenario(name=n, **tomllib.loads(root.joinpath(f"{n}.toml").read_text())) for n in stems
+    }
+
+
+def _check(label: str, obj: Any) -> Scenario:
+    """A Scenario; a TOML path or a Python function of no arguments returning one is made
+    one (only a ``def``: a ``module:Name`` naming a builtin such as os.abort is not called)."""
+    if isinstance(obj, types.FunctionType):
+        try:
+            obj = obj()
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{label}: calling {obj!r} failed: {e}") from None
+    if isinstance(obj, (str, os.PathLike)):
+        obj = from_toml(obj)
+    if not isinstance(obj, Scenario):
+        raise ValueError(
+            f"{label} is {obj!r}, not a Scenario (or a TOML path, or a function returning one)"
+        )
+    return obj
+
+
+SCENARIOS: Registry[Scenario] = Registry("scenarios", "scenario", _packaged(), _check)
+"""The scenarios by name: the packaged TOML files and plug-ins (:mod:`mjtraction.registry`)."""
+
+
+def names() -> list[str]:
+    """The scenarios: the packaged ones, sorted, then the registered and installed ones."""
+    return list(SCENARIOS)
 
 
 def load(name: str) -> Scenario:
     """The scenario called ``name`` (a ValueError listing the names if there is none)."""
-    if name not in names():
-        raise ValueError(f"unknown scenario {name!r}; allowed: {', '.join(names())}")
-    data = tomllib.loads(resources.files(__package__).joinpath(f"{name}.toml").read_text())
-    return Scenario(name=name, **data)
+    return SCENARIOS.lookup(name)
 
 
 def metrics(scenario: Scenario, traj: Trajectory, mu_scale: float = 1.0) -> dict[str, float]:
