@@ -112,6 +112,7 @@ def test_bench_control_takes_a_plugin_controller(site, tmp_path):
         site, "bench-control", "--out", str(out), "--scenarios", "wet-to-dry",
         "--engines", "mujoco", "--controllers", "tcs", "--controller", "mine=pi-slip:request=8",
         "--controller", "tyrelab:PISlip:request=8,Kp=10", "--jobs", "1", "--no-progress",
+        "--samples", "1",  # one row per controller (the default is 5 Monte-Carlo runs per cell)
         cwd=tmp_path,
     )  # fmt: skip
     assert res.returncode == 0, res.stderr

@@ -246,7 +246,8 @@ class Scenario:
             raw = dict(self.case)
             if duration is not None:
                 raw["duration"] = duration
-            return Case.from_specs(x_r=0.0, controller=controller or self.controller, **raw)
+            spec = self.controller_spec(controller)  # placeholders: the default vehicle's
+            return Case.from_specs(x_r=0.0, controller=spec, **raw)
         from mjtraction.friction.surfaces import surface
         from mjtraction.specstrings import make_controller
 
