@@ -235,3 +235,18 @@ def test_a_cell_whose_worker_dies_is_run_again_alone(tmp_path, monkeypatch):
     again = _REAL_RUN_ENTRY(benchmark.entries({"abs": controllers["abs"]}, ["brake-dry"],
                                                ["analytic"], 1, SHORT)[0])  # fmt: skip
     assert rows[0]["peak_slip"] == again[0]["peak_slip"]
+
+
+@pytest.mark.slow
+def test_the_reproduction_report_carries_the_benchmark(tmp_path):
+    """The report's benchmark section is the rows' own table (no hand-typed number)."""
+    from mjtraction.paper import reproduce
+    from mjtraction.paper.records import Settings
+
+    settings = Settings.quick_settings(engines=("analytic", "mujoco"), bench=True)
+    rep = reproduce(tmp_path / "out", settings, progress=False)
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "## Beyond the paper: traction and braking controllers × scenarios" in text
+    assert benchmark.markdown_table(rep.bench, "mujoco").strip() in text
+    assert (tmp_path / "out" / "bench.png").stat().st_size > 0
+    assert len(rep.bench) >= 20 and all(r["status"] == "ok" for r in rep.bench)
