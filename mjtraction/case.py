@@ -27,6 +27,7 @@ from mjtraction.errors import SimulationError
 from mjtraction.files.atomic import atomic_path
 from mjtraction.files.inputfile import check_input
 from mjtraction.friction import Coulomb, FrictionModel
+from mjtraction.friction.base import check_time_constants
 from mjtraction.params import PlantParams, check_finite, check_positive
 from mjtraction.road import Road
 from mjtraction.specstrings import (
@@ -133,6 +134,7 @@ class Case:
                 f"{MAX_SAMPLES:.0e}; raise output_dt or shorten duration"
             )
         whole_multiple("duration", self.duration, "output_dt", dt)
+        check_time_constants(self.friction, self.plant.c, self.duration)
         if self.control_dt is not None:
             object.__setattr__(self, "control_dt", check_positive("control_dt", self.control_dt))
             if self.control_dt > self.duration:

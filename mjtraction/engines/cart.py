@@ -83,7 +83,8 @@ class Cart:
     integrator: 'Euler' (default), 'implicitfast' or 'RK4' (passive-callback forces are
         explicit in every integrator, google-deepmind/mujoco #2433; under RK4 the friction
         state is frozen over the four stages and the logged f is the last stage's)
-    native: contact settings for 'native' (default :class:`NativeContact`)
+    native: contact settings for 'native' (default :class:`NativeContact`; a dict of its
+        fields is taken as ``NativeContact(**native)``)
     compiled: True compiles the closed loop (:mod:`mjtraction.engines.compiled`; a ValueError
         says why where it cannot), False steps it from Python, None (default) compiles once this
         structure has run ``compiled.AUTO_STEPS`` steps. Bit-identical; Trajectory.path says.
@@ -103,7 +104,7 @@ class Cart:
         physics_dt: float = 1e-3,
         physical: PhysicalParams | None = None,
         integrator: str = "Euler",
-        native: NativeContact | None = None,
+        native: NativeContact | dict[str, Any] | None = None,
         compiled: bool | None = None,
         wheel_contacts: bool | None = None,
     ) -> None:
@@ -112,6 +113,7 @@ class Cart:
         if contact not in CONTACTS:
             raise ValueError(f"contact must be one of {', '.join(CONTACTS)}, got {contact!r}")
         dt = check_positive("physics_dt", physics_dt)
+        native = NativeContact.of(native)  # a mapping of its fields too
         self.output_every = whole_multiple("output_dt", case.output_dt, "physics_dt", dt)
         self.control_every = (
             1
@@ -131,7 +133,7 @@ class Cart:
             wheel_contacts=wheel_contacts,
         )
         self.wheel_contacts = cartmodel.has_contacts(self.model)
-        self.native = native or NativeContact()  # (contactpairs: the per-step schedule)
+        self.native = native  # (contactpairs: the per-step schedule)
         self.data = mujoco.MjData(self.model)
         m = self.model
         # Python ints: indexing with NumPy integers is slower.

@@ -20,7 +20,9 @@ normalized :class:`~mjtraction.case.Case` to a physical cart. Two contact modes:
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 import mujoco
@@ -150,6 +152,28 @@ class NativeContact:
             raise ValueError(f"margin must be >= 0 [m], got {self.margin!r}")
         if not (math.isfinite(float(self.friction_ceiling)) and self.friction_ceiling >= 0.0):
             raise ValueError(f"friction_ceiling must be >= 0, got {self.friction_ceiling!r}")
+
+    @classmethod
+    def of(cls, value: object, default: NativeContact | None = None) -> NativeContact:
+        """``value`` as contact settings: a NativeContact as it is, a mapping of its fields
+        as ``NativeContact(**value)``, None as ``default`` (else the defaults); anything else
+        (or an unknown field) is refused with a TypeError or ValueError naming ``native``."""
+        if value is None:
+            return default if default is not None else cls()
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, Mapping):
+            fields = [f.name for f in dataclasses.fields(cls)]
+            unknown = sorted(str(k) for k in value if k not in fields)
+            if unknown:
+                raise ValueError(
+                    f"native: unknown NativeContact field(s) {', '.join(unknown)}; "
+                    f"allowed: {', '.join(fields)}"
+                )
+            return cls(**value)
+        raise TypeError(
+            f"native must be a NativeContact or a mapping of its fields, got {type(value).__name__}"
+        )
 
     def applied(self, dt: float) -> NativeContact:
         """These settings as a model with time step ``dt`` [s] gets them: the solref time
@@ -289,7 +313,7 @@ def build_model(
     if integrator not in INTEGRATORS:
         raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
     dt = check_positive("dt", dt)
-    native = native or NativeContact()
+    native = NativeContact.of(native)
     m, r, J = physical.m, physical.r, physical.J
 
     spec = mujoco.MjSpec.from_file(str(assets.scene_path()))

@@ -117,6 +117,12 @@ class TractionCartEnv(gymnasium.Env):
         height: int = 270,
     ) -> None:
         case = default_case() if case is None else case
+        if not isinstance(case, Case):
+            raise TypeError(f"case must be a mjtraction Case or None, got {type(case).__name__}")
+        for name, value in (("frame_skip", frame_skip), ("w_slip", w_slip),
+                            ("w_effort", w_effort), ("v_lim", v_lim)):  # fmt: skip
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise TypeError(f"{name} must be a number, got {type(value).__name__}")
         if case.controller.u_max is None:
             raise ValueError("the environment needs a torque limit: give the case a u_max")
         if int(frame_skip) != frame_skip or frame_skip < 1:

@@ -91,6 +91,12 @@ class FrictionModel:
         plant of inertia ratio c (math.inf where no limit is known)."""
         return math.inf
 
+    def time_constants(self, c: float) -> dict[str, tuple[float, float]]:
+        """The model's fastest time constants τ [s] on a plant of inertia ratio c, each as
+        {parameter: (τ, p)} with τ ∝ parameter^−p ({}: none known). The case refuses a τ no
+        time step can resolve (:func:`check_time_constants`)."""
+        return {}
+
     def _inputs(self, v_s, z, v, hold) -> tuple:
         if self.needs_velocity and v is None:
             raise ValueError(f"{self.name} friction needs v= (the cart velocity)")
@@ -237,3 +243,21 @@ def stick_correction(model: FrictionModel, c: Any, dt: float | None) -> Any:
         return min(k, 1.0 / (c * dt)) - k if k > 0 else 0.0
     k, c = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(c, dtype=float))
     return np.where(k > 0, np.minimum(k, 1.0 / (c * dt)) - k, 0.0)
+
+
+def check_time_constants(model: FrictionModel, c: float, duration: float) -> None:
+    """Refuse a model whose time constant is below ``duration``·2^-40 [s] (about 4,000 float
+    spacings of the clock at t = duration): no integrator's step, adaptive or fixed, can
+    resolve it; a run would stall (LSODA) or lose the term to round-off (fixed steps). A
+    ValueError names the parameter, its time constant and its largest allowed value."""
+    floor = duration * 2.0**-40
+    for name, (taus, p) in model.time_constants(c).items():
+        tau = float(np.min(taus))  # lanes: the fastest
+        if not tau >= floor:
+            value = float(np.max(getattr(model, name)))
+            bound = value * (tau / floor) ** (1.0 / p)
+            raise ValueError(
+                f"{model.name}.{name} = {value:g} makes a time constant of {tau:.3g} s, below "
+                f"what a time step resolves over duration {duration:g} s ({floor:.3g} s): "
+                f"{name} must be <= {bound:.3g}"
+            )

@@ -102,6 +102,9 @@ class Coulomb(FrictionModel):
         if self.stiction < 1:
             raise ValueError(f"coulomb.stiction (K_s/K) must be >= 1, got {self.stiction!r}")
 
+    def time_constants(self, c: float) -> dict[str, tuple[float, float]]:
+        return {"stick_rate": (1.0 / (c * self.stick_rate), 1.0)}  # v̇_s = −c·k·v_s stuck
+
     @property
     def peak(self) -> float:
         return self.stiction * self.level
@@ -123,6 +126,10 @@ class SoftCoulomb(FrictionModel):
     def __post_init__(self) -> None:
         super().__post_init__()
         self._positive("sharpness")
+
+    def time_constants(self, c: float) -> dict[str, tuple[float, float]]:
+        # near zero slip v̇_s = −c·K·sharpness·v_s
+        return {"sharpness": (1.0 / (c * self.level * self.sharpness), 1.0)}
 
 
 @dataclass(frozen=True)
@@ -314,6 +321,10 @@ class LuGre(FrictionModel):
         blow up: it is just wrong).
         """
         return _presliding_dt(self.sigma0, self.sigma1 + self.sigma2, c * self.level)
+
+    def time_constants(self, c: float) -> dict[str, tuple[float, float]]:
+        # the presliding oscillator's period / 2π (see max_stable_dt): 1/√(c·level·σ0)
+        return {"sigma0": (1.0 / math.sqrt(c * self.level * self.sigma0), 0.5)}
 
     @property
     def peak(self) -> float:

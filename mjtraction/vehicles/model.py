@@ -107,7 +107,7 @@ def build_cart4(
     if u_max is not None:
         u_max = check_positive("u_max", u_max)
     # the wheel-floor pairs collide; injected friction keeps the stiff frictionless normal
-    native = (native or NativeContact()) if contact == "native" else GEOM_CONTACT
+    native = NativeContact.of(native) if contact == "native" else GEOM_CONTACT
     L, lf, lr, h, r = p.wheelbase, p.cg_front, p.cg_rear, p.cg_height, p.radius
 
     spec = mujoco.MjSpec.from_file(str(assets.scene4_path()))
