@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +13,7 @@ import pytest
 import mjtraction
 
 ROOT = Path(mjtraction.__file__).parent
+HERE = Path(__file__).parent
 
 
 def _modules() -> dict[str, Path]:
@@ -74,24 +76,51 @@ def test_no_import_cycle():
             visit(m)
 
 
-@pytest.mark.slow
+def _imports_alone(package: str, path: str) -> tuple[int, dict[str, str]]:
+    """tests/import_alone.py run on ``package`` (found on ``path``) in a fresh interpreter
+    with DeprecationWarnings as errors: (exit status, {module: 'ok' or its error})."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([path, os.environ.get("PYTHONPATH", "")])}
+    res = subprocess.run(
+        [sys.executable, "-W", "error::DeprecationWarning", str(HERE / "import_alone.py"), package],
+        capture_output=True, text=True, timeout=300, env=env,
+    )  # fmt: skip
+    seen = {}
+    for line in res.stdout.splitlines():
+        status, _, rest = line.partition(" ")
+        name, _, err = rest.partition(": ")
+        seen[name] = "ok" if status == "ok" else err
+    return res.returncode, seen
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="the fork tree of import_alone.py")
 def test_every_module_imports_alone():
-    # Each module first in a fresh interpreter (one subprocess for all, each import in its
-    # own child), so that no module relies on another having been imported before it.
-    names = [m for m in _modules() if m.rsplit(".", 1)[-1] != "__main__"]
-    code = (
-        "import subprocess, sys\n"
-        "bad = []\n"
-        f"for m in {names!r}:\n"
-        "    r = subprocess.run([sys.executable, '-W', 'error::DeprecationWarning', '-c',"
-        " f'import {m}'], capture_output=True, text=True)\n"
-        "    if r.returncode:\n"
-        "        bad.append((m, r.stderr.strip().splitlines()[-1:]))\n"
-        "print(bad)\n"
-        "sys.exit(1 if bad else 0)\n"
-    )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stdout + res.stderr
+    # Each module imported as first thing in a fresh interpreter would import it (after its
+    # parent packages only), so that no module relies on another having been imported
+    # before it: a tree of forks, not a fresh interpreter per module (import_alone.py says
+    # why that is the same; 11 s of CPU instead of 158 s).
+    code, seen = _imports_alone("mjtraction", str(ROOT.parent))
+    bad = {m: e for m, e in seen.items() if e != "ok"}
+    assert code == 0 and not bad, bad
+    assert set(seen) == set(_modules()) - {"mjtraction.__main__", "mjtraction.cli.__main__"}
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="the fork tree of import_alone.py")
+def test_a_module_that_needs_another_imported_first_fails_alone(tmp_path):
+    # the failure side: b reads a sibling that only a's import loads; c imports a module
+    # that warns DeprecationWarning at import; a and d are fine on their own
+    pkg = tmp_path / "fakepkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("X = 1\n")
+    (pkg / "b.py").write_text("import fakepkg\nY = fakepkg.a.X\n")
+    (pkg / "c.py").write_text("import warnings\nwarnings.warn('old', DeprecationWarning)\n")
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "sub" / "d.py").write_text("from fakepkg import a\n")
+    code, seen = _imports_alone("fakepkg", str(tmp_path))
+    assert code == 1
+    assert seen["fakepkg.a"] == seen["fakepkg.sub.d"] == seen["fakepkg.sub"] == "ok"
+    assert "has no attribute 'a'" in seen["fakepkg.b"]
+    assert "DeprecationWarning" in seen["fakepkg.c"] or "old" in seen["fakepkg.c"], seen
 
 
 def test_no_module_over_500_lines():
