@@ -97,3 +97,78 @@ def test_a_video_of_too_many_frames_is_refused_before_any_work(speed, no_work, t
     err = capsys.readouterr().err
     assert "--speed" in err and "frames" in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------------ work sized before it starts
+def test_a_sweep_over_max_cases_is_refused_before_any_work(no_work, tmp_path, capsys, monkeypatch):
+    import mjtraction.studies.sweep as sweep_mod
+
+    monkeypatch.setattr(sweep_mod, "sweep", lambda *a, **k: pytest.fail("the sweep started"))
+    out = tmp_path / "s.csv"
+    argv = ["sweep", "--grid", "x_r=1:2:4", "--out", str(out), "--max-cases", "3"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--grid gives 4 cases, more than --max-cases 3" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+class Started(Exception):
+    """The command got past its checks and started the work (a stand-in for it)."""
+
+
+def _start(*a, **k):
+    raise Started
+
+
+def test_a_sweep_of_max_cases_starts(tmp_path, monkeypatch):
+    import mjtraction.studies.sweep as sweep_mod
+
+    monkeypatch.setattr(sweep_mod, "sweep", _start)
+    argv = ["sweep", "--grid", "x_r=1:2:3", "--out", str(tmp_path / "s.csv"), "--max-cases", "3"]
+    with pytest.raises(Started):
+        main(argv)
+
+
+def test_the_default_limits_are_stated_and_take_the_default_work():
+    from mjtraction.cli import sizing
+    from mjtraction.studies.atlas import AtlasSettings, atlas_size
+
+    # critical-step's default --rtol 1e-4: 2^-14 = 6.1e-5 <= 1e-4 < 2^-13
+    assert sizing.bisection_runs(1e-4) == 14 <= sizing.MAX_BISECTION_RUNS
+    assert sizing.bisection_runs(1e-12) == 40 > sizing.MAX_BISECTION_RUNS
+    # the default atlas: 2 boundaries × (df, analytic, injected, native default + the 10
+    # values of AtlasSettings' five settings that differ from NativeContact's defaults:
+    # impratio 3 (its default is 1e6), solref 3 (5 ms), cone 1, noslip 1, dt 2)
+    assert atlas_size(AtlasSettings()) == 28 <= sizing.MAX_ATLAS_ENTRIES
+
+
+@pytest.mark.parametrize(("rtol", "runs"), [("1e-12", 40), ("0.01", 7)])
+def test_critical_step_over_max_runs_is_refused_before_any_work(rtol, runs, monkeypatch, capsys):
+    import mjtraction.analysis.describing as describing
+
+    monkeypatch.setattr(describing, "critical_step", lambda *a, **k: pytest.fail("it ran"))
+    assert main(["critical-step", "--rtol", rtol, "--max-runs", str(runs - 1)]) == 2
+    err = capsys.readouterr().err
+    assert f"gives {runs} bisection runs, more than --max-runs {runs - 1}" in err
+    assert f"--max-runs {runs} to run" in err and "Traceback" not in err
+
+
+def test_critical_step_of_max_runs_starts(monkeypatch):
+    import mjtraction.analysis.describing as describing
+
+    monkeypatch.setattr(describing, "critical_step", _start)
+    # --rtol 0.25: ceil(log2 4) = 2 bisection runs, exactly the limit
+    with pytest.raises(Started):
+        main(["critical-step", "--rtol", "0.25", "--max-runs", "2"])
+
+
+def test_an_atlas_over_max_entries_is_refused_before_any_work(tmp_path, monkeypatch, capsys):
+    import mjtraction.studies.atlas as atlas
+
+    monkeypatch.setattr(atlas, "run_atlas", lambda *a, **k: pytest.fail("the atlas started"))
+    out = tmp_path / "a"
+    # --quick: law (18) only, df, analytic, injected, native default + 5 changed settings
+    assert main(["atlas", "--out", str(out), "--quick", "--max-entries", "8"]) == 2
+    err = capsys.readouterr().err
+    assert "gives 9 entries, more than --max-entries 8" in err and "Traceback" not in err
+    assert not out.exists()

@@ -20,7 +20,7 @@ import sys
 import threading
 from collections.abc import Iterator, Sequence
 
-from mjtraction.cli import bench, commands, stability
+from mjtraction.cli import bench, commands, sizing, stability
 from mjtraction.cli.options import UsageError, add_case_options, add_scheduler_options
 from mjtraction.errors import SchedulerError, SimulationError
 
@@ -80,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="relative width of the bracket (default: %(default)s)",
     )
     p.add_argument("--start", type=float, default=1.0, help="first step tried [m]")
+    sizing.add_limit(p, "--max-runs", sizing.MAX_BISECTION_RUNS, "bisection runs (--rtol)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=commands.cmd_critical_step)
 
@@ -124,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=2,
         help="resubmissions of a failing chunk (default: %(default)s; bad input is not retried)",
     )
+    sizing.add_limit(p, "--max-cases", sizing.MAX_SWEEP_CASES, "cases (the grid's size)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=commands.cmd_sweep)
 

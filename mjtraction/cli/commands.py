@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from mjtraction.case import SUFFIXES
+from mjtraction.cli import sizing
 from mjtraction.cli.options import (
     UsageError,
     case_and_options,
@@ -119,6 +120,8 @@ def cmd_critical_step(args: argparse.Namespace) -> int:
         raise UsageError(f"--rtol must be in [1e-12, 1), got {args.rtol}")
     if not (math.isfinite(args.start) and 0 < abs(args.start) <= 1e6):
         raise UsageError(f"--start must be a step in (0, 1e6] m, got {args.start}")
+    runs = sizing.bisection_runs(args.rtol)
+    sizing.check_work(runs, args.max_runs, "bisection runs", "--max-runs", f"--rtol {args.rtol:g}")
     value = critical_step(
         case,
         args.engine,
@@ -167,6 +170,7 @@ def _sweep(args: argparse.Namespace) -> int:
     args.contact = None if args.engine == "analytic" else args.contact
     case, _ = case_and_options(args)
     grid = Grid.parse(args.grid)
+    sizing.check_work(grid.size, args.max_cases, "cases", "--max-cases", "--grid")
     if args.plot is not None:
         varying = [n for n, v in grid.axes if len(v) > 1]
         if len(varying) != 2:

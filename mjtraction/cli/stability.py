@@ -8,6 +8,7 @@ import argparse
 import importlib.util
 from pathlib import Path
 
+from mjtraction.cli import sizing
 from mjtraction.cli.options import UsageError
 from mjtraction.files.atomic import atomic_paths, check_output_path
 
@@ -75,6 +76,7 @@ def add_parsers(sub) -> None:
         "--boundaries", default=None, metavar="law18,observer", help="which boundaries (both)"
     )
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default: 1)")
+    sizing.add_limit(p, "--max-entries", sizing.MAX_ATLAS_ENTRIES, "entries (bisections)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_atlas)
 
@@ -166,6 +168,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     from mjtraction.studies.atlas import (
         AtlasSettings,
         atlas_frame,
+        atlas_size,
         markdown_tables,
         plot_atlas,
         run_atlas,
@@ -195,6 +198,8 @@ def cmd_atlas(args: argparse.Namespace) -> int:
         settings = AtlasSettings.quick(**changes) if args.quick else AtlasSettings(**changes)
     except ValueError as e:
         raise UsageError(str(e)) from None
+    entries = atlas_size(settings)
+    sizing.check_work(entries, args.max_entries, "entries", "--max-entries", "the atlas settings")
     rows = run_atlas(settings, progress=not args.no_progress, workers=args.jobs)
     table = markdown_tables(rows)
     fig = plot_atlas(rows)

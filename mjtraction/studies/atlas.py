@@ -39,6 +39,7 @@ __all__ = [
     "AtlasSettings",
     "atlas_case",
     "atlas_frame",
+    "atlas_size",
     "markdown_tables",
     "plot_atlas",
     "run_atlas",
@@ -63,8 +64,9 @@ class AtlasSettings:
 
     impratio [-], solref (time constants [s]), cone ('elliptic', 'pyramidal'), noslip
     (iterations [-]), dt (MuJoCo time steps [s]): the values of each native-contact setting,
-    varied one at a time (the others at their defaults: impratio 100, solref 0.01 s,
-    elliptic, noslip 0, dt 1 ms); rtol: the critical steps' relative bracket [-];
+    varied one at a time (the others at NativeContact's defaults: impratio 1e6, solref 5 ms,
+    elliptic, noslip 0, dt 1 ms; see DEFAULT_NATIVE); rtol: the critical steps' relative
+    bracket [-];
     boundaries: which of :data:`BOUNDARIES`.
     """
 
@@ -195,6 +197,11 @@ def _jobs(settings: AtlasSettings) -> list[tuple[str, str, str, Any]]:
                 if v != DEFAULT_NATIVE[name]:
                     jobs.append((b, "native", name, v))
     return jobs
+
+
+def atlas_size(settings: AtlasSettings) -> int:
+    """How many entries (each a bisection on simulations) ``settings`` makes."""
+    return len(_jobs(settings))
 
 
 def _start(boundary: str) -> float:
