@@ -53,18 +53,20 @@ def test_unusable_output_paths_exit_2_before_any_work(bad, no_work, tmp_path, ca
     assert not (tmp_path / "ok.csv").exists()
 
 
-def test_csv_and_plot_are_written_both_or_neither(tmp_path, monkeypatch):
+def test_csv_and_plot_are_written_both_or_neither(tmp_path, monkeypatch, capsys):
     # The figure fails to save after the CSV is written to its temp file: neither target
-    # may appear, and no temp file stays behind.
+    # may appear, and no temp file stays behind. The full disk is one line, exit 1 (it
+    # was an OSError out of main, a traceback for a user: issue 25).
     import matplotlib.figure
 
     def broken(self, *a, **k):
-        raise OSError(28, "No space left on device")
+        raise OSError(28, "No space left on device", str(tmp_path / ".run.png.mjtraction-tmp-x"))
 
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", broken)
     out, plot = tmp_path / "run.csv", tmp_path / "run.png"
-    with pytest.raises(OSError):
-        main(["simulate", "--duration", "2", "--out", str(out), "--plot", str(plot)])
+    assert main(["simulate", "--duration", "2", "--out", str(out), "--plot", str(plot)]) == 1
+    err = capsys.readouterr().err
+    assert err.strip() == f"mjtraction simulate: No space left on device: {plot}"
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 

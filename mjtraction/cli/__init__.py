@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import os
 import re
 import signal
@@ -300,3 +301,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ImportError as e:  # an optional package missing: one line naming it, never a trace
         print(f"mjtraction {args.command}: a package is missing: {e}", file=sys.stderr)
         return 1
+    except OSError as e:  # a full disk, a name too long, ...: one line naming the path
+        bad_name = e.errno == errno.ENAMETOOLONG  # the user's path: bad input (exit 2)
+        what = "error: " if bad_name else ""
+        where = f": {_target(e.filename)}" if e.filename else ""
+        print(f"mjtraction {args.command}: {what}{e.strerror or e}{where}", file=sys.stderr)
+        return 2 if bad_name else 1
+
+
+_TEMP_NAME = re.compile(r"\.([^/]+?)(?:\.mjtraction-tmp-[^/]*|\.tmp-\d+-[^/]*)(?=/|$)")
+
+
+def _target(filename: object) -> str:
+    """The path a user gave for a temporary one written on its way (files/atomic.py's
+    ``.NAME.mjtraction-tmp-...`` and paper/outdir.py's ``.DIR.tmp-PID-...``)."""
+    return _TEMP_NAME.sub(r"\1", os.fsdecode(filename))  # type: ignore[arg-type]
