@@ -189,17 +189,19 @@ def example(rng: random.Random) -> Example:
         argv = ["scenario", "list", *rng.choice([[], ["--json"], ["--bogus"]])]
         outputs = {}
     elif cmd == "scenario-run":
-        argv = ["scenario", "run", rng.choice(SCENARIOS), "--no-progress", "--out", "{out}"]
+        # MuJoCo: the analytic engine takes 7-18 s of CPU a scenario (LSODA through the
+        # road's and the law's switching), MuJoCo 1-2 s
+        name = rng.choice(SCENARIOS)
+        engine = "analytic" if name == "brake-dry" and rng.random() < 0.2 else "mujoco"
+        argv = ["scenario", "run", name, "--engine", engine, "--no-progress", "--out", "{out}"]
         outputs = {"out": rng.choice([".json", ".json", ".txt"])}
         if rng.random() < 0.3:
             argv += ["--controller", rng.choice(CONTROLLERS)]
-        if rng.random() < 0.3:
-            argv += ["--engine", "mujoco"]
         if rng.random() < 0.4:
             argv += ["--trajectory", "{traj}"]
             outputs["traj"] = rng.choice([".csv", ".npz"])
     elif cmd == "bench-control":
-        argv = ["bench-control", "--engines", rng.choice(["analytic", "mujoco", "bogus"]),
+        argv = ["bench-control", "--engines", rng.choice(["mujoco", "mujoco", "bogus"]),
                 "--scenarios", rng.choice(["brake-dry", "mu-jump", "nope"]),
                 "--controllers", rng.choice(["pd", "slip", "tcs", "nope"]), "--jobs", "1",
                 "--no-progress", "--out", "{out}"]  # fmt: skip

@@ -103,3 +103,16 @@ def test_parameters_no_time_step_resolves_are_refused_with_the_bound(friction, n
 def test_the_defaults_are_far_inside_the_bound():
     for model in (Coulomb(), SoftCoulomb(), LuGre()):
         Case(friction=model, duration=1e6, output_dt=1.0)  # the longest run a case takes
+
+
+def test_a_delay_line_too_long_is_refused_naming_the_delay(tmp_path, capsys):
+    # found by scripts/fuzz_cli.py: delay=1e300 is 1e302 samples (an OverflowError
+    # traceback while allocating the delay line)
+    from mjtraction.cli import main
+
+    out = tmp_path / "x.csv"
+    argv = ["simulate", "--sensors", "delay=1e300", "--control-dt", "0.01", "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "sensors.delay = 1e+300 s is 1e+302 samples" in err and "Traceback" not in err
+    assert not out.exists()

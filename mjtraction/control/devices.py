@@ -72,6 +72,9 @@ def normal_deviate(seed: int, k: Any, channel: int) -> Any:
     return float(out) if np.ndim(out) == 0 else out
 
 
+MAX_DELAY_SAMPLES = 1_000_000  # a delay line of 24 MB
+
+
 @dataclass(frozen=True)
 class Sensors:
     """The law's measurements (see the module doc); default ideal.
@@ -113,6 +116,11 @@ class Sensors:
     def delay_samples(self, dt: float) -> int:
         """The delay in samples of period dt [s] (a ValueError if not a whole number)."""
         n = self.delay / dt
+        if n > MAX_DELAY_SAMPLES:  # the delay line is the law's state: d samples of 3 floats
+            raise ValueError(
+                f"sensors.delay = {self.delay:g} s is {n:.3g} samples of {dt:g} s; at most "
+                f"{MAX_DELAY_SAMPLES:,}"
+            )
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
             raise ValueError(
                 f"sensors.delay = {self.delay:g} s must be a whole multiple of the sample "
