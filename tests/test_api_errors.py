@@ -116,3 +116,16 @@ def test_a_delay_line_too_long_is_refused_naming_the_delay(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "sensors.delay = 1e+300 s is 1e+302 samples" in err and "Traceback" not in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("cmd", [["simulate"], ["scenario", "run", "brake-wet"]])
+def test_a_torque_table_of_one_number_is_refused_naming_it(cmd, tmp_path, capsys):
+    # the issue's `scenario run brake-wet --controller torque:times=1` (TypeError: 'float'
+    # object is not iterable): one number is a one-row table, which needs its values
+    from mjtraction.cli import main
+
+    out = tmp_path / ("x.json" if cmd[0] == "scenario" else "x.csv")
+    assert main([*cmd, "--controller", "torque:times=1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "torque.times and values differ in length: 1 vs 0" in err
+    assert not out.exists()

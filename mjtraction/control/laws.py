@@ -235,6 +235,12 @@ class TorqueController(Controller):
     def __post_init__(self) -> None:
         super().__post_init__()
         self._finite("u")
+        for name in ("times", "values"):  # one number (a SPEC's times=1) is a one-row table
+            value = getattr(self, name)
+            if isinstance(value, int | float):
+                object.__setattr__(self, name, (value,))
+            elif not isinstance(value, tuple | list | np.ndarray):
+                raise ValueError(f"torque.{name} must be a sequence of numbers, got {value!r}")
         t = tuple(check_finite("torque.times", x) for x in self.times)
         u = tuple(check_finite("torque.values", x) for x in self.values)
         if len(t) != len(u):
