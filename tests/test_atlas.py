@@ -120,7 +120,7 @@ def test_bad_input_exits_2_before_any_work(tmp_path, capsys, monkeypatch, argv, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
-def test_outputs_are_all_or_none(tmp_path, monkeypatch):
+def test_outputs_are_all_or_none(tmp_path, monkeypatch, capsys):
     import mjtraction.studies.atlas as atlas
     from mjtraction.studies.atlas import AtlasRow
 
@@ -132,9 +132,11 @@ def test_outputs_are_all_or_none(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", fail)
-    with pytest.raises(OSError, match="disk full"):
-        main(["atlas", "--out", str(tmp_path / "a"), "--no-progress"])
+    # one line, exit 1 (an OSError out of main was a traceback for a user: issue 25)
+    assert main(["atlas", "--out", str(tmp_path / "a"), "--no-progress"]) == 1
+    assert capsys.readouterr().err.strip() == "mjtraction atlas: disk full"
     assert not (tmp_path / "a").exists() or list((tmp_path / "a").iterdir()) == []
+    assert [p.name for p in tmp_path.iterdir()] == []  # no temp sibling either
 
 
 def test_settings_refuse_bad_values():

@@ -63,7 +63,7 @@ def test_bad_input_exits_2_before_any_work(tmp_path, capsys, monkeypatch, argv, 
     assert list(tmp_path.iterdir()) == []
 
 
-def test_outputs_are_all_or_none(tmp_path, monkeypatch):
+def test_outputs_are_all_or_none(tmp_path, monkeypatch, capsys):
     # The CSV fails to write after the figure did: neither file is left.
     import pandas
 
@@ -72,7 +72,8 @@ def test_outputs_are_all_or_none(tmp_path, monkeypatch):
 
     monkeypatch.setattr(pandas.DataFrame, "to_csv", fail)
     png, csv = tmp_path / "m.png", tmp_path / "m.csv"
-    with pytest.raises(OSError, match="disk full"):
-        main(["proved-map", "--out", str(png), "--csv", str(csv), "--steps", "1:4:2",
-              "--gains", "1:2:2", "--no-progress"])  # fmt: skip
+    # one line, exit 1 (an OSError out of main was a traceback for a user: issue 25)
+    assert main(["proved-map", "--out", str(png), "--csv", str(csv), "--steps", "1:4:2",
+                 "--gains", "1:2:2", "--no-progress"]) == 1  # fmt: skip
+    assert capsys.readouterr().err.strip().endswith("mjtraction proved-map: disk full")
     assert list(tmp_path.iterdir()) == []
