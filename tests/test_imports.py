@@ -92,6 +92,7 @@ def _imports_alone(package: str, path: str) -> tuple[int, dict[str, str]]:
     return res.returncode, seen
 
 
+@pytest.mark.slow  # ~12 s of CPU: 113 imports, each in its own child
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="the fork tree of import_alone.py")
 def test_every_module_imports_alone():
     # Each module imported as first thing in a fresh interpreter would import it (after its
