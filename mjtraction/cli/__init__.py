@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import os
 import re
 import signal
@@ -20,7 +21,7 @@ import sys
 import threading
 from collections.abc import Iterator, Sequence
 
-from mjtraction.cli import bench, commands, stability
+from mjtraction.cli import bench, commands, sizing, stability
 from mjtraction.cli.options import UsageError, add_case_options, add_scheduler_options
 from mjtraction.errors import SchedulerError, SimulationError
 
@@ -80,6 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="relative width of the bracket (default: %(default)s)",
     )
     p.add_argument("--start", type=float, default=1.0, help="first step tried [m]")
+    sizing.add_limit(p, "--max-runs", sizing.MAX_BISECTION_RUNS, "bisection runs (--rtol)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=commands.cmd_critical_step)
 
@@ -124,6 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=2,
         help="resubmissions of a failing chunk (default: %(default)s; bad input is not retried)",
     )
+    sizing.add_limit(p, "--max-cases", sizing.MAX_SWEEP_CASES, "cases (the grid's size)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=commands.cmd_sweep)
 
@@ -298,3 +301,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ImportError as e:  # an optional package missing: one line naming it, never a trace
         print(f"mjtraction {args.command}: a package is missing: {e}", file=sys.stderr)
         return 1
+    except OSError as e:  # a full disk, a name too long, ...: one line naming the path
+        bad_name = e.errno == errno.ENAMETOOLONG  # the user's path: bad input (exit 2)
+        what = "error: " if bad_name else ""
+        where = f": {_target(e.filename)}" if e.filename else ""
+        print(f"mjtraction {args.command}: {what}{e.strerror or e}{where}", file=sys.stderr)
+        return 2 if bad_name else 1
+
+
+_TEMP_NAME = re.compile(r"\.([^/]+?)(?:\.mjtraction-tmp-[^/]*|\.tmp-\d+-[^/]*)(?=/|$)")
+
+
+def _target(filename: object) -> str:
+    """The path a user gave for a temporary one written on its way (files/atomic.py's
+    ``.NAME.mjtraction-tmp-...`` and paper/outdir.py's ``.DIR.tmp-PID-...``)."""
+    return _TEMP_NAME.sub(r"\1", os.fsdecode(filename))  # type: ignore[arg-type]
