@@ -11,7 +11,8 @@ measuring so numba's disk cache is warm for every tree).
 
 Per phase (the report's *Timings* rows) it prints min / median of the wall time [s] and of
 the CPU time [s] of the process and its reaped children (the pools' workers; those a pool
-kills are joined here so their CPU counts too). CPU time is the robust figure on a shared
+kills are joined here; the controller benchmark's still read about 0 s: measure it apart).
+CPU time is the robust figure on a shared
 machine: other users' load stretches the wall time, not the CPU time. Videos are off
 unless --videos (they render in background processes whose CPU this does not count; the
 report's 'videos (background)' row is their rendering wall time).
