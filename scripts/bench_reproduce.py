@@ -50,7 +50,10 @@ def clock():
     t = os.times()
     return T(t.user + t.system + t.children_user + t.children_system, time.perf_counter())
 
-import mjtraction.pools as pools
+try:  # the layer layout (mjtraction.studies), else the flat one of older checkouts
+    import mjtraction.studies.pools as pools
+except ImportError:
+    import mjtraction.pools as pools
 _kill = pools.kill_pool
 
 def kill_and_reap(pool):
@@ -60,7 +63,6 @@ def kill_and_reap(pool):
         p.join()  # reaped: its CPU time joins this process's children's
 
 pools.kill_pool = kill_and_reap
-import mjtraction.benchmark as benchmark
 import mjtraction.paper.pipeline as pipeline
 import mjtraction.paper.study as study
 from mjtraction.paper import Settings, reproduce
