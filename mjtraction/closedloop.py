@@ -195,6 +195,7 @@ class ClosedLoop:
                 self.controller.n_states,
                 self.estimator,
                 self._level_cell,
+                self.controller,
             )
         set_(self, "sample", sample)  # shadows the method: one call less
 

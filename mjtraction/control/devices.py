@@ -1,5 +1,23 @@
 """What stands between the law and the plant: the sensors the law reads and the actuator it
-drives. Both default to ideal (the paper's), and then nothing here runs at all.
+drives. Both default to ideal (the paper's, "full information": the law reads the true x, v
+and v_s), and then nothing here runs at all.
+
+**Which sensors** (:class:`Sensors`): a wheel-speed sensor on the driven/braked wheel
+(``wheel``), a ground-speed sensor (``ground_speed``: a free-rolling wheel's encoder or an
+optical sensor), a position sensor (``position``) and a longitudinal accelerometer
+(``accelerometer``). A production ABS/TCS has the first (and maybe the last): :func:`encoders`
+is that set. The law's inputs are formed from what is declared only:
+
+- v: the ground-speed sensor's reading, else the shared :class:`SpeedEstimator`
+  (:mod:`mjtraction.control.speed`) from the wheel speed (and the accelerometer);
+- v_s: the wheel sensor's rim speed − that v;
+- x: the position sensor's reading, else odometry, x̂ ← x̂ + v·T from x̂ = 0 (the case's
+  start);
+
+and a law gets only the inputs it declares (:attr:`Controller.signals
+<mjtraction.control.laws.Controller.signals>`; the others are NaN), a declared one that no
+sensor can form being refused when the loop is built (:func:`signal_sources` says where
+each comes from).
 
 **Sensors** (:class:`Sensors`): the law sees measured position x [m], cart speed v [m/s]
 and wheel-rim speed rω [m/s] (a wheel-speed sensor), so its slip is the measured
@@ -20,30 +38,42 @@ the control sample rate: u_a ← u_a + clip((u − u_a)(1 − e^{−T/lag}), ±r
 the sample (the exact discretisation of the lag for a held command; for T ≪ lag it is the
 continuous lag).
 
+The accelerometer reads the body's mean acceleration over the last sample, (v_k − v_{k−1})/T
+(an integrating accelerometer; its grade's gravity component taken as compensated), plus
+``noise_accel``, delayed like the rest.
+
 Sensors and actuator need a sampled law (the case's control_dt, or MuJoCo's physics step):
 noise and delay have no meaning in continuous time. Their state (the delay line, the
-encoder's last count and rim travel, the actuator's output) is appended to the law's state
-q, so every engine carries, saves and restores it with no change of its own.
+encoders' last counts and travels, the accelerometer's last speed, the speed estimate, the
+odometry, the actuator's output) is appended to the law's state q, so every engine carries,
+saves and restores it with no change of its own.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from mjtraction.control.speed import SpeedEstimator
 from mjtraction.params import check_positive
 
 __all__ = [
+    "SIGNALS",
     "Actuator",
     "Sensors",
+    "encoders",
     "estimator_slot",
     "initial_state",
     "normal_deviate",
+    "signal_sources",
     "wrap_sample",
 ]
+
+SIGNALS = ("x", "v", "v_s")
+"""The measured inputs a law may declare it reads (besides t and the command x_r)."""
 
 _MASK = (1 << 64) - 1
 
@@ -74,7 +104,7 @@ def normal_deviate(seed: int, k: Any, channel: int) -> Any:
 
 @dataclass(frozen=True)
 class Sensors:
-    """The law's measurements (see the module doc); default ideal.
+    """The law's measurements (see the module doc); default ideal (full information).
 
     noise_x: position noise std [m]; noise_v: cart-speed noise std [m/s]
     noise_wheel: wheel-rim-speed noise std [m/s]
@@ -82,6 +112,11 @@ class Sensors:
     radius: the wheel radius the encoder turns with [m] (MuJoCo's default cart: 0.1)
     delay: measurement delay [s], a whole multiple of the sample period
     seed: the noise's seed (any int >= 0)
+    wheel, ground_speed, position, accelerometer: which sensors are fitted (bool, or 0/1
+        in a SPEC); without ground_speed the law's v is ``speed``'s estimate, without
+        position its x is odometry
+    noise_accel: the accelerometer's noise std [m/s²]
+    speed: the vehicle-speed estimator used without a ground-speed sensor
     """
 
     noise_x: float = 0.0
@@ -91,10 +126,23 @@ class Sensors:
     radius: float = 0.1
     delay: float = 0.0
     seed: int = 0
+    wheel: bool = True
+    ground_speed: bool = True
+    position: bool = True
+    accelerometer: bool = False
+    noise_accel: float = 0.0
+    speed: SpeedEstimator = field(default_factory=SpeedEstimator)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "radius", check_positive("sensors.radius", self.radius))
-        for name in ("noise_x", "noise_v", "noise_wheel", "delay"):
+        for name in ("wheel", "ground_speed", "position", "accelerometer"):
+            value = getattr(self, name)
+            if value not in (0, 1) or (not isinstance(value, int | float | np.bool_)):
+                raise ValueError(f"sensors.{name} must be a bool (or 0/1), got {value!r}")
+            object.__setattr__(self, name, bool(value))
+        if not isinstance(self.speed, SpeedEstimator):
+            raise ValueError(f"sensors.speed must be a SpeedEstimator, got {self.speed!r}")
+        for name in ("noise_x", "noise_v", "noise_wheel", "delay", "noise_accel"):
             object.__setattr__(
                 self, name, check_positive(f"sensors.{name}", getattr(self, name), allow_zero=True)
             )
@@ -108,7 +156,27 @@ class Sensors:
 
     @property
     def ideal(self) -> bool:
-        return not (self.noise_x or self.noise_v or self.noise_wheel or self.counts or self.delay)
+        """True for full information: every sensor but the accelerometer, exact."""
+        noisy = self.noise_x or self.noise_v or self.noise_wheel or self.counts or self.delay
+        fitted = self.wheel and self.ground_speed and self.position and not self.accelerometer
+        return fitted and not noisy
+
+    def sources(self) -> dict[str, str]:
+        """Each law input these sensors can form -> where it comes from (a missing input
+        cannot be formed)."""
+        out: dict[str, str] = {}
+        acc = " and accelerometer" if self.accelerometer else ""
+        if self.ground_speed:
+            out["v"] = "ground-speed sensor"
+        elif self.wheel:
+            out["v"] = f"speed estimate ({self.speed.name}: wheel sensor{acc})"
+        if self.wheel and "v" in out:
+            out["v_s"] = "wheel sensor − v"
+        if self.position:
+            out["x"] = "position sensor"
+        elif "v" in out:
+            out["x"] = "odometry (∫ v)"
+        return out
 
     def delay_samples(self, dt: float) -> int:
         """The delay in samples of period dt [s] (a ValueError if not a whole number)."""
@@ -119,6 +187,55 @@ class Sensors:
                 f"period {dt:g} s"
             )
         return round(n)
+
+
+def encoders(
+    counts: int = 10000,
+    noise: float = 0.01,
+    delay: float = 0.001,
+    *,
+    accelerometer: bool = False,
+    noise_accel: float = 0.05,
+    seed: int = 0,
+    radius: float = 0.1,
+) -> Sensors:
+    """What a production ABS/TCS senses: the wheel's encoder (``counts`` per revolution,
+    ``noise`` [m/s], ``delay`` [s]) and, where ``accelerometer``, a longitudinal
+    accelerometer (``noise_accel`` [m/s²]); no ground speed, no position. The defaults are
+    nominal: a 2,500-line quadrature encoder (10,000 counts), 1 cm/s of noise, 1 ms late,
+    an accelerometer of 0.05 m/s² noise."""
+    return Sensors(
+        noise_wheel=noise,
+        counts=counts,
+        radius=radius,
+        delay=delay,
+        seed=seed,
+        ground_speed=False,
+        position=False,
+        accelerometer=accelerometer,
+        noise_accel=noise_accel if accelerometer else 0.0,
+    )
+
+
+def signal_sources(sensors: Sensors | None, controller: Any, estimator: Any = None) -> dict:
+    """The inputs ``controller`` receives with these sensors -> where each comes from
+    (``level``: the friction estimator's, for a law that takes it); a ValueError naming
+    an input it declares that no sensor forms."""
+    sensors = Sensors() if sensors is None else sensors
+    reads = controller.reads()
+    have = sensors.sources()
+    missing = sorted(reads - set(have))
+    if missing:
+        name = controller.name or type(controller).__name__
+        raise ValueError(
+            f"controller {name} reads {', '.join(missing)}, which no declared sensor gives "
+            f"(the sensors form: {', '.join(sorted(have)) or 'nothing'}); declare the sensor "
+            "or a controller that does without"
+        )
+    out = {k: have[k] for k in sorted(reads)}
+    if estimator is not None and controller.uses_estimate:
+        out["level"] = f"friction estimator ({estimator.name}, from the inputs above)"
+    return out
 
 
 @dataclass(frozen=True)
@@ -144,28 +261,53 @@ class Actuator:
         return self.lag == 0.0 and math.isinf(self.rate)
 
 
+def _layout(sensors: Sensors, actuator: Actuator, dt: float, n_law: int) -> dict[str, int]:
+    """Where each device's state starts in q (after the law's n_law), and the sizes."""
+    d = sensors.delay_samples(dt)
+    nch = 4 if sensors.accelerometer else 3  # x, v, rω (, a)
+    at = {"line": n_law, "d": d, "nch": nch}
+    i = n_law + nch * d
+    for key, n in (
+        ("enc", 2 if sensors.counts else 0),
+        ("act", 0 if actuator.ideal else 1),
+        ("acc", 1 if sensors.accelerometer else 0),
+        ("speed", 0 if sensors.ground_speed else sensors.speed.n_states),
+        ("odo", 0 if sensors.position else 1),
+    ):
+        at[key] = i
+        i += n
+    at["est"] = i
+    return at
+
+
 def initial_state(
     sensors: Sensors, actuator: Actuator, dt: float, v0: Any, shape: tuple, estimator: Any = None
 ) -> Any:
-    """The appended state at t = 0: the delay line full of the state at rest ([0, v0, v0]:
-    rolling at v0), the encoder at count 0 and travel 0, the actuator's output 0."""
-    d = sensors.delay_samples(dt)
-    parts = [
-        np.broadcast_to(np.asarray([0.0, 1.0, 1.0]) * np.asarray(v0)[..., None], (*shape, 3))
-    ] * d
+    """The appended state at t = 0: the delay line full of the state at rest ([0, v0, v0]
+    (, 0): rolling at v0), the encoder at count 0 and travel 0, the actuator's output 0, no
+    accelerometer sample yet (NaN), the speed estimator's start, the odometry at 0."""
+    at = _layout(sensors, actuator, dt, 0)
+    row = [0.0, 1.0, 1.0, 0.0][: at["nch"]]
+    v0 = np.asarray(v0)[..., None]
+    parts = [np.broadcast_to(np.asarray(row) * v0, (*shape, at["nch"]))] * at["d"]
     if sensors.counts:
         parts.append(np.zeros((*shape, 2)))
     if not actuator.ideal:
         parts.append(np.zeros((*shape, 1)))
+    if sensors.accelerometer:
+        parts.append(np.full((*shape, 1), np.nan))
+    if not sensors.ground_speed:
+        parts.append(sensors.speed.initial_state(shape))
+    if not sensors.position:
+        parts.append(np.zeros((*shape, 1)))
     if estimator is not None:
-        parts.append(estimator.initial_state(dt, v0, shape))
+        parts.append(estimator.initial_state(dt, v0[..., 0], shape))
     return np.concatenate(parts, axis=-1) if parts else np.zeros((*shape, 0))
 
 
 def estimator_slot(sensors: Sensors, actuator: Actuator, dt: float, n_law: int) -> int:
     """Where the friction estimator's state starts in the law's state q."""
-    d = sensors.delay_samples(dt)
-    return n_law + 3 * d + (2 if sensors.counts else 0) + (0 if actuator.ideal else 1)
+    return _layout(sensors, actuator, dt, n_law)["est"]
 
 
 def wrap_sample(
@@ -176,28 +318,47 @@ def wrap_sample(
     n_law: int,
     estimator: Any = None,
     level_cell: list | None = None,
+    controller: Any = None,
 ):
     """sample(t, x, v, v_s, q, w) with the sensors before the law and the actuator after.
 
     The law's state q gets, appended (:func:`initial_state`): the delay line (d samples ×
-    [x, v, rω]), the encoder's [count, rim travel] and the actuator's output u_a.
+    [x, v, rω(, a)]), the encoder's [count, rim travel], the actuator's output u_a, the
+    accelerometer's last true speed, the speed estimate, the odometry. ``controller``: the
+    law, whose undeclared inputs are handed NaN and whose declared ones must be formed by
+    the sensors (:func:`signal_sources`, a ValueError now); None: it reads all.
     """
-    d = sensors.delay_samples(dt)
+    at = _layout(sensors, actuator, dt, n_law)
+    d, nch = at["d"], at["nch"]
+    i_line, i_enc, i_act = at["line"], at["enc"], at["act"]
+    i_acc, i_speed, i_odo, i_est = at["acc"], at["speed"], at["odo"], at["est"]
     enc = sensors.counts > 0
     arc = 2.0 * math.pi * sensors.radius / sensors.counts if enc else 1.0  # [m] per count
     decay = 1.0 - math.exp(-dt / actuator.lag) if actuator.lag > 0 else 1.0
     step = actuator.rate * dt
     seed = sensors.seed
-    noises = ((0, sensors.noise_x), (1, sensors.noise_v), (2, sensors.noise_wheel))
-    i_line, i_enc, i_act = n_law, n_law + 3 * d, n_law + 3 * d + (2 if enc else 0)
-    i_est = estimator_slot(sensors, actuator, dt, n_law)
+    noises = [(0, sensors.noise_x), (1, sensors.noise_v), (2, sensors.noise_wheel)]
+    if sensors.accelerometer:
+        noises.append((3, sensors.noise_accel))
     n_est = 0 if estimator is None else estimator.n_states(dt)
+    speed, ground, position = sensors.speed, sensors.ground_speed, sensors.position
+    if controller is not None:
+        signal_sources(sensors, controller, estimator)  # refuses an input none forms
+        reads = controller.reads()
+        braking = controller.actuator == "brake"
+    else:
+        reads, braking = frozenset(SIGNALS), False
+    masked = [j for j, name in enumerate(SIGNALS) if name not in reads]
 
     def wrapped(t, x, v, v_s, q, w):
         q = np.array(q, dtype=float, copy=True)
         k = np.rint(np.asarray(t, dtype=float) / dt).astype(np.int64)
         wr = v_s + v
         meas = [x, v, wr]
+        if nch == 4:  # the mean acceleration over the last sample (0 at the first)
+            prev = q[..., i_acc]
+            meas.append(np.where(np.isnan(prev), 0.0, (v - prev) / dt))
+            q[..., i_acc] = v
         for j, sd in noises:
             if sd:
                 meas[j] = meas[j] + sd * normal_deviate(seed, k, j)
@@ -207,17 +368,27 @@ def wrap_sample(
             meas[2] = (count - q[..., i_enc]) * arc / dt
             q[..., i_enc], q[..., i_enc + 1] = count, travel
         if d:
-            line = q[..., i_line : i_line + 3 * d]
-            out = [line[..., j].copy() for j in range(3)]  # before the shift
-            line[..., :-3] = line[..., 3:].copy()
-            line[..., -3], line[..., -2], line[..., -1] = meas
+            line = q[..., i_line : i_line + nch * d]
+            out = [line[..., j].copy() for j in range(nch)]  # before the shift
+            line[..., :-nch] = line[..., nch:].copy()
+            for j in range(nch):
+                line[..., j - nch] = meas[j]
             meas = out
-        xm, vm, wm = meas
+        xm, vm, wm = meas[:3]
+        if not ground:  # the vehicle's speed from the wheel (and the accelerometer)
+            a_m = meas[3] if nch == 4 else None
+            vm = speed.update(wm, a_m, q[..., i_speed : i_speed + 1], dt, braking)
+        if not position:  # odometry: the distance the speed above has covered
+            xm = q[..., i_odo].copy()
+            q[..., i_odo] = xm + vm * dt
         if estimator is not None:  # it sees what the law sees
             estimator.update(vm, wm - vm, q[..., i_est : i_est + n_est], dt)
             if level_cell is not None:  # a law that uses the estimate gets it this sample
                 level_cell[0] = q[..., i_est].copy()
-        u, q_law, w_next, vh = sample(t, xm, vm, wm - vm, q[..., :n_law], w)
+        inputs = [xm, vm, wm - vm]
+        for j in masked:  # what the law does not declare, it does not get
+            inputs[j] = np.nan + 0.0 * inputs[j]
+        u, q_law, w_next, vh = sample(t, *inputs, q[..., :n_law], w)
         q[..., :n_law] = q_law
         if not actuator.ideal:
             ua = q[..., i_act]

@@ -94,6 +94,10 @@ class Controller:
     # True: ``update`` takes ``level=`` [m/s²], the case's friction estimator's Â each sample
     # (mjtraction.control.estimator), in place of its own nominal level
     uses_estimate: ClassVar[bool] = False
+    # The measured inputs the law reads, of mjtraction.control.devices.SIGNALS ("x", "v",
+    # "v_s"); behind sensors it gets only these (the others NaN), and a loop whose sensors
+    # cannot form one is refused when built. None: "x", "v", and "v_s" where uses_slip.
+    signals: ClassVar[frozenset[str] | None] = None
     # Built-in memoryless laws: the law as one scalar function of (*params, x_r, x, v, v_s)
     # that also broadcasts, and its parameters in order; ``law`` calls it, and the compiled
     # MuJoCo loop (mjtraction.engines.compiled) compiles the same function.
@@ -123,6 +127,13 @@ class Controller:
         if dt is None:
             raise ValueError(f"controller {self.name} is sampled: update needs its period dt [s]")
         return dt
+
+    @classmethod
+    def reads(cls) -> frozenset[str]:
+        """The inputs the law reads (see ``signals``)."""
+        if cls.signals is not None:
+            return cls.signals
+        return frozenset({"x", "v", "v_s"} if cls.uses_slip else {"x", "v"})
 
     @property
     def sampled(self) -> bool:
@@ -231,6 +242,7 @@ class TorqueController(Controller):
 
     name: ClassVar[str] = "torque"
     tracks: ClassVar[bool] = False
+    signals: ClassVar[frozenset[str] | None] = frozenset()
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -248,9 +260,9 @@ class TorqueController(Controller):
         self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
     ) -> tuple[Any, Any]:
         if not self.times:
-            return self.u + 0.0 * x, q
+            return self.u + np.zeros_like(x), q
         u = np.interp(t, self.times, self.values)
-        return (float(u) if np.ndim(u) == 0 else u) + 0.0 * x, q
+        return (float(u) if np.ndim(u) == 0 else u) + np.zeros_like(x), q
 
 
 @dataclass(frozen=True)
@@ -270,6 +282,7 @@ class BrakeController(Controller):
     name: ClassVar[str] = "brake"
     actuator: ClassVar[str] = "brake"
     tracks: ClassVar[bool] = False
+    signals: ClassVar[frozenset[str] | None] = frozenset()
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -278,7 +291,7 @@ class BrakeController(Controller):
             raise ValueError(f"brake.u (the brake's capacity) must be >= 0, got {self.u:g}")
 
     def law(self, x_r: Any, x: Any, v: Any, v_s: Any) -> Any:
-        return self.u + 0.0 * x
+        return self.u + np.zeros_like(x)
 
 
 LinearLaw: TypeAlias = PDController | SlipController

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from mjtraction.control.conic import Cone, solve
 from mjtraction.control.laws import Controller
-from mjtraction.control.slipcontrol import DRY_PEAK
+from mjtraction.control.slipcontrol import NOMINAL_TARGET
 from mjtraction.errors import SimulationError
 from mjtraction.friction.kernels import magic_formula
 
@@ -84,16 +84,17 @@ class MPCController(Controller):
     """Model-predictive slip control (see the module doc); a drive (traction) controller.
 
     request: the driver's request, the drive's upper bound [m/s²]
-    target: slip ratio ρ* [-]; level: the nominal traction level â [m/s²] (with a friction
+    target: slip ratio ρ* [-] (nominal, :data:`~mjtraction.control.slipcontrol.NOMINAL_TARGET`);
+    level: the nominal traction level â [m/s²] (a dry road's, 9.81; with a friction
     estimator on the case, its estimate Â each sample instead); c: the plant's
-    inertia ratio as the controller knows it [-]; horizon: N samples; r: the weight of
+    inertia ratio as the controller knows it [-] (nominal: the default vehicle's, 2); horizon: N samples; r: the weight of
     drive changes [s²/m² per (m/s²)²... relative to slip error]; v_min [m/s]
     B, C, E: the nominal adhesion shape (default: a dry road's)
     """
 
     request: float = 5.0
-    target: float = DRY_PEAK
-    level: float = 1.962
+    target: float = NOMINAL_TARGET
+    level: float = 9.81
     c: float = 2.0
     horizon: float = 10.0
     r: float = 1e-4
@@ -105,6 +106,7 @@ class MPCController(Controller):
 
     name: ClassVar[str] = "mpc"
     uses_slip: ClassVar[bool] = True
+    signals: ClassVar[frozenset[str] | None] = frozenset({"v", "v_s"})
     uses_estimate: ClassVar[bool] = True
     n_states: ClassVar[int] = 1  # the drive applied last sample
     tracks: ClassVar[bool] = False

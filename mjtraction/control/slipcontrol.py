@@ -8,9 +8,13 @@ on the signals every engine gives a law: x [m], v [m/s] and the slip velocity v_
     ρ = v_s / max(|v|, v_min)            (ρ > 0: driving, the wheel spins faster;
                                            ρ < 0: braking, the wheel turns slower)
 
-the same definition as the adhesion model's (:class:`~mjtraction.friction.Adhesion`), so the
-peak of that curve, ρ* = ``Adhesion().peak_ratio`` ≈ 0.180 on the default dry road, is the
-default target. Braking controllers (``actuator = "brake"``) command the capacity B >= 0 of
+the same definition as the adhesion model's (:class:`~mjtraction.friction.Adhesion`). The
+default target is a *nominal* design value, :data:`NOMINAL_TARGET` = 0.15, not any road's
+truth: a controller does not know the surface's peak slip (``DRY_PEAK``, the default dry
+curve's, is what the metrics measure against, never what a controller is told). Each
+controller reads only v and v_s (``signals``), as the case's sensors form them
+(:mod:`mjtraction.control.devices`), and its other nominal values (a level, c) are stated
+in its fields; its gains are the tuned ones of ``scripts/tune_controllers.py``. Braking controllers (``actuator = "brake"``) command the capacity B >= 0 of
 the wheel's dry-friction brake (:mod:`mjtraction.road`). Units of u and B: m/s², u = rτ/J.
 
 Why the designs work on the reduced plant (eqs. 15-17 with the road's terms): the slip obeys
@@ -34,6 +38,7 @@ from mjtraction.friction import Adhesion
 __all__ = [
     "ABS",
     "DRY_PEAK",
+    "NOMINAL_TARGET",
     "SLIP_CONTROLLERS",
     "ExtremumSeeking",
     "RuleBasedABS",
@@ -43,7 +48,14 @@ __all__ = [
 ]
 
 DRY_PEAK = Adhesion().peak_ratio
-"""ρ* of the default adhesion curve (a dry road), ≈ 0.1802."""
+"""ρ* of the default adhesion curve (a dry road), ≈ 0.1802: a road's truth, for metrics."""
+
+NOMINAL_TARGET = 0.15
+"""The controllers' nominal target slip ratio [-]: a design value inside the published
+peaks of asphalt (Burckhardt's coefficients give ρ* = ln(c1 c2/c3)/c2 ≈ 0.17 dry, 0.13
+wet), short of the dry peak because past a peak the curve falls and the wheel runs away."""
+
+_VS = frozenset({"v", "v_s"})
 
 
 def slip_ratio(v: Any, v_s: Any, v_min: float) -> Any:
@@ -70,13 +82,13 @@ class TractionControl(Controller):
         I ← clip(I + Ki·e·T, −request, 0)
 
     request: the driver's drive request u_req [m/s²] (the feed-forward)
-    target: slip ratio ρ* [-] (default: the dry adhesion curve's peak)
+    target: slip ratio ρ* [-] (default: the nominal :data:`NOMINAL_TARGET`)
     Kp: [1/s]; Ki: [1/s²]; v_min: the slip ratio's speed floor [m/s] (below it the TCS
         regulates the slip velocity ρ*·v_min: the low-speed variant)
     """
 
     request: float = 5.0
-    target: float = DRY_PEAK
+    target: float = NOMINAL_TARGET
     Kp: float = 30.0
     Ki: float = 300.0
     v_min: float = 0.5
@@ -84,6 +96,7 @@ class TractionControl(Controller):
 
     name: ClassVar[str] = "tcs"
     uses_slip: ClassVar[bool] = True
+    signals: ClassVar[frozenset[str] | None] = _VS
     n_states: ClassVar[int] = 1
     tracks: ClassVar[bool] = False
 
@@ -112,12 +125,12 @@ class ABS(Controller):
     (e > 0: the wheel slips less than the target: brake harder). Below ``v_stop`` [m/s] the
     brake is applied fully to stop and hold (slip ratio means nothing at a standstill).
 
-    target: braking slip ratio λ* [-] (default: the dry adhesion peak)
+    target: braking slip ratio λ* [-] (default: the nominal :data:`NOMINAL_TARGET`)
     capacity: the brake's largest capacity B_max [m/s²]
     Kp: [1/s]; Ki: [1/s²]; v_min, v_stop: [m/s]
     """
 
-    target: float = DRY_PEAK
+    target: float = NOMINAL_TARGET
     capacity: float = 30.0
     Kp: float = 40.0
     Ki: float = 2000.0
@@ -127,6 +140,7 @@ class ABS(Controller):
 
     name: ClassVar[str] = "abs"
     uses_slip: ClassVar[bool] = True
+    signals: ClassVar[frozenset[str] | None] = _VS
     n_states: ClassVar[int] = 1
     actuator: ClassVar[str] = "brake"
     tracks: ClassVar[bool] = False
@@ -146,67 +160,103 @@ class ABS(Controller):
         return _out(b), _q(q, i)
 
 
+# the phases of RuleBasedABS, in its state
+BUILD, HOLD, DUMP, HOLD_UP, REBUILD, STEP = 0.0, 1.0, 2.0, 3.0, 4.0, 5.0
+
+
 @dataclass(frozen=True)
 class RuleBasedABS(Controller):
-    """Rule-based ABS: the phase logic of production systems, on wheel deceleration and slip
-    thresholds (after the Bosch logic in Bosch, *Automotive Handbook*, and its analysis in
-    Savaresi & Tanelli, *Active Braking Control Systems Design for Vehicles*, Springer 2010,
-    ch. 5): with the wheel's deceleration d = −(ω̇ r) estimated from two samples and the
-    braking slip λ = −ρ,
+    """Phase-cycle ABS: the pressure build / hold / dump cycle of production ABS, driven by
+    the wheel's (rim) acceleration ẇ [m/s²] and the braking slip λ = −ρ. The cycle is the
+    Bosch one as ABS control units document it (Subaru's "ABS Control Cycle Curves",
+    alloemmanuals.com, Outback 2014: hold at −b0, dump at the slip threshold, hold at
+    +b10, build at +b20, then alternate hold and build; after Bosch, *Automotive Handbook*,
+    "Antilock braking system"):
 
-    - **dump** (B falls at ``dump_rate``) when λ > ``slip_high`` or d > ``decel_high``;
-    - **build** (B rises at ``build_rate``) when λ < ``slip_low`` and d < ``decel_low``;
-    - **hold** otherwise;
+    ========  =====================  ==========================================
+    phase     brake capacity B       leaves when
+    ========  =====================  ==========================================
+    build     rises at build_rate    ẇ < −decel: hold; λ > slip_high: dump
+    hold      held                   λ > slip_high: dump; ẇ > 0: step
+    dump      falls at dump_rate     ẇ > +accel_low: hold-up
+    hold-up   held                   ẇ > +accel_high: rebuild; ẇ < +accel_low: step
+    rebuild   rises at build_rate    ẇ < +accel_high: step
+    step      rises at step_rate     ẇ < −decel or λ > slip_high: dump
+    ========  =====================  ==========================================
 
-    full capacity below ``v_stop``. State: [B, the rim speed at the last sample].
+    (step: the manual's alternating hold and build, at its mean rate). ẇ is the rim
+    speed's difference over one sample, low-passed with time constant ``tau`` [s]. Full
+    capacity below ``v_stop``. State: [B, phase, the last rim speed, ẇ].
 
-    capacity: B_max [m/s²]; build_rate, dump_rate: [m/s³]; slip_low, slip_high: [-];
-    decel_low, decel_high: wheel deceleration thresholds [m/s²]; v_min, v_stop: [m/s]
+    capacity: B_max [m/s²]; build_rate, dump_rate, step_rate: [m/s³]; slip_high: λ1 [-];
+    decel: −a, accel_low: +a, accel_high: +A, rim-acceleration thresholds [m/s²] (nominal:
+    −a beyond the hardest vehicle deceleration, 1.2 g, so that a rolling wheel never
+    trips it); tau [s]; v_min, v_stop: [m/s]
     """
 
     capacity: float = 30.0
     build_rate: float = 1200.0
     dump_rate: float = 600.0
-    slip_low: float = 0.12
-    slip_high: float = 0.22
-    decel_low: float = 15.0
-    decel_high: float = 40.0
+    step_rate: float = 150.0
+    slip_high: float = 0.2
+    decel: float = 16.0
+    accel_low: float = 1.0
+    accel_high: float = 10.0
+    tau: float = 0.005
     v_min: float = 0.5
     v_stop: float = 0.5
     u_max: float | None = None
 
     name: ClassVar[str] = "abs-rules"
     uses_slip: ClassVar[bool] = True
-    n_states: ClassVar[int] = 2
+    signals: ClassVar[frozenset[str] | None] = frozenset({"v", "v_s"})
+    n_states: ClassVar[int] = 4
     actuator: ClassVar[str] = "brake"
     tracks: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        names = ("capacity", "build_rate", "dump_rate", "slip_low", "slip_high")
-        self._finite(*names, "decel_low", "decel_high", "v_min", "v_stop")
-        self._positive(*names)
-        if self.slip_low >= self.slip_high or self.decel_low >= self.decel_high:
-            raise ValueError("abs-rules needs slip_low < slip_high and decel_low < decel_high")
+        names = ("capacity", "build_rate", "dump_rate", "step_rate", "slip_high", "decel")
+        self._finite(*names, "accel_low", "accel_high", "tau", "v_min", "v_stop")
+        self._positive(*names, "accel_low", "accel_high", "tau")
+        if self.accel_low >= self.accel_high:
+            raise ValueError("abs-rules needs accel_low < accel_high (+a < +A)")
 
     def initial_state(self, shape=()):
-        q = np.zeros((*shape, 2))
-        q[..., 1] = math.nan  # no previous sample yet
+        q = np.zeros((*shape, 4))
+        q[..., 2] = math.nan  # no previous sample yet
         return q
 
     def update(
         self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
     ) -> tuple[Any, Any]:
-        b, w_prev = q[..., 0], q[..., 1]
+        dt = self._period(dt)
+        b, p, w_prev, acc = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
         w = v + v_s  # rim speed rω [m/s]
-        decel = np.where(np.isnan(w_prev), 0.0, (w_prev - w) / dt)
+        raw = np.where(np.isnan(w_prev), 0.0, (w - w_prev) / dt)
+        acc = acc + (1.0 - math.exp(-dt / self.tau)) * (raw - acc)
         lam = -v_s / np.maximum(np.abs(v), self.v_min)
-        dump = (lam > self.slip_high) | (decel > self.decel_high)
-        build = (lam < self.slip_low) & (decel < self.decel_low) & ~dump
-        rate = np.where(dump, -self.dump_rate, np.where(build, self.build_rate, 0.0))
+        slips, falls = lam > self.slip_high, acc < -self.decel
+        up, up_hi = acc > self.accel_low, acc > self.accel_high
+        p = np.select(
+            [p == BUILD, p == HOLD, p == DUMP, p == HOLD_UP, p == REBUILD],
+            [
+                np.where(slips, DUMP, np.where(falls, HOLD, BUILD)),
+                np.where(slips, DUMP, np.where(acc > 0.0, STEP, HOLD)),
+                np.where(up, HOLD_UP, DUMP),
+                np.where(up_hi, REBUILD, np.where(up, HOLD_UP, STEP)),
+                np.where(up_hi, REBUILD, STEP),
+            ],
+            np.where(falls | slips, DUMP, STEP),
+        )
+        rate = np.select(
+            [p == BUILD, p == DUMP, p == REBUILD, p == STEP],
+            [self.build_rate, -self.dump_rate, self.build_rate, self.step_rate],
+            0.0,
+        )
         b = np.clip(b + rate * dt, 0.0, self.capacity)
         b = np.where(np.abs(v) < self.v_stop, self.capacity, b)
-        return _out(b), _q(q, b, w)
+        return _out(b), _q(q, b, p, w, acc)
 
 
 @dataclass(frozen=True)
@@ -222,15 +272,16 @@ class SlidingMode(Controller):
     The drive is limited to [0, request] (a traction controller never brakes).
 
     request: the driver's request [m/s²]; target ρ* [-]; level: assumed traction level â
-    [m/s²] (with a friction estimator on the case, its estimate each sample instead);
-    c: the plant's inertia ratio as the controller knows it [-]; K: [m/s²];
+    [m/s²] (nominal: a dry road, 9.81; with a friction estimator on the case, its estimate
+    each sample instead); c: the plant's inertia ratio as the controller knows it [-]
+    (nominal: the default vehicle's, 2); K: [m/s²];
     phi: the boundary layer [m/s]; v_min [m/s]
     """
 
     request: float = 5.0
-    target: float = DRY_PEAK
-    level: float = 1.0
-    c: float = 1.0
+    target: float = NOMINAL_TARGET
+    level: float = 9.81
+    c: float = 2.0
     K: float = 3.0
     phi: float = 0.05
     v_min: float = 0.5
@@ -238,6 +289,7 @@ class SlidingMode(Controller):
 
     name: ClassVar[str] = "smc"
     uses_slip: ClassVar[bool] = True
+    signals: ClassVar[frozenset[str] | None] = _VS
     uses_estimate: ClassVar[bool] = True
     tracks: ClassVar[bool] = False
 
@@ -302,6 +354,7 @@ class ExtremumSeeking(Controller):
 
     name: ClassVar[str] = "es"
     uses_slip: ClassVar[bool] = True
+    signals: ClassVar[frozenset[str] | None] = _VS
     n_states: ClassVar[int] = 4
     tracks: ClassVar[bool] = False
 
