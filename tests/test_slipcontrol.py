@@ -215,3 +215,33 @@ def test_abs_through_a_lagging_brake_actuator(engine):
     slow = stop_distance(t)
     assert fast < slow <= 1.07 * V0**2 / (2 * G)
     assert longest_lock(t) <= 0.1
+
+
+def test_rule_based_abs_runs_the_phase_cycle_in_order():
+    """A scripted wheel (the vehicle held at 20 m/s) walks the cycle of the docstring's
+    table: build, hold at −a, dump past λ1, hold at +a, rebuild past +A, step below it,
+    dump at −a; B moves at each phase's rate (thresholds given, not the defaults)."""
+    from mjtraction.control.slipcontrol import RuleBasedABS
+
+    ctrl = RuleBasedABS(
+        build_rate=1000.0, dump_rate=500.0, step_rate=100.0, slip_high=0.2, decel=16.0,
+        accel_low=1.0, accel_high=10.0, tau=1e-9,  # tau ≪ T: ẇ is the raw difference
+    )  # fmt: skip
+    dt, v, w = 1e-3, 20.0, 20.0
+    q = ctrl.initial_state()
+    phases, rates = [], []
+    for acc, n in ((-5.0, 20), (-20.0, 150), (-20.0, 60), (5.0, 5), (100.0, 10), (5.0, 5),
+                   (-20.0, 5)):  # fmt: skip
+        seg = []
+        for _ in range(n):
+            b_before = float(q[0])
+            w += acc * dt
+            _u, q = ctrl.update(0.0, 0.0, 0.0, v, w - v, q, dt)
+            seg.append((float(q[1]), (float(q[0]) - b_before) / dt))
+        phases.append(seg[-1][0])
+        rates.append(seg[-1][1])
+    # (B's rate at the segment's end is the phase's, once off the clip at 0 and capacity)
+    assert phases == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 2.0]  # build hold dump hold-up ...
+    assert rates[0] == pytest.approx(1000.0) and rates[1] == 0.0
+    assert rates[3] == 0.0 and rates[5] == pytest.approx(100.0)
+    assert rates[6] == pytest.approx(-500.0)

@@ -194,23 +194,27 @@ def encoders(
     noise: float = 0.01,
     delay: float = 0.001,
     *,
+    undriven: bool = False,
     accelerometer: bool = False,
     noise_accel: float = 0.05,
     seed: int = 0,
     radius: float = 0.1,
 ) -> Sensors:
     """What a production ABS/TCS senses: the wheel's encoder (``counts`` per revolution,
-    ``noise`` [m/s], ``delay`` [s]) and, where ``accelerometer``, a longitudinal
-    accelerometer (``noise_accel`` [m/s²]); no ground speed, no position. The defaults are
-    nominal: a 2,500-line quadrature encoder (10,000 counts), 1 cm/s of noise, 1 ms late,
-    an accelerometer of 0.05 m/s² noise."""
+    ``noise`` [m/s], ``delay`` [s]); where ``undriven``, a free-rolling wheel's speed
+    sensor, which measures the ground speed (a two-wheel-drive car's TCS reference: the
+    ground-speed sensor, with ``noise``; no use while braking, when every wheel is braked);
+    where ``accelerometer``, a longitudinal accelerometer (``noise_accel`` [m/s²]); no
+    position. The defaults are nominal: a 2,500-line quadrature encoder (10,000 counts),
+    1 cm/s of noise, 1 ms late, an accelerometer of 0.05 m/s² noise."""
     return Sensors(
+        noise_v=noise if undriven else 0.0,
         noise_wheel=noise,
         counts=counts,
         radius=radius,
         delay=delay,
         seed=seed,
-        ground_speed=False,
+        ground_speed=undriven,
         position=False,
         accelerometer=accelerometer,
         noise_accel=noise_accel if accelerometer else 0.0,
