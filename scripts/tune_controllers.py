@@ -6,7 +6,8 @@ The procedure, the same for each: a small grid over the controller's gains (``GR
 point run once on the MuJoCo cart on the *nominal tuning scenario* of its kind, behind the
 production sensors (:func:`mjtraction.control.devices.encoders`: the wheel's encoder, and
 for a launch an undriven wheel's, the two-wheel-drive car's ground-speed reference),
-scored by one metric, the best point kept (ties: the first in the grid). The tuning scenarios
+scored by one metric, the best point kept (a flat grid, every point within 1e-9 of the
+others, tunes nothing: the defaults stay, reported as flat). The tuning scenarios
 are no test or benchmark scenario: the default adhesion curve, c = 2, 1 ms sample;
 
 - launch: μ = 0.3, from 1 m/s, the driver's request 8 m/s² (beyond c·g μ = 5.9 m/s², so
@@ -45,7 +46,11 @@ GRIDS: dict[str, tuple[str, str, dict[str, tuple[float, ...]]]] = {
     "abs-rules": (
         "brake",
         "abs-rules:capacity=30",
-        {"dump_rate": (150.0, 300.0, 600.0), "accel_high": (4.0, 10.0), "step_rate": (150.0, 400.0)},
+        {
+            "dump_rate": (150.0, 300.0, 600.0),
+            "accel_high": (4.0, 10.0),
+            "step_rate": (150.0, 400.0),
+        },
     ),
 }
 
@@ -76,19 +81,22 @@ def score(kind: str, spec: str) -> float:
     return float(t.x[stopped[0]] - t.x[0]) if stopped.size else math.inf
 
 
-def tune(name: str) -> tuple[dict[str, float], float, int]:
-    """(the best gains, their score, the grid's size) of one controller."""
+def tune(name: str) -> tuple[dict[str, float] | None, float, int]:
+    """(the best gains, None for a flat grid; their score; the grid's size)."""
     kind, base, grid = GRIDS[name]
     best: tuple[float, dict[str, float]] = (math.inf, {})
     points = list(itertools.product(*grid.values()))
+    scores = []
     for values in points:
         gains = dict(zip(grid, values, strict=True))
         spec = base + "," + ",".join(f"{k}={v:g}" for k, v in gains.items())
         s = score(kind, spec)
+        scores.append(s)
         print(f"  {spec:60s} {s:.4f}", flush=True)
         if s < best[0]:
             best = (s, gains)
-    return best[1], best[0], len(points)
+    flat = max(scores) - min(scores) <= 1e-9
+    return (None if flat else best[1]), best[0], len(points)
 
 
 def main() -> None:

@@ -78,7 +78,7 @@ def test_mpc_uses_the_estimate_and_holds_the_peak_after_a_jump_to_ice(engine):
     """The MPC's model is the nominal adhesion curve at its level: told 'dry' (9.81) on ice
     (× 0.2) its model over-predicts the traction and it overshoots the slip target; with
     the case's friction estimator it takes Â each sample and sits on the peak."""
-    from mjtraction.control.slipcontrol import DRY_PEAK, slip_ratio
+    from mjtraction.control.slipcontrol import NOMINAL_TARGET, slip_ratio
 
     errors = {}
     for est in (None, "friction"):
@@ -88,7 +88,7 @@ def test_mpc_uses_the_estimate_and_holds_the_peak_after_a_jump_to_ice(engine):
         )  # fmt: skip
         t = simulate(case, engine)
         after = t.t > t.t[np.argmax(t.x >= 3.0)] + 1.0
-        errors[est] = np.max(np.abs(slip_ratio(t.v[after], t.v_s[after], 0.5) - DRY_PEAK))
+        errors[est] = np.max(np.abs(slip_ratio(t.v[after], t.v_s[after], 0.5) - NOMINAL_TARGET))
     assert errors["friction"] <= 0.01  # measured 8.5e-4
     assert errors[None] >= 0.05  # measured 0.10: the wrong model's offset
 
@@ -98,16 +98,16 @@ def test_sliding_mode_with_the_estimate_recovers_on_ice(engine):
     """SMC's equivalent drive is c·â: told 'dry' on ice its K = 3 cannot cover the model
     error c(â − a) ≈ 15.7 m/s², so the wheel spins up (slip error > 1); with the estimate
     â follows the ice and the slip sits in its boundary layer."""
-    from mjtraction.control.slipcontrol import DRY_PEAK, slip_ratio
+    from mjtraction.control.slipcontrol import NOMINAL_TARGET, slip_ratio
 
     errors = {}
     for est in (None, "friction"):
         case = jump_case(
-            controller="smc:request=8,level=9.81,c=2", road="step:at=3,scale=0.2",
+            controller="smc:request=8,level=9.81,c=2,K=3,phi=0.05", road="step:at=3,scale=0.2",
             estimator=est, sensors=None, output_dt=0.01, control_dt=0.01, duration=5.0,
         )  # fmt: skip
         t = simulate(case, engine)
         after = t.t > t.t[np.argmax(t.x >= 3.0)] + 1.0
-        errors[est] = np.max(np.abs(slip_ratio(t.v[after], t.v_s[after], 0.5) - DRY_PEAK))
+        errors[est] = np.max(np.abs(slip_ratio(t.v[after], t.v_s[after], 0.5) - NOMINAL_TARGET))
     assert errors["friction"] <= 0.01  # measured 8.6e-4
     assert errors[None] > 1.0  # measured 1.24: spun up

@@ -161,7 +161,7 @@ def test_accelerometer_carries_the_estimate_through_a_lock():
 
 
 def test_bad_sensor_flags_name_the_parameter():
-    with pytest.raises(ValueError, match="sensors.wheel must be a bool"):
+    with pytest.raises(ValueError, match=r"sensors\.wheel must be a bool"):
         Sensors(wheel=2)
-    with pytest.raises(ValueError, match="speed.fall"):
+    with pytest.raises(ValueError, match=r"speed\.fall"):
         SpeedEstimator(fall=-1.0)

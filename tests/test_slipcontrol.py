@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.control.slipcontrol import DRY_PEAK, slip_ratio
+from mjtraction.control.slipcontrol import DRY_PEAK, NOMINAL_TARGET, slip_ratio
 
 G = 9.81
 V0 = 20.0
@@ -109,8 +109,8 @@ def test_tcs_holds_the_peak_on_an_ice_patch_and_without_it_the_wheel_spins(engin
     assert after.sum() > 1000
     utilisation = np.abs(t.f[after]) / (0.2 * G)  # traction over what the ice offers
     assert utilisation.min() >= 0.90  # measured 0.999
-    rho = slip_ratio(t.v[after], t.v_s[after], 0.5)
-    assert np.max(np.abs(rho - DRY_PEAK)) <= 0.05  # measured 1e-4
+    rho = slip_ratio(t.v[after], t.v_s[after], 0.5)  # against its own (nominal) target
+    assert np.max(np.abs(rho - NOMINAL_TARGET)) <= 0.05  # measured 1e-4
     spun = simulate(ice_patch("torque:u=8"), engine)
     assert spun.v_s[-1] > 10.0  # no TCS: u = 8 > c·0.2 g = 3.9 spins the wheel up
 
@@ -120,7 +120,7 @@ def test_sliding_mode_keeps_the_slip_in_its_boundary_layer(engine):
     t = simulate(ice_patch("smc:request=8,level=1.962,c=2,phi=0.05"), engine)
     on = t.x >= 2.0
     after = on & (t.t > t.t[np.argmax(on)] + 0.5)
-    s = t.v_s[after] - DRY_PEAK * np.maximum(np.abs(t.v[after]), 0.5)
+    s = t.v_s[after] - NOMINAL_TARGET * np.maximum(np.abs(t.v[after]), 0.5)
     assert np.max(np.abs(s)) <= 0.05 * 1.01  # |s| <= φ once reached (ṡ = −K sat(s/φ) + δ)
 
 
@@ -149,7 +149,7 @@ def test_extremum_seeking_finds_the_peak_slip_unaided(engine):
     [
         ("tcs:request=-1", "tcs.request must be > 0"),
         ("abs:capacity=0", "abs.capacity must be > 0"),
-        ("abs-rules:slip_low=0.3,slip_high=0.2", "slip_low < slip_high"),
+        ("abs-rules:accel_low=12,accel_high=10", "accel_low < accel_high"),
         ("smc:c=0.5", "smc.c must be >= 1"),
         ("es:amplitude=0", "es.amplitude must be > 0"),
         ("tcs:gain=1", "unknown key"),
@@ -170,14 +170,15 @@ def test_mpc_holds_the_peak_on_an_ice_patch(engine):
     """The receding-horizon QP (mjtraction.control.mpc) at a 10 ms sample: the TCS criteria."""
     from mjtraction.control.mpc import solve_times
 
-    case = ice_patch("mpc:request=8").replace(output_dt=0.01, control_dt=0.01)
+    # told the ice's level (1.962 m/s²): the known-level case; its default is a dry road's
+    case = ice_patch("mpc:request=8,level=1.962").replace(output_dt=0.01, control_dt=0.01)
     n0 = len(solve_times())
     t = simulate(case, engine)
     on = t.x >= 2.0
     after = on & (t.t > t.t[np.argmax(on)] + 0.5)
     assert np.abs(t.f[after]).min() / (0.2 * G) >= 0.90  # measured 0.99999
     rho = slip_ratio(t.v[after], t.v_s[after], 0.5)
-    assert np.max(np.abs(rho - DRY_PEAK)) <= 0.05  # measured 1.1e-3
+    assert np.max(np.abs(rho - NOMINAL_TARGET)) <= 0.05  # measured 1.1e-3
     assert len(solve_times()) - n0 >= 500  # one solve per sample
 
 

@@ -87,8 +87,9 @@ class MPCController(Controller):
     target: slip ratio ρ* [-] (nominal, :data:`~mjtraction.control.slipcontrol.NOMINAL_TARGET`);
     level: the nominal traction level â [m/s²] (a dry road's, 9.81; with a friction
     estimator on the case, its estimate Â each sample instead); c: the plant's
-    inertia ratio as the controller knows it [-] (nominal: the default vehicle's, 2); horizon: N samples; r: the weight of
-    drive changes [s²/m² per (m/s²)²... relative to slip error]; v_min [m/s]
+    inertia ratio as the controller knows it [-] (nominal: the default vehicle's, 2);
+    horizon: N samples; r: the weight of drive changes [s²/m² per (m/s²)²... relative to
+    slip error]; v_min [m/s]
     B, C, E: the nominal adhesion shape (default: a dry road's)
     """
 
@@ -97,7 +98,7 @@ class MPCController(Controller):
     level: float = 9.81
     c: float = 2.0
     horizon: float = 10.0
-    r: float = 1e-4
+    r: float = 1e-4  # tuned: scripts/tune_controllers.py
     v_min: float = 0.5
     B: float = 10.0
     C: float = 1.9

@@ -14,7 +14,8 @@ truth: a controller does not know the surface's peak slip (``DRY_PEAK``, the def
 curve's, is what the metrics measure against, never what a controller is told). Each
 controller reads only v and v_s (``signals``), as the case's sensors form them
 (:mod:`mjtraction.control.devices`), and its other nominal values (a level, c) are stated
-in its fields; its gains are the tuned ones of ``scripts/tune_controllers.py``. Braking controllers (``actuator = "brake"``) command the capacity B >= 0 of
+in its fields; its gains are the tuned ones of ``scripts/tune_controllers.py``. Braking
+controllers (``actuator = "brake"``) command the capacity B >= 0 of
 the wheel's dry-friction brake (:mod:`mjtraction.road`). Units of u and B: m/s², u = rτ/J.
 
 Why the designs work on the reduced plant (eqs. 15-17 with the road's terms): the slip obeys
@@ -89,8 +90,8 @@ class TractionControl(Controller):
 
     request: float = 5.0
     target: float = NOMINAL_TARGET
-    Kp: float = 30.0
-    Ki: float = 300.0
+    Kp: float = 30.0  # tuned: scripts/tune_controllers.py
+    Ki: float = 100.0  # tuned
     v_min: float = 0.5
     u_max: float | None = None
 
@@ -132,8 +133,8 @@ class ABS(Controller):
 
     target: float = NOMINAL_TARGET
     capacity: float = 30.0
-    Kp: float = 40.0
-    Ki: float = 2000.0
+    Kp: float = 10.0  # tuned: scripts/tune_controllers.py
+    Ki: float = 2000.0  # tuned
     v_min: float = 0.5
     v_stop: float = 0.5
     u_max: float | None = None
@@ -282,7 +283,7 @@ class SlidingMode(Controller):
     target: float = NOMINAL_TARGET
     level: float = 9.81
     c: float = 2.0
-    K: float = 3.0
+    K: float = 3.0  # untuned: its grid is flat (scripts/tune_controllers.py)
     phi: float = 0.05
     v_min: float = 0.5
     u_max: float | None = None
@@ -342,10 +343,10 @@ class ExtremumSeeking(Controller):
 
     request: float = 5.0
     rho0: float = 0.06
-    amplitude: float = 0.02
+    amplitude: float = 0.04  # tuned: scripts/tune_controllers.py
     omega: float = 20.0
     omega_h: float = 5.0
-    gain: float = 1.5
+    gain: float = 1.5  # tuned
     Kp: float = 30.0
     Ki: float = 300.0
     v_min: float = 0.5
