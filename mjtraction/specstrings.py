@@ -246,7 +246,18 @@ def _device(cls: type, spec: str | Any, label: str):
 
 def make_sensors(spec: str | Sensors | None) -> Sensors:
     """Sensors from ``sensors:noise_x=..,noise_v=..,noise_wheel=..,counts=..,radius=..,
-    delay=..,seed=..`` (or just the key=value list); None: ideal."""
+    delay=..,seed=..,wheel=..,ground_speed=..,position=..,accelerometer=..,noise_accel=..``
+    (or just the key=value list; the flags 0/1); ``encoders[:counts=..,noise=..,delay=..,
+    undriven=..,accelerometer=..,noise_accel=..,seed=..,radius=..]``: a production set
+    (:func:`mjtraction.control.devices.encoders`); None: ideal (full information)."""
+    if isinstance(spec, str) and spec.split(":")[0].strip() == "encoders":
+        from mjtraction.control.devices import encoders
+
+        _, keys = parse_spec(spec, "sensors")
+        allowed = ["counts", "noise", "delay", "undriven", "accelerometer", "noise_accel"]
+        allowed += ["seed", "radius"]
+        flags = {k: bool(keys[k]) for k in ("undriven", "accelerometer") if k in keys}
+        return _build(encoders, {**keys, **flags}, allowed, "sensors encoders")
     return _device(Sensors, spec, "sensors")
 
 

@@ -165,3 +165,20 @@ def test_bad_sensor_flags_name_the_parameter():
         Sensors(wheel=2)
     with pytest.raises(ValueError, match=r"speed\.fall"):
         SpeedEstimator(fall=-1.0)
+
+
+def test_a_scenario_declares_sensors_as_a_spec():
+    from mjtraction.specstrings import SpecError, make_sensors
+
+    assert make_sensors("encoders") == encoders()
+    got = make_sensors("encoders:accelerometer=1,undriven=1,counts=2048")
+    assert (got.accelerometer, got.ground_speed, got.position, got.counts) == (
+        True,
+        True,
+        False,
+        2048,
+    )
+    flags = make_sensors("ground_speed=0,position=0")
+    assert not flags.ground_speed and not flags.position and not flags.ideal
+    with pytest.raises(SpecError, match=r"unknown key.*foo.*allowed: counts"):
+        make_sensors("encoders:foo=1")

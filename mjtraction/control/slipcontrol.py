@@ -197,12 +197,12 @@ class RuleBasedABS(Controller):
 
     capacity: float = 30.0
     build_rate: float = 1200.0
-    dump_rate: float = 600.0
-    step_rate: float = 150.0
+    dump_rate: float = 600.0  # tuned: scripts/tune_controllers.py
+    step_rate: float = 150.0  # tuned
     slip_high: float = 0.2
     decel: float = 16.0
     accel_low: float = 1.0
-    accel_high: float = 10.0
+    accel_high: float = 4.0  # tuned
     tau: float = 0.005
     v_min: float = 0.5
     v_stop: float = 0.5
