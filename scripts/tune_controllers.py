@@ -47,8 +47,9 @@ GRIDS: dict[str, tuple[str, str, dict[str, tuple[float, ...]]]] = {
         "brake",
         "abs-rules:capacity=30",
         {
-            "dump_rate": (150.0, 300.0, 600.0),
-            "accel_high": (4.0, 10.0),
+            "dump_rate": (300.0, 600.0),
+            "decel": (12.0, 16.0),
+            "accel_high": (1.5, 4.0),
             "step_rate": (150.0, 400.0),
         },
     ),

@@ -180,19 +180,22 @@ class RuleBasedABS(Controller):
     build     rises at build_rate    ẇ < −decel: hold; λ > slip_high: dump
     hold      held                   λ > slip_high: dump; ẇ > 0: step
     dump      falls at dump_rate     ẇ > +accel_low: hold-up
-    hold-up   held                   ẇ > +accel_high: rebuild; ẇ < +accel_low: step
+    hold-up   held                   ẇ > +accel_high: rebuild; ẇ < +accel_low or
+                                     after hold_max: step
     rebuild   rises at build_rate    ẇ < +accel_high: step
     step      rises at step_rate     ẇ < −decel or λ > slip_high: dump
     ========  =====================  ==========================================
 
-    (step: the manual's alternating hold and build, at its mean rate). ẇ is the rim
-    speed's difference over one sample, low-passed with time constant ``tau`` [s]. Full
-    capacity below ``v_stop``. State: [B, phase, the last rim speed, ẇ].
+    (step: the manual's alternating hold and build, at its mean rate; hold_max: a timer, as
+    control units bound a hold on a road too slippery for the wheel to reach +A). ẇ is the
+    rim speed's difference over one sample, low-passed with time constant ``tau`` [s].
+    Full capacity below ``v_stop``. State: [B, phase, the last rim speed, ẇ, the time in
+    the phase].
 
     capacity: B_max [m/s²]; build_rate, dump_rate, step_rate: [m/s³]; slip_high: λ1 [-];
     decel: −a, accel_low: +a, accel_high: +A, rim-acceleration thresholds [m/s²] (nominal:
     −a beyond the hardest vehicle deceleration, 1.2 g, so that a rolling wheel never
-    trips it); tau [s]; v_min, v_stop: [m/s]
+    trips it); hold_max, tau [s]; v_min, v_stop: [m/s]
     """
 
     capacity: float = 30.0
@@ -200,10 +203,11 @@ class RuleBasedABS(Controller):
     dump_rate: float = 600.0  # tuned: scripts/tune_controllers.py
     step_rate: float = 150.0  # tuned
     slip_high: float = 0.2
-    decel: float = 16.0
-    accel_low: float = 1.0
-    accel_high: float = 4.0  # tuned
-    tau: float = 0.005
+    decel: float = 12.0
+    accel_low: float = 0.5
+    accel_high: float = 1.5  # tuned
+    hold_max: float = 0.02
+    tau: float = 0.01
     v_min: float = 0.5
     v_stop: float = 0.5
     u_max: float | None = None
@@ -211,20 +215,20 @@ class RuleBasedABS(Controller):
     name: ClassVar[str] = "abs-rules"
     uses_slip: ClassVar[bool] = True
     signals: ClassVar[frozenset[str] | None] = frozenset({"v", "v_s"})
-    n_states: ClassVar[int] = 4
+    n_states: ClassVar[int] = 5
     actuator: ClassVar[str] = "brake"
     tracks: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
         names = ("capacity", "build_rate", "dump_rate", "step_rate", "slip_high", "decel")
-        self._finite(*names, "accel_low", "accel_high", "tau", "v_min", "v_stop")
-        self._positive(*names, "accel_low", "accel_high", "tau")
+        self._finite(*names, "accel_low", "accel_high", "hold_max", "tau", "v_min", "v_stop")
+        self._positive(*names, "accel_low", "accel_high", "hold_max", "tau")
         if self.accel_low >= self.accel_high:
             raise ValueError("abs-rules needs accel_low < accel_high (+a < +A)")
 
     def initial_state(self, shape=()):
-        q = np.zeros((*shape, 4))
+        q = np.zeros((*shape, 5))
         q[..., 2] = math.nan  # no previous sample yet
         return q
 
@@ -232,20 +236,22 @@ class RuleBasedABS(Controller):
         self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
     ) -> tuple[Any, Any]:
         dt = self._period(dt)
-        b, p, w_prev, acc = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+        b, p0, w_prev, acc, age = q[..., 0], q[..., 1], q[..., 2], q[..., 3], q[..., 4]
         w = v + v_s  # rim speed rω [m/s]
         raw = np.where(np.isnan(w_prev), 0.0, (w - w_prev) / dt)
         acc = acc + (1.0 - math.exp(-dt / self.tau)) * (raw - acc)
         lam = -v_s / np.maximum(np.abs(v), self.v_min)
         slips, falls = lam > self.slip_high, acc < -self.decel
         up, up_hi = acc > self.accel_low, acc > self.accel_high
+        late = age + dt > self.hold_max
+        p = p0
         p = np.select(
             [p == BUILD, p == HOLD, p == DUMP, p == HOLD_UP, p == REBUILD],
             [
                 np.where(slips, DUMP, np.where(falls, HOLD, BUILD)),
                 np.where(slips, DUMP, np.where(acc > 0.0, STEP, HOLD)),
                 np.where(up, HOLD_UP, DUMP),
-                np.where(up_hi, REBUILD, np.where(up, HOLD_UP, STEP)),
+                np.where(up_hi, REBUILD, np.where(up & ~late, HOLD_UP, STEP)),
                 np.where(up_hi, REBUILD, STEP),
             ],
             np.where(falls | slips, DUMP, STEP),
@@ -257,7 +263,8 @@ class RuleBasedABS(Controller):
         )
         b = np.clip(b + rate * dt, 0.0, self.capacity)
         b = np.where(np.abs(v) < self.v_stop, self.capacity, b)
-        return _out(b), _q(q, b, p, w, acc)
+        age = np.where(p == p0, age + dt, 0.0)
+        return _out(b), _q(q, b, p, w, acc, age)
 
 
 @dataclass(frozen=True)
