@@ -256,8 +256,20 @@ def make_sensors(spec: str | Sensors | None) -> Sensors:
         _, keys = parse_spec(spec, "sensors")
         allowed = ["counts", "noise", "delay", "undriven", "accelerometer", "noise_accel"]
         allowed += ["seed", "radius"]
-        flags = {k: bool(keys[k]) for k in ("undriven", "accelerometer") if k in keys}
-        return _build(encoders, {**keys, **flags}, allowed, "sensors encoders")
+        unknown = sorted(set(keys) - set(allowed))
+        if unknown:
+            raise SpecError(
+                f"unknown key(s) {', '.join(unknown)} for sensors encoders; allowed: "
+                f"{', '.join(allowed)}"
+            )
+        args: dict[str, Any] = dict(keys)
+        for flag in ("undriven", "accelerometer"):
+            if flag in args:
+                args[flag] = bool(args[flag])
+        try:
+            return encoders(**args)
+        except ValueError as e:
+            raise SpecError(f"sensors encoders: {e}") from None
     return _device(Sensors, spec, "sensors")
 
 

@@ -203,7 +203,7 @@ class RuleBasedABS(Controller):
     dump_rate: float = 600.0  # tuned: scripts/tune_controllers.py
     step_rate: float = 150.0  # tuned
     slip_high: float = 0.2
-    decel: float = 12.0
+    decel: float = 16.0  # tuned: scripts/tune_controllers.py
     accel_low: float = 0.5
     accel_high: float = 1.5  # tuned
     hold_max: float = 0.02
