@@ -71,8 +71,8 @@ def test_abs_stops_near_the_ideal_and_shorter_than_a_locked_wheel(engine):
     locked = stop_distance(full)
     t = simulate(braking("abs:capacity=30"), engine)
     x = stop_distance(t)
-    assert x <= 1.07 * ideal  # measured 1.035
-    assert x <= 0.97 * locked  # measured 0.956
+    assert x <= 1.07 * ideal  # measured 1.037 (MuJoCo, tuned Kp 10)
+    assert x <= 0.97 * locked  # measured 0.958
     assert longest_lock(t) <= 0.1  # measured 0
 
 
@@ -81,8 +81,8 @@ def test_rule_based_abs_beats_the_locked_wheel(engine):
     locked = stop_distance(simulate(braking("brake:u=30"), engine))
     t = simulate(braking("abs-rules"), engine)
     x = stop_distance(t)
-    assert x < locked  # measured 0.99 of it: phase logic gives away more than the PI
-    assert x <= 1.10 * V0**2 / (2 * G)  # measured 1.073
+    assert x < locked  # measured 0.972 of it (the phase cycle, MuJoCo)
+    assert x <= 1.10 * V0**2 / (2 * G)  # measured 1.052
     assert longest_lock(t) <= 0.1
 
 
