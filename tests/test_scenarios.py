@@ -50,6 +50,29 @@ def test_every_launch_asks_more_than_its_road_and_every_brake_can_lock():
             assert veh.brake_torque > r * m * G * mu, n
 
 
+def test_benchmark_columns_sense_only_the_declared_sensors():
+    """Information honesty (issue 22): every default column gets its scenario's production
+    sensors (no position; the ground speed only from an undriven wheel on a launch, never
+    while braking); only the columns handed the true optimal slip get ideal sensors."""
+    from mjtraction.studies.benchmark.runs import FULL_INFO
+
+    for name in scenarios.names():
+        sc = scenarios.load(name)
+        if sc.raw:
+            continue
+        for label, spec in benchmark.CONTROLLERS.items():
+            s = sc.make_case(spec, seed=1, full_info=FULL_INFO in spec).sensors
+            if FULL_INFO in spec:
+                assert "full info" in label
+                assert s.position and s.ground_speed and s.noise_v == 0 and s.noise_wheel == 0
+                continue
+            assert s.wheel and not s.position, (name, label)
+            assert s.counts > 0 and s.delay > 0 and s.noise_wheel > 0  # a real encoder
+            assert s.ground_speed is (sc.kind == "accelerate"), (name, label)  # undriven wheel
+            assert s.accelerometer is (sc.kind == "brake"), (name, label)
+            assert s.radius == scenarios.vehicle(sc.vehicle).radius
+
+
 def test_controller_placeholders_are_the_vehicle_in_plant_units():
     sc = scenarios.load("brake-wet")
     vals = sc.values()

@@ -27,6 +27,10 @@ __all__ = ["Entry", "Replicate", "draws", "engine_options", "row_metrics", "run_
 MASS_SPREAD = 0.1  # ± [-]: laden to unladen, uniform
 MU_SPREAD = 0.1  # ± [-]: the same surface on another day, uniform
 DRAW_SEED = 20260  # the Monte-Carlo draws' own seed (the runs are reproducible from it)
+FULL_INFO = "{slip_opt}"
+"""A controller SPEC handed the true surface's optimal slip is a "full information" column:
+it also gets ideal sensors (the true speed and slip), the upper bound. Every other column
+senses what the scenario declares (:data:`mjtraction.studies.scenarios.PRODUCTION_SENSORS`)."""
 
 
 @dataclass(frozen=True)
@@ -143,7 +147,12 @@ def run_entry(entry: Entry) -> list[dict[str, Any]]:
     reps = entry.replicates
     cases = [
         sc.make_case(
-            entry.spec, seed=r.seed, mass=r.mass, mu_scale=r.mu_scale, duration=entry.duration
+            entry.spec,
+            seed=r.seed,
+            mass=r.mass,
+            mu_scale=r.mu_scale,
+            duration=entry.duration,
+            full_info=FULL_INFO in entry.spec,
         )
         for r in reps
     ]

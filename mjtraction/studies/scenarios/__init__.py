@@ -123,6 +123,16 @@ def vehicle(name: str) -> Vehicle:
     return all_[name]
 
 
+PRODUCTION_SENSORS = {
+    "brake": "encoders:accelerometer=1",
+    "accelerate": "encoders:undriven=1",
+}
+"""What a production controller senses, per scenario kind (:func:`mjtraction.control.devices.
+encoders`): braking, the wheel's encoder and a longitudinal accelerometer (an ESC-equipped
+car: every wheel is braked, so none measures the ground speed); launching, the driven wheel's
+encoder and an undriven wheel's (a two-wheel-drive car's TCS reference)."""
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One scenario (see the module doc).
@@ -132,7 +142,9 @@ class Scenario:
     controller: the default controller SPEC (placeholders allowed, see :meth:`values`)
     request: the driver's wheel torque [N m] (accelerate); distance: its target [m]
     v0: initial speed [m/s]; duration [s]; road: a road SPEC; grade [%]
-    sensors: a Sensors SPEC without the seed ('' : ideal); control_dt: the law's period [s]
+    sensors: what the controllers sense: 'production' (the kind's production set,
+    :data:`PRODUCTION_SENSORS`), 'ideal' (full information) or a Sensors SPEC without the
+    seed; control_dt: the law's period [s]
     cart4, cart4_options, case: the four-wheel form (split-mu-brake; see the module doc)
     """
 
@@ -148,7 +160,7 @@ class Scenario:
     duration: float = 5.0
     road: str = "uniform"
     grade: float = 0.0
-    sensors: str = ""
+    sensors: str = "production"
     control_dt: float = CONTROL_DT
     cart4: str | None = None
     cart4_options: dict[str, Any] = field(default_factory=dict)
@@ -238,10 +250,13 @@ class Scenario:
         mass: float | None = None,
         mu_scale: float = 1.0,
         duration: float | None = None,
+        full_info: bool = False,
     ) -> Case:
         """The case for ``controller`` (a SPEC; default the scenario's), sensor-noise
         ``seed``, quarter-car ``mass`` [kg] (default the vehicle's) and the surface's level
-        × ``mu_scale`` [-]; ``duration`` [s] instead of the scenario's (tests)."""
+        × ``mu_scale`` [-]; ``duration`` [s] instead of the scenario's (tests);
+        ``full_info``: ideal sensors whatever the scenario declares (the upper-bound
+        columns)."""
         if self.raw:
             raw = dict(self.case)
             if duration is not None:
@@ -261,9 +276,7 @@ class Scenario:
 
             law = dataclasses.replace(law, u_max=vals["request"])  # type: ignore[call-arg]
             x_r = FAR
-        sensors = self.sensors
-        if sensors or seed:
-            sensors = f"{sensors},seed={seed}" if sensors else f"seed={seed}"
+        sensors = self.sensor_spec(seed, full_info=full_info)
         dt = self.control_dt
         return Case.from_specs(
             c=veh.c(self.kind, mass),
@@ -280,6 +293,21 @@ class Scenario:
             sensors=sensors or None,
             actuator=f"lag={veh.actuator_lag!r}" if veh.actuator_lag else None,
         )
+
+    def sensor_spec(self, seed: int = 0, *, full_info: bool = False) -> str:
+        """The Sensors SPEC of a run ('' : ideal): the scenario's, the production set of its
+        kind resolved, the vehicle's wheel radius given to the encoders, the noise ``seed``."""
+        spec = "ideal" if full_info else self.sensors
+        if spec == "production":
+            spec = PRODUCTION_SENSORS[self.kind]
+        if spec == "ideal":
+            spec = ""
+        extra = [f"seed={seed}"] if seed else []
+        if spec.split(":")[0].strip() == "encoders":
+            extra.append(f"radius={vehicle(self.vehicle).radius!r}")
+            name, _, args = spec.partition(":")
+            return f"{name}:" + ",".join([a for a in (args,) if a] + extra)
+        return ",".join([a for a in (spec,) if a] + extra)
 
     def optimal_slip(self) -> float:
         """The true surface's slip ratio at its peak [-] (a road patch scales the level,
