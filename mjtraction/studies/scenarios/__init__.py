@@ -296,7 +296,8 @@ class Scenario:
 
     def sensor_spec(self, seed: int = 0, *, full_info: bool = False) -> str:
         """The Sensors SPEC of a run ('' : ideal): the scenario's, the production set of its
-        kind resolved, the vehicle's wheel radius given to the encoders, the noise ``seed``."""
+        kind resolved, the vehicle's wheel radius given to the encoders (and, unless declared,
+        one control period's delay), the noise ``seed``."""
         spec = "ideal" if full_info else self.sensors
         if spec == "production":
             spec = PRODUCTION_SENSORS[self.kind]
@@ -306,6 +307,8 @@ class Scenario:
         if spec.split(":")[0].strip() == "encoders":
             extra.append(f"radius={vehicle(self.vehicle).radius!r}")
             name, _, args = spec.partition(":")
+            if "delay=" not in args:  # one control period late: the ECU's cycle
+                extra.append(f"delay={self.control_dt!r}")
             return f"{name}:" + ",".join([a for a in (args,) if a] + extra)
         return ",".join([a for a in (spec,) if a] + extra)
 
