@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjtraction.files.tablefile import read_two_columns
+from mjtraction.jitable import tanh
 from mjtraction.params import check_finite, check_positive
 from mjtraction.registry import Registry, subclass_of
 
@@ -57,6 +58,7 @@ __all__ = [
     "Table",
     "Uniform",
     "bisect_interp",
+    "resistance_at",
 ]
 
 KINDS = ("uniform", "patch", "step", "table")  # the built-in profiles (PROFILES has them all)
@@ -426,14 +428,15 @@ class Road:
     def resistance(self, v: Any, *, gravity: bool = True) -> Any:
         """e(v) [m/s²]: what decelerates the body besides the tyre (gravity along the
         grade, rolling resistance, drag), positive against +x motion. ``gravity=False``:
-        without the grade's g sin θ (MuJoCo applies gravity itself)."""
-        th = self.theta
-        e = self.g * math.sin(th) if self.grade and gravity else 0.0
-        if self.rolling:
-            e = e + self.rolling * self.g * math.cos(th) * np.tanh(v / self.v_roll)
-        if self.drag:
-            e = e + self.drag * v * np.abs(v)
+        without the grade's g sin θ (MuJoCo applies gravity itself). :func:`resistance_at`."""
+        e = resistance_at(self.resistance_params(gravity=gravity), v)
         return float(e) if np.ndim(e) == 0 else e
+
+    def resistance_params(self, *, gravity: bool = True) -> tuple[float, ...]:
+        """:func:`resistance_at`'s parameters."""
+        th = self.theta
+        g_sin = self.g * math.sin(th) if self.grade and gravity else 0.0
+        return (g_sin, self.rolling, self.g, math.cos(th), self.v_roll, self.drag)
 
     def describe(self) -> str:
         """One line for reports and logs."""
@@ -445,6 +448,17 @@ class Road:
         if self.drag:
             out.append(f"drag {self.drag:g} 1/m")
         return ", ".join(out)
+
+
+def resistance_at(p, v):
+    """e(v) [m/s²] (floats, lanes, compiled): p = (g sin θ or 0, C_rr, g, cos θ, v_roll,
+    drag) in :meth:`Road.resistance`'s order of operations."""
+    e = p[0]
+    if p[1] != 0.0:
+        e = e + p[1] * p[2] * p[3] * tanh(v / p[4])
+    if p[5] != 0.0:
+        e = e + p[5] * v * np.abs(v)
+    return e
 
 
 def _scale(name: str, value: float) -> float:

@@ -34,45 +34,108 @@ from typing import Any
 
 import numpy as np
 
+from mjtraction.jitable import StepKernel, clip, cos, log, register_jitable, sqrt
 from mjtraction.params import check_positive
 
 __all__ = [
     "Actuator",
     "Sensors",
+    "actuate_step",
+    "channel_base",
+    "deviate",
     "estimator_slot",
     "initial_state",
     "normal_deviate",
+    "sense_step",
     "wrap_sample",
 ]
 
 _MASK = (1 << 64) - 1
 
 
-def _splitmix64(z: np.ndarray) -> np.ndarray:
-    """SplitMix64's finaliser on uint64 arrays (Steele, Lea & Flood 2014)."""
+@register_jitable
+def _splitmix64(z):
+    """SplitMix64's finaliser on uint64 (scalars, arrays, compiled; Steele, Lea & Flood
+    2014). Wraps around: NumPy's overflow warnings are silenced by the callers."""
+    z = z + np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@register_jitable
+def deviate(base, k):
+    """The standard normal deviate of counter k (uint64) on the channel ``base`` (uint64,
+    :func:`channel_base`): Box-Muller on two SplitMix64 uniforms of the 53-bit kind."""
+    a = _splitmix64(base ^ (k * np.uint64(2)))
+    b = _splitmix64(base ^ (k * np.uint64(2) + np.uint64(1)))
+    u1 = (np.float64(a >> np.uint64(11)) + 0.5) / 2.0**53  # (0, 1)
+    u2 = np.float64(b >> np.uint64(11)) / 2.0**53
+    return sqrt(-2.0 * log(u1)) * cos(2.0 * math.pi * u2)
+
+
+def channel_base(seed: int, channel: int) -> np.uint64:
+    """The counter generator's key of (seed, channel)."""
     with np.errstate(over="ignore"):
-        z = z + np.uint64(0x9E3779B97F4A7C15)
-        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        return z ^ (z >> np.uint64(31))
+        return (np.uint64(seed & _MASK) * np.uint64(0x100000001B3)) ^ np.uint64(
+            channel * 0x9E37 + 1
+        )
 
 
 def normal_deviate(seed: int, k: Any, channel: int) -> Any:
     """A standard normal deviate for sample k (int or int array) of ``channel``: the same
-    for the same (seed, k, channel), independent across them (Box-Muller on two SplitMix64
-    uniforms of the 53-bit kind)."""
-    kk = np.asarray(k, dtype=np.uint64)
-    base = (np.uint64(seed & _MASK) * np.uint64(0x100000001B3)) ^ np.uint64(channel * 0x9E37 + 1)
+    for the same (seed, k, channel), independent across them (:func:`deviate`)."""
+    kk = np.uint64(k) if np.ndim(k) == 0 else np.asarray(k, dtype=np.uint64)
     with np.errstate(over="ignore"):
-        a = _splitmix64(base ^ (kk * np.uint64(2)))
-        b = _splitmix64(base ^ (kk * np.uint64(2) + np.uint64(1)))
-    u1 = ((a >> np.uint64(11)).astype(float) + 0.5) / 2.0**53  # (0, 1)
-    u2 = (b >> np.uint64(11)).astype(float) / 2.0**53
-    out = np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * math.pi * u2)
+        out = deviate(channel_base(seed, channel), kk)
     return float(out) if np.ndim(out) == 0 else out
 
 
 MAX_DELAY_SAMPLES = 1_000_000  # a delay line of 24 MB
+
+
+def sense_step(p, bases, k, x, v, wr, q):
+    """The sensors' sample (one definition: :func:`wrap_sample` and the compiled loops):
+    the measured (x, v, rω) from the true ones at sample k (uint64).
+
+    p = (noise_x, noise_v, noise_wheel, delay samples d, encoder 1/0, arc [m per count],
+    dt [s]); bases: the three channels' :func:`channel_base`; q: the sensors' state (the
+    delay line d × [x, v, rω], then the encoder's [count, rim travel]), updated in place.
+    """
+    nx, nv, nw, d, enc, arc, dt = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    nd = int(d)
+    xm, vm, wm = x, v, wr
+    if nx != 0.0:
+        xm = xm + nx * deviate(bases[0], k)
+    if nv != 0.0:
+        vm = vm + nv * deviate(bases[1], k)
+    if nw != 0.0:
+        wm = wm + nw * deviate(bases[2], k)
+    if enc != 0.0:  # counts of rim travel; speed from the count difference over one sample
+        ie = 3 * nd
+        travel = q[ie + 1] + dt * wr
+        count = np.floor(travel / arc)
+        wm = (count - q[ie]) * arc / dt
+        q[ie] = count
+        q[ie + 1] = travel
+    if nd:
+        ox, ov, ow = q[0] * 1.0, q[1] * 1.0, q[2] * 1.0  # copies (lanes: q[j] is a view)
+        for j in range(3 * nd - 3):
+            q[j] = q[j + 3]
+        q[3 * nd - 3] = xm
+        q[3 * nd - 2] = vm
+        q[3 * nd - 1] = wm
+        xm, vm, wm = ox, ov, ow
+    return xm, vm, wm
+
+
+def actuate_step(p, u, q):
+    """The actuator's sample: the applied command from the commanded u. p = (1 − e^{−T/lag}
+    (1 without a lag), rate·T), q = [u_a] (in place)."""
+    ua = q[0]
+    out = ua + clip((u - ua) * p[0], -p[1], p[1])
+    q[0] = out
+    return out
 
 
 @dataclass(frozen=True)
@@ -113,6 +176,19 @@ class Sensors:
     def ideal(self) -> bool:
         return not (self.noise_x or self.noise_v or self.noise_wheel or self.counts or self.delay)
 
+    def step_kernel(self, dt: float) -> StepKernel:
+        """The compiled capability: :func:`sense_step`, its parameters at sample period dt
+        [s] and the size of its state (the noise keys: :meth:`noise_bases`)."""
+        d = self.delay_samples(dt)
+        enc = self.counts > 0
+        arc = 2.0 * math.pi * self.radius / self.counts if enc else 1.0  # [m] per count
+        p = (self.noise_x, self.noise_v, self.noise_wheel, float(d), float(enc), arc, dt)
+        return StepKernel(sense_step, p, 3 * d + (2 if enc else 0))
+
+    def noise_bases(self) -> np.ndarray:
+        """The three channels' keys (x, v, rω) for :func:`sense_step`."""
+        return np.array([channel_base(self.seed, j) for j in range(3)], dtype=np.uint64)
+
     def delay_samples(self, dt: float) -> int:
         """The delay in samples of period dt [s] (a ValueError if not a whole number)."""
         n = self.delay / dt
@@ -150,6 +226,11 @@ class Actuator:
     @property
     def ideal(self) -> bool:
         return self.lag == 0.0 and math.isinf(self.rate)
+
+    def step_kernel(self, dt: float) -> StepKernel:
+        """The compiled capability: :func:`actuate_step` at sample period dt [s]."""
+        decay = 1.0 - math.exp(-dt / self.lag) if self.lag > 0 else 1.0
+        return StepKernel(actuate_step, (decay, self.rate * dt), 0 if self.ideal else 1)
 
 
 def initial_state(
@@ -190,48 +271,28 @@ def wrap_sample(
     The law's state q gets, appended (:func:`initial_state`): the delay line (d samples ×
     [x, v, rω]), the encoder's [count, rim travel] and the actuator's output u_a.
     """
-    d = sensors.delay_samples(dt)
-    enc = sensors.counts > 0
-    arc = 2.0 * math.pi * sensors.radius / sensors.counts if enc else 1.0  # [m] per count
-    decay = 1.0 - math.exp(-dt / actuator.lag) if actuator.lag > 0 else 1.0
-    step = actuator.rate * dt
-    seed = sensors.seed
-    noises = ((0, sensors.noise_x), (1, sensors.noise_v), (2, sensors.noise_wheel))
-    i_line, i_enc, i_act = n_law, n_law + 3 * d, n_law + 3 * d + (2 if enc else 0)
+    sense, act = sensors.step_kernel(dt), actuator.step_kernel(dt)
+    sp, ap, bases = sense.params, act.params, sensors.noise_bases()
+    i_line, i_act = n_law, n_law + sense.n_state
     i_est = estimator_slot(sensors, actuator, dt, n_law)
     n_est = 0 if estimator is None else estimator.n_states(dt)
+    ideal_act = actuator.ideal
 
     def wrapped(t, x, v, v_s, q, w):
         q = np.array(q, dtype=float, copy=True)
-        k = np.rint(np.asarray(t, dtype=float) / dt).astype(np.int64)
-        wr = v_s + v
-        meas = [x, v, wr]
-        for j, sd in noises:
-            if sd:
-                meas[j] = meas[j] + sd * normal_deviate(seed, k, j)
-        if enc:  # counts of rim travel; speed from the count difference over one sample
-            travel = q[..., i_enc + 1] + dt * wr
-            count = np.floor(travel / arc)
-            meas[2] = (count - q[..., i_enc]) * arc / dt
-            q[..., i_enc], q[..., i_enc + 1] = count, travel
-        if d:
-            line = q[..., i_line : i_line + 3 * d]
-            out = [line[..., j].copy() for j in range(3)]  # before the shift
-            line[..., :-3] = line[..., 3:].copy()
-            line[..., -3], line[..., -2], line[..., -1] = meas
-            meas = out
-        xm, vm, wm = meas
+        qt = q.T  # qt[j]: the j-th state (a column on lanes), written through to q
+        tt = np.asarray(t, dtype=float) / dt
+        k = np.uint64(round(float(tt))) if tt.ndim == 0 else np.rint(tt).astype(np.uint64)
+        with np.errstate(over="ignore"):
+            xm, vm, wm = sense_step(sp, bases, k, x, v, v_s + v, qt[i_line:i_act])
         if estimator is not None:  # it sees what the law sees
             estimator.update(vm, wm - vm, q[..., i_est : i_est + n_est], dt)
             if level_cell is not None:  # a law that uses the estimate gets it this sample
                 level_cell[0] = q[..., i_est].copy()
         u, q_law, w_next, vh = sample(t, xm, vm, wm - vm, q[..., :n_law], w)
         q[..., :n_law] = q_law
-        if not actuator.ideal:
-            ua = q[..., i_act]
-            du = np.clip((u - ua) * decay, -step, step)
-            u = ua + du
-            q[..., i_act] = u
+        if not ideal_act:
+            u = actuate_step(ap, u, qt[i_act : i_act + 1])
         if np.ndim(u) == 0:
             u = float(u)
         return u, q, w_next, vh

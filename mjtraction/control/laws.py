@@ -31,13 +31,14 @@ from typing import Any, ClassVar, TypeAlias, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mjtraction.jitable import register_jitable
+from mjtraction.jitable import StepKernel, register_jitable
 from mjtraction.params import check_finite, check_positive
 
 __all__ = [
     "CONTROLLERS",
     "BrakeController",
     "Controller",
+    "KernelLaw",
     "LinearLaw",
     "PDController",
     "SlipController",
@@ -48,6 +49,7 @@ __all__ = [
     "slip_law",
 ]
 
+_NO_STATE = np.zeros(0)  # a memoryless KernelLaw's q (never written)
 MAX_GAIN = 1e6  # |G1| [1/s²], |G2|, |G3| [1/s], |u| [m/s²]
 
 
@@ -153,6 +155,13 @@ class Controller:
             return None
         return cls.law_kernel, self.params()
 
+    def step_kernel(self) -> StepKernel | None:
+        """The law's compiled capability (:class:`~mjtraction.jitable.StepKernel`): a
+        scalar ``fn(p, t, x_r, x, v, v_s, q, dt) -> u`` that is this law's ``update`` (q
+        updated in place), or None (a memoryless law's is :meth:`kernel`; a law of yours
+        that overrides ``update`` has none). See :class:`KernelLaw`."""
+        return None
+
     def update(
         self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
     ) -> tuple[Any, Any]:
@@ -171,6 +180,74 @@ class Controller:
         return saturate(
             np.asarray(self.law(x_r, x, v, 0.0 if v_s is None else v_s), float), self.u_max
         )
+
+
+@dataclass(frozen=True)
+class KernelLaw(Controller):
+    """A law (stateful or not) defined by one scalar step kernel, ``update_kernel``:
+
+        fn(p, t, x_r, x, v, v_s, q, dt) -> u      (u before saturation [m/s²])
+
+    p: :meth:`params` (indexed p[0], p[1], ...), q: the law's state (q[0], q[1], ...,
+    updated in place; empty for a memoryless law), dt: the sample period [s] (None in
+    continuous time, memoryless laws only). Written with arithmetic and the helpers of
+    :mod:`mjtraction.jitable` (``clip``, ``select``, ``sin``, ...), the one function runs on
+    floats (one cart from Python), on lanes (p's fields (N,) arrays, q[j] an (N,) column:
+    every read of q before the first write) and compiled by numba (the compiled MuJoCo
+    loops, from :meth:`step_kernel`). :meth:`update` and :meth:`law` call it.
+
+    ``level=`` (a law with ``uses_estimate``): the estimator's Â replaces the field
+    ``level`` among the parameters for that sample.
+    """
+
+    update_kernel: ClassVar[Callable[..., Any] | None] = None
+
+    def params(self) -> tuple:
+        return tuple(getattr(self, f) for f in self.kernel_fields)
+
+    def step_kernel(self) -> StepKernel | None:
+        cls = type(self)
+        if cls.update_kernel is None or cls.update is not KernelLaw.update:
+            return None
+        if cls.law is not KernelLaw.law:
+            return None
+        return StepKernel(cls.update_kernel, self.params(), self.n_states)
+
+    def _step(self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: Any, level: Any):
+        fn = type(self).update_kernel
+        if fn is None:
+            raise NotImplementedError(f"{type(self).__name__} must set update_kernel")
+        p = self.params()
+        if level is not None:
+            i = self.kernel_fields.index("level")
+            p = (*p[:i], level, *p[i + 1 :])
+        if self.n_states:
+            q = np.array(q, dtype=float, copy=True)
+            qt = q.T  # q[j] the j-th state (an (N,) column on lanes): writes reach q
+        else:
+            qt = _NO_STATE
+        u = fn(p, t, x_r, x, v, v_s, qt, dt)
+        return (float(u) if np.ndim(u) == 0 else u), q
+
+    def law(self, x_r: Any, x: Any, v: Any, v_s: Any) -> Any:
+        if self.n_states:
+            raise NotImplementedError(f"{type(self).__name__} has a state: call update()")
+        return self._step(0.0, x_r, x, v, v_s, None, None, None)[0]
+
+    def update(
+        self,
+        t: Any,
+        x_r: Any,
+        x: Any,
+        v: Any,
+        v_s: Any,
+        q: Any,
+        dt: float | None,
+        level: Any = None,
+    ) -> tuple[Any, Any]:
+        if self.n_states:
+            dt = self._period(dt)
+        return self._step(t, x_r, x, v, v_s, q, dt, level)
 
 
 @dataclass(frozen=True)

@@ -28,8 +28,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from mjtraction.control.laws import Controller
+from mjtraction.control.laws import Controller, KernelLaw
 from mjtraction.friction import Adhesion
+from mjtraction.jitable import clip, exp, select, sin
 
 __all__ = [
     "ABS",
@@ -39,7 +40,12 @@ __all__ = [
     "RuleBasedABS",
     "SlidingMode",
     "TractionControl",
+    "abs_rules_step",
+    "abs_step",
+    "es_step",
     "slip_ratio",
+    "smc_step",
+    "tcs_step",
 ]
 
 DRY_PEAK = Adhesion().peak_ratio
@@ -52,17 +58,84 @@ def slip_ratio(v: Any, v_s: Any, v_min: float) -> Any:
     return float(out) if np.ndim(out) == 0 else out
 
 
-def _out(u: Any) -> Any:
-    return float(u) if np.ndim(u) == 0 else u
+# The step kernels: fn(p, t, x_r, x, v, v_s, q, dt) -> u (mjtraction.laws.KernelLaw), p the
+# class's kernel_fields in order, q its state (read whole before it is written).
 
 
-def _q(q: Any, *values: Any) -> Any:
-    """The next state from values, shaped like q (..., n)."""
-    return np.stack([np.broadcast_to(v, np.shape(q)[:-1]) for v in values], axis=-1)
+def tcs_step(p, t, x_r, x, v, v_s, q, dt):
+    """TractionControl: p = (request, target, Kp, Ki, v_min), q = [I]."""
+    request, target, Kp, Ki, v_min = p[0], p[1], p[2], p[3], p[4]
+    e = target * np.maximum(np.abs(v), v_min) - v_s
+    i = q[0]
+    u = clip(request + Kp * e + i, 0.0, request)
+    q[0] = clip(i + Ki * e * dt, -request, 0.0)
+    return u
+
+
+def abs_step(p, t, x_r, x, v, v_s, q, dt):
+    """ABS: p = (target, capacity, Kp, Ki, v_min, v_stop), q = [I]."""
+    target, capacity, Kp, Ki, v_min, v_stop = p[0], p[1], p[2], p[3], p[4], p[5]
+    e = v_s + target * np.maximum(np.abs(v), v_min)
+    i = clip(q[0] + Ki * e * dt, 0.0, capacity)
+    b = clip(Kp * e + i, 0.0, capacity)
+    q[0] = i
+    return select(np.abs(v) < v_stop, capacity, b)
+
+
+def abs_rules_step(p, t, x_r, x, v, v_s, q, dt):
+    """RuleBasedABS: p = (capacity, build_rate, dump_rate, slip_low, slip_high, decel_low,
+    decel_high, v_min, v_stop), q = [B, the rim speed at the last sample]."""
+    capacity, build_rate, dump_rate, slip_low, slip_high = p[0], p[1], p[2], p[3], p[4]
+    decel_low, decel_high, v_min, v_stop = p[5], p[6], p[7], p[8]
+    b, w_prev = q[0], q[1]
+    w = v + v_s  # rim speed rω [m/s]
+    decel = select(np.isnan(w_prev), 0.0, (w_prev - w) / dt)
+    lam = -v_s / np.maximum(np.abs(v), v_min)
+    dump = np.logical_or(lam > slip_high, decel > decel_high)
+    build = np.logical_and(np.logical_and(lam < slip_low, decel < decel_low), np.logical_not(dump))
+    rate = select(dump, -dump_rate, select(build, build_rate, 0.0))
+    b = clip(b + rate * dt, 0.0, capacity)
+    b = select(np.abs(v) < v_stop, capacity, b)
+    q[0] = b
+    q[1] = w
+    return b
+
+
+def smc_step(p, t, x_r, x, v, v_s, q, dt):
+    """SlidingMode: p = (request, target, level, c, K, phi, v_min), no state."""
+    request, target, level, c, K, phi, v_min = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    s = v_s - target * np.maximum(np.abs(v), v_min)
+    u = c * level - K * clip(s / phi, -1.0, 1.0)
+    return clip(u, 0.0, request)
+
+
+def es_step(p, t, x_r, x, v, v_s, q, dt):
+    """ExtremumSeeking: p = (request, rho0, amplitude, omega, omega_h, gain, Kp, Ki, v_min,
+    rho_lo, rho_hi), q = [ρ̂, the PI's integral, the filter's state, the last speed]."""
+    request, amplitude, omega, omega_h, gain = p[0], p[2], p[3], p[4], p[5]
+    Kp, Ki, v_min, lo, hi = p[6], p[7], p[8], p[9], p[10]
+    rho_hat, i, h, v_prev = q[0], q[1], q[2], q[3]
+    first = np.isnan(v_prev)
+    acc = select(first, 0.0, (v - v_prev) / dt)
+    # high-pass: h tracks the acceleration's slow part; acc − h is the dithered part
+    alpha = 1.0 - exp(-omega_h * dt)
+    h = select(first, acc, h + alpha * (acc - h))
+    dither = sin(omega * t)
+    grad = (acc - h) * dither
+    rho_hat = clip(rho_hat + gain * grad * dt, lo, hi)
+    target = rho_hat + amplitude * dither
+    e = target * np.maximum(np.abs(v), v_min) - v_s
+    u = clip(Kp * e + i, 0.0, request)
+    i = clip(i + Ki * e * dt, 0.0, request)
+    q[0] = rho_hat
+    q[1] = i
+    q[2] = h
+    q[3] = v
+    return u
 
 
 @dataclass(frozen=True)
-class TractionControl(Controller):
+class TractionControl(KernelLaw):
     """Slip-ratio traction control (TCS): the driver's request, cut back when the wheel
     slips more than the target.
 
@@ -86,24 +159,17 @@ class TractionControl(Controller):
     uses_slip: ClassVar[bool] = True
     n_states: ClassVar[int] = 1
     tracks: ClassVar[bool] = False
+    update_kernel: ClassVar = staticmethod(tcs_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = ("request", "target", "Kp", "Ki", "v_min")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._finite("request", "target", "Kp", "Ki", "v_min")
         self._positive("request", "target", "v_min")
 
-    def update(
-        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
-    ) -> tuple[Any, Any]:
-        e = self.target * np.maximum(np.abs(v), self.v_min) - v_s
-        i = q[..., 0]
-        u = np.clip(self.request + self.Kp * e + i, 0.0, self.request)
-        i = np.clip(i + self.Ki * e * dt, -self.request, 0.0)
-        return _out(u), _q(q, i)
-
 
 @dataclass(frozen=True)
-class ABS(Controller):
+class ABS(KernelLaw):
     """Continuous ABS: a PI slip regulator on the brake's capacity.
 
         e = v_s − v_s*,  v_s* = −λ*·max(|v|, v_min),
@@ -130,24 +196,19 @@ class ABS(Controller):
     n_states: ClassVar[int] = 1
     actuator: ClassVar[str] = "brake"
     tracks: ClassVar[bool] = False
+    update_kernel: ClassVar = staticmethod(abs_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = (
+        "target", "capacity", "Kp", "Ki", "v_min", "v_stop"
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._finite("target", "capacity", "Kp", "Ki", "v_min", "v_stop")
         self._positive("target", "capacity", "v_min")
 
-    def update(
-        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
-    ) -> tuple[Any, Any]:
-        e = v_s + self.target * np.maximum(np.abs(v), self.v_min)
-        i = np.clip(q[..., 0] + self.Ki * e * dt, 0.0, self.capacity)
-        b = np.clip(self.Kp * e + i, 0.0, self.capacity)
-        b = np.where(np.abs(v) < self.v_stop, self.capacity, b)
-        return _out(b), _q(q, i)
-
 
 @dataclass(frozen=True)
-class RuleBasedABS(Controller):
+class RuleBasedABS(KernelLaw):
     """Rule-based ABS: the phase logic of production systems, on wheel deceleration and slip
     thresholds (after the Bosch logic in Bosch, *Automotive Handbook*, and its analysis in
     Savaresi & Tanelli, *Active Braking Control Systems Design for Vehicles*, Springer 2010,
@@ -180,6 +241,11 @@ class RuleBasedABS(Controller):
     n_states: ClassVar[int] = 2
     actuator: ClassVar[str] = "brake"
     tracks: ClassVar[bool] = False
+    update_kernel: ClassVar = staticmethod(abs_rules_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = (
+        "capacity", "build_rate", "dump_rate", "slip_low", "slip_high", "decel_low",
+        "decel_high", "v_min", "v_stop",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -194,23 +260,9 @@ class RuleBasedABS(Controller):
         q[..., 1] = math.nan  # no previous sample yet
         return q
 
-    def update(
-        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
-    ) -> tuple[Any, Any]:
-        b, w_prev = q[..., 0], q[..., 1]
-        w = v + v_s  # rim speed rω [m/s]
-        decel = np.where(np.isnan(w_prev), 0.0, (w_prev - w) / dt)
-        lam = -v_s / np.maximum(np.abs(v), self.v_min)
-        dump = (lam > self.slip_high) | (decel > self.decel_high)
-        build = (lam < self.slip_low) & (decel < self.decel_low) & ~dump
-        rate = np.where(dump, -self.dump_rate, np.where(build, self.build_rate, 0.0))
-        b = np.clip(b + rate * dt, 0.0, self.capacity)
-        b = np.where(np.abs(v) < self.v_stop, self.capacity, b)
-        return _out(b), _q(q, b, w)
-
 
 @dataclass(frozen=True)
-class SlidingMode(Controller):
+class SlidingMode(KernelLaw):
     """Sliding-mode slip control (after Kachroo & Tomizuka, "Chattering reduction and error
     convergence in the sliding-mode control of a class of nonlinear systems", IEEE TAC 41,
     1996, applied to wheel slip), with a boundary layer.
@@ -240,6 +292,10 @@ class SlidingMode(Controller):
     uses_slip: ClassVar[bool] = True
     uses_estimate: ClassVar[bool] = True
     tracks: ClassVar[bool] = False
+    update_kernel: ClassVar = staticmethod(smc_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = (
+        "request", "target", "level", "c", "K", "phi", "v_min"
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -248,31 +304,9 @@ class SlidingMode(Controller):
         if self.c < 1:
             raise ValueError(f"smc.c must be >= 1, got {self.c:g}")
 
-    def law(self, x_r: Any, x: Any, v: Any, v_s: Any) -> Any:
-        return self._drive(v, v_s, self.level)
-
-    def update(
-        self,
-        t: Any,
-        x_r: Any,
-        x: Any,
-        v: Any,
-        v_s: Any,
-        q: Any,
-        dt: float | None,
-        level: float | None = None,
-    ) -> tuple[Any, Any]:
-        """The law; ``level`` [m/s²]: the case's friction estimate in place of ``level``."""
-        return self._drive(v, v_s, self.level if level is None else level), q
-
-    def _drive(self, v, v_s, level):
-        s = v_s - self.target * np.maximum(np.abs(v), self.v_min)
-        u = self.c * level - self.K * np.clip(s / self.phi, -1.0, 1.0)
-        return _out(np.clip(u, 0.0, self.request))
-
 
 @dataclass(frozen=True)
-class ExtremumSeeking(Controller):
+class ExtremumSeeking(KernelLaw):
     """Perturbation-based extremum seeking of the peak slip, with a TCS-like inner PI; it
     needs no friction model.
 
@@ -304,6 +338,10 @@ class ExtremumSeeking(Controller):
     uses_slip: ClassVar[bool] = True
     n_states: ClassVar[int] = 4
     tracks: ClassVar[bool] = False
+    update_kernel: ClassVar = staticmethod(es_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = (
+        "request", "rho0", "amplitude", "omega", "omega_h", "gain", "Kp", "Ki", "v_min"
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -321,23 +359,8 @@ class ExtremumSeeking(Controller):
         q[..., 3] = math.nan
         return q
 
-    def update(
-        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
-    ) -> tuple[Any, Any]:
-        dt = self._period(dt)
-        rho_hat, i, h, v_prev = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-        acc = np.where(np.isnan(v_prev), 0.0, (v - v_prev) / dt)
-        # high-pass: h tracks the acceleration's slow part; acc − h is the dithered part
-        alpha = 1.0 - math.exp(-self.omega_h * dt)
-        h = np.where(np.isnan(v_prev), acc, h + alpha * (acc - h))
-        dither = math.sin(self.omega * t) if np.ndim(t) == 0 else np.sin(self.omega * t)
-        grad = (acc - h) * dither
-        rho_hat = np.clip(rho_hat + self.gain * grad * dt, *self.rho_bounds)
-        target = rho_hat + self.amplitude * dither
-        e = target * np.maximum(np.abs(v), self.v_min) - v_s
-        u = np.clip(self.Kp * e + i, 0.0, self.request)
-        i = np.clip(i + self.Ki * e * dt, 0.0, self.request)
-        return _out(u), _q(q, rho_hat, i, h, v)
+    def params(self) -> tuple:
+        return (*super().params(), *self.rho_bounds)
 
 
 SLIP_CONTROLLERS: dict[str, type[Controller]] = {

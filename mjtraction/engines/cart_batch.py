@@ -62,6 +62,17 @@ def _templates(
     return list(carts.values()), np.array(which)
 
 
+def _numpy_obstacle(cases: Sequence[Case]) -> str | None:
+    """What the NumPy loop does not run (the compiled loop runs them all)."""
+    k = cases[0]
+    if not k.road.trivial or k.controller.actuator != "drive" or any(c.v0 for c in cases):
+        return (
+            "the batched MuJoCo engine's NumPy loop runs the paper's road and a drive only "
+            "(a road, grade, resistance, brake or v0 runs on its compiled loop)"
+        )
+    return None
+
+
 def _simulate_group(
     cases: Sequence[Case],
     *,
@@ -75,15 +86,6 @@ def _simulate_group(
     compiled: bool | None = None,
     rolling_tail: bool = True,
 ) -> dict:
-    if (
-        not cases[0].road.trivial
-        or cases[0].controller.actuator != "drive"
-        or any(k.v0 for k in cases)
-    ):
-        raise ValueError(
-            "the batched MuJoCo engine runs the paper's road and a drive only: for a road, "
-            "grade, resistance, brake or v0 run the cases one by one (engine 'mujoco')"
-        )
     carts, which = _templates(cases, physics_dt, integrator, wheel_contacts)
     ref = carts[0]
     model = ref.model
@@ -97,6 +99,7 @@ def _simulate_group(
     rec = Recorder(cases, t, metrics, trajectories, certify=False)
     warn_ids = [int(wid) for wid in _BAD_WARNINGS]
     reason = python_reason(False, None)
+    numpy_why = _numpy_obstacle(cases)
     if compiled is not False:
         why = cart_batch_compiled.why_not(loop)
         if why is None:
@@ -112,8 +115,12 @@ def _simulate_group(
             return out
         if compiled:
             raise ValueError(f"compiled=True, but these cases cannot run compiled: {why}")
+        if numpy_why is not None:
+            raise ValueError(f"{numpy_why}; and these cases cannot run compiled: {why}")
         warn_slow("the batched MuJoCo engine", why, loop)
         reason = why
+    elif numpy_why is not None:
+        raise ValueError(f"{numpy_why} (compiled=False)")
     with callback.exclusive():
         b = mjbatch.Batch(model, n, nthread)
         if len(carts) > 1:  # per-lane plants: copy the model fields in which a lane differs
@@ -143,6 +150,7 @@ def _simulate_group(
         lo = np.array([c._ctrl_lo for c in carts])[which]
         hi = np.array([c._ctrl_hi for c in carts])[which]
         r = ref.r
+        inv_tc = 1.0 / (tq * c_lane)
         z = loop.z0(n) if loop.n_z else None
         q = loop.q0(n)
         w = loop.w0(np.zeros(n))
@@ -199,7 +207,7 @@ def _simulate_group(
                     ids = np.flatnonzero(alive)
                     u = np.where(alive, u, 0.0)
                 tau = np.clip(tq * u, lo, hi)
-                hold = tau / tq / c_lane
+                hold = tau * inv_tc  # u/c of the applied drive, as the single cart
                 ctrl[:, iact] = tau if ids is None else np.where(alive, tau, 0.0)
             with np.errstate(invalid="ignore", over="ignore"):
                 a = loop.traction(vs, z, v, hold)

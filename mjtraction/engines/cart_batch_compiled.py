@@ -54,8 +54,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from mjtraction.closedloop.compile import kernels, lane_rows, obstacle, step_source, structure
 from mjtraction.engines import codegen, compiled, rolling
-from mjtraction.engines.compiled import kernel_obstacle
 
 __all__ = ["run_lanes", "why_not"]
 
@@ -70,21 +70,17 @@ mj_resetData = compiled.void_md("mj_resetData")
 
 def why_not(loop: Any) -> str | None:
     """Why the lanes of ``loop`` (a lane ClosedLoop) cannot run compiled (None: they can):
-    the per-case compiled loop's reasons (:func:`.compiled.kernel_obstacle`)."""
-    return kernel_obstacle(loop)
+    :func:`mjtraction.closedloop.compile.obstacle`."""
+    return obstacle(loop)
 
 
-# The loop's source; {F}, {A}, {L}, {O}: the kernels' parameter lists (lane rows).
-_TEMPLATE = """
-import math
-import numba
+# The lane loop, appended to the generated step (mjtraction.closedloop.step): it owns the
+# time loop, calls MuJoCo's C functions and the step's functions in the step's order.
+_LOOP = """
+
 from mjtraction.engines.cart_batch_compiled import mj_forward, mj_resetData, mj_step
 
-_force = numba.njit(_force_py)
-_advance = numba.njit(_advance_py)
-_law = numba.njit(_law_py)
-_obs = numba.njit(_obs_py)
-HAS_ADV, HAS_OBS, HAS_DK, USES_SLIP = {has_adv}, {has_obs}, {has_dk}, {uses_slip}
+ROLLS = not EXTENDED  # the rolling tail (mjtraction.engines.rolling): the paper's road only
 
 
 @numba.njit(nogil=True)
@@ -95,35 +91,37 @@ def _npmax(a, b):
     return a if a >= b else b
 
 
-@numba.njit(cache=CACHE, nogil=True)  # its cache holds _npmax's and the kernels' code
-def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, lane_c,
-        fp, lp, op, z0, w0, t, in_window, traj, keep_traj, met, fin, last_out, keep_met,
-        runaway, runaway_index, exit_j, roll_i, fail, stop):
+@numba.njit(cache=CACHE, nogil=True)  # its cache holds the step's and the kernels' code
+def run(lanes, m, d, qpos, qvel, ctrl, qfrc, qfrc_passive, qfrc_bias, warn, warn_ids, home,
+        ints, flt, S0, P, K, bases, xs, ss, t, in_window, traj, keep_traj, met, fin,
+        last_out, keep_met, runaway, runaway_index, exit_j, roll_i, fail, stop):
     ix, iv, iw, iact, ctrl_every, out_every = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
     n_t, early, stride, roll_stride = ints[6], ints[7], ints[8], ints[9]
-    r, bound, dt, nan = flt[0], flt[1], flt[2], math.nan
+    r, bound, dt = flt[0], flt[1], flt[2]
     n_t1 = n_t - 1
     n_phys = n_t1 * out_every + 1
+    S = np.empty(S0.shape[1])
+    s_S = np.empty(S0.shape[1])
     for lane in lanes:
-        p = lane_c[lane]
-        mass, tq, c, lo, hi, dk, x_r, u_max = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
-        K1, K2, oc, o_dk, o_dt, band, sign, scale = (
-            p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15]
-        )
-        inv_m, inv_j = p[16], p[17]  # 1/m, 1/J where the rolling tail applies, else -1
-        rolls = inv_m > 0.0
+        p, k_ = P[lane], K[lane]
+        band, sign, scale = p[BAND], p[SIGN], p[SCALE]
+        inv_m, inv_j = p[ROLL_INV_M], p[ROLL_INV_J]  # where the rolling tail applies, else -1
+        rolls = ROLLS and inv_m > 0.0
         mj_resetData(m, d)
         for q in range(qpos.shape[0]):
             qpos[q] = home[q]
         for q in range(qvel.shape[0]):
             qvel[q] = 0.0
+        if p[V0] != 0.0:  # rolling at v0, no slip
+            qvel[iv] = p[V0]
+            qvel[iw] = p[V0] / r
         mj_forward(m, d)
-        z, w = z0[lane], w0[lane]
-        u, hold, vh, a, free, tau = 0.0, 0.0, nan, 0.0, False, 0.0
-        # the rolling tail (mjtraction.engines.rolling): ff while the recurrence steps
+        S[:] = S0[lane]
+        free, tau = False, 0.0
+        # the rolling tail: ff while the recurrence steps; s_*: the state where a try began
         ff, retry, i0 = False, 0, 0
         fx, fv, fw = 0.0, 0.0, 0.0
-        s_z, s_w, s_u, s_hold, s_vh, s_a, s_free, s_tau, s_lo = z, w, u, hold, vh, a, free, tau, -1
+        s_free, s_tau, s_lo = free, tau, -1
         s_met = met[:, lane].copy()
         s_fin = fin[:, lane].copy()
         i = 0
@@ -136,78 +134,68 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
                 x, v, om = qpos[ix], qvel[iv], qvel[iw]
             vs = r * om - v
             # the stop rule of recording.stop_codes: NaN/inf failed, past the bound ran away
-            nonfinite = not (math.isfinite(x) and math.isfinite(v) and math.isfinite(vs))
-            bad = nonfinite or not (abs(x) < bound and abs(v) < bound and abs(vs) < bound)
-            if not ff:
+            code = stop_code(x, v, vs, bound)
+            if not ff and code == 0:
                 for k in range(warn_ids.shape[0]):
                     if warn[warn_ids[k]] > 0:
-                        bad = True
-            if bad:
+                        code = 1
+            if code:
                 k = min(n_t1, -(-i // out_every))
                 runaway[lane], runaway_index[lane] = t[k], k
                 fin[0, lane] = False
-                if nonfinite:
+                if code == 3:
                     fail[lane, 0], fail[lane, 1] = 3, i
                 break
             if i % ctrl_every == 0:
-                if HAS_OBS:
-                    vh = K1 * x + K2 * v + w
-                    u = _law({L}, x_r, x, v, vh)
-                else:
-                    u = _law({L}, x_r, x, v, vs if USES_SLIP else 0.0)
-                if not math.isfinite(u):  # before MuJoCo sees it: failed, law
+                raw = sample(i * dt, x, v, vs, S, k_, p, bases[lane])
+                if not math.isfinite(raw):  # before MuJoCo sees it: failed, law
                     k = min(n_t1, -(-i // out_every))
                     runaway[lane], runaway_index[lane] = t[k], k
                     fin[0, lane] = False
                     fail[lane, 0], fail[lane, 1] = 1, i
                     break
-                free = -u_max < u < u_max
-                u = -u_max if u < -u_max else (u_max if u > u_max else u)
-                if HAS_OBS:
-                    a_hat = _obs({O}, vh, 0.0, v, u / oc + o_dk * vh)
-                    w = w + o_dt * (-(oc + K2) * a_hat - K1 * v + u)
-                req = tq * u
-                free = free and lo < req < hi
-                tau = lo if req < lo else (hi if req > hi else req)
-                hold = tau / tq / c
+                tau, req = actuate(S, p)
+                free = -p[UMAX] < raw < p[UMAX] and p[LO] < req < p[HI]
                 ctrl[iact] = tau
-            a = _force({F}, vs, z, v, hold + dk * vs if HAS_DK else hold)
+            a, f_v, f_w = traction(x, v, om, r, S, k_, p, xs, ss, qfrc_passive[iv],
+                                   qfrc_passive[iw], qfrc_bias[iv], qfrc_bias[iw])
+            S[A] = a
             if not math.isfinite(a):  # failed, friction
                 k = min(n_t1, -(-i // out_every))
                 runaway[lane], runaway_index[lane] = t[k], k
                 fin[0, lane] = False
                 fail[lane, 0], fail[lane, 1] = 2, i
                 break
-            f = mass * a
             if ff:
-                # Coulomb stick (fp: level, stiction, eps, stick_rate), the law free
-                h = (hold + dk * vs if HAS_DK else hold) + fp[lane, 3] * vs
-                if not (free and abs(vs) < fp[lane, 2]
-                        and abs(h) < fp[lane, 0] * fp[lane, 1] * (1.0 - 1e-9)):
+                # Coulomb stick, the law free
+                h = (S[HOLD] + p[DK] * vs if STICK else S[HOLD]) + p[STICK_RATE] * vs
+                if not (free and abs(vs) < p[STICK_EPS]
+                        and abs(h) < p[STICK_LEVEL] * (1.0 - 1e-9)):
                     ff, retry, i = False, i, i0  # MuJoCo's state is where the try began
-                    z, w, u, hold, vh, a, free = s_z, s_w, s_u, s_hold, s_vh, s_a, s_free
-                    tau = s_tau
+                    S[:] = s_S
+                    free, tau = s_free, s_tau
                     ctrl[iact] = tau
                     last_out[lane] = s_lo
                     met[:, lane] = s_met
                     fin[:, lane] = s_fin
                     continue
+                f = p[MASS] * a
                 fv = fv + f * inv_m * dt
                 fw = fw + (-r * f + tau) * inv_j * dt
                 fx = fx + fv * dt
             else:
-                qfrc[iv] = f
-                qfrc[iw] = -r * f
+                qfrc[iv] = f_v
+                qfrc[iw] = f_w
                 mj_step(m, d)
-            if HAS_ADV:
-                z = _advance({A}, vs, z, dt)
+            advance(vs, S, k_, dt)
             if i % out_every == 0:
                 j = i // out_every
+                u, vh = S[U], S[VH]
                 if keep_traj:
                     traj[0, lane, j], traj[1, lane, j], traj[2, lane, j] = x, v, vs
                     traj[3, lane, j], traj[4, lane, j], traj[5, lane, j] = u, a, vh
                 if keep_met:
-                    err = x - x_r
+                    err = x - p[XR]
                     aerr = abs(err)
                     if not (aerr <= band):
                         last_out[lane] = j
@@ -229,11 +217,11 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
                             exit_j[lane] = j
                             break
                 if (rolls and not ff and j % roll_stride == 0 and j != n_t1 and i >= retry
-                        and free and abs(r * qvel[iw] - qvel[iv]) < fp[lane, 2]):
+                        and free and abs(r * qvel[iw] - qvel[iv]) < p[STICK_EPS]):
                     ff, i0 = True, i + 1
                     fx, fv, fw = qpos[ix], qvel[iv], qvel[iw]
-                    s_z, s_w, s_u, s_hold, s_vh, s_a, s_free = z, w, u, hold, vh, a, free
-                    s_tau, s_lo = tau, last_out[lane]
+                    s_S[:] = S
+                    s_free, s_tau, s_lo = free, tau, last_out[lane]
                     s_met[:] = met[:, lane]
                     s_fin[:] = fin[:, lane]
             i += 1
@@ -242,65 +230,16 @@ def run(lanes, m, d, qpos, qvel, ctrl, qfrc, warn, warn_ids, home, ints, flt, la
 """
 
 
-def _params(p: tuple, n: int) -> np.ndarray:
-    """Kernel parameters (floats or (N,) arrays) as an (N, max(1, P)) float array."""
-    cols = [np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in p] or [np.zeros(n)]
-    return np.ascontiguousarray(np.stack(cols, axis=1))
-
-
-def _args(name: str, k: int) -> str:
-    return ", ".join(f"{name}[lane, {i}]" for i in range(k)) if k else ""
-
-
-def _build(force, advance, law, obs, n_f, n_a, n_l, n_o, has_dk, uses_slip) -> Callable:
-    """Generate the loop of one structure and compile or load it (:mod:`.codegen`)."""
-    src = _TEMPLATE.format(
-        F=_args("fp", n_f),
-        A=_args("fp", n_a),
-        L=_args("lp", n_l),
-        O=_args("op", n_o),
-        has_adv=advance is not None,
-        has_obs=obs is not None,
-        has_dk=has_dk,
-        uses_slip=uses_slip,
-    )
-    # kernels with no parameters would leave a leading ", ": none of the built-ins has none
-    src = src.replace("(, ", "(")
-    kernels = dict(
-        _force_py=force,
-        _advance_py=advance if advance is not None else _no_advance,
-        _law_py=law,
-        _obs_py=obs if obs is not None else _no_force,
-    )
-    return codegen.load("batchloop", src, kernels).run
-
-
-def _no_advance(v_s, z, dt):
-    return z
-
-
-def _no_force(v_s, z, v, hold):
-    return 0.0
-
-
 def _loop_for(loop: Any) -> Callable:
-    """The compiled loop of ``loop``'s structure (built once per process, then cached)."""
-    fr, ctrl, obs = loop.friction, loop.controller, loop.observer
-    law, law_p = ctrl.kernel()
-    o_fk = None if obs is None else obs.kernel()[3]
-    o_np = 0 if obs is None else len(obs.kernel()[4])
-    has_dk = not (np.ndim(loop.dk) == 0 and loop.dk == 0.0)
-    adv = fr.advance_kernel.py if fr.n_states else None
-    n_f = len(fr.params())
-    k = (fr.force_kernel.py, adv, law, o_fk, n_f, len(law_p), o_np, has_dk, ctrl.uses_slip)
+    """The compiled loop of ``loop``'s structure (built once per process, then cached):
+    the scalar step (mjtraction.closedloop.step) for it, with the lane loop appended."""
+    s = structure(loop)
     with _lock:
-        fn = _loops.get(k)
+        fn = _loops.get(s)
         if fn is None:
             compiled._load()
-            fn = _loops[k] = _build(
-                fr.force_kernel.py, adv, law, o_fk, n_f, n_f, len(law_p), o_np, has_dk,
-                ctrl.uses_slip,
-            )  # fmt: skip
+            src = step_source(s) + _LOOP
+            fn = _loops[s] = codegen.load("batchstep", src, kernels(s)).run
     return fn
 
 
@@ -328,37 +267,38 @@ def run_lanes(
     none); a lane whose command, traction or state went NaN or inf is also given its reason
     (:meth:`~.recording.Recorder.fail`: it failed, the others with a runaway time ran away).
     """
+    from mjtraction.closedloop import step as st
+
     ref = carts[0]
     n, t = len(which), np.asarray(t, dtype=float)
     n_t = len(t)
     fn = _loop_for(loop)
-    fr, ctrl, obs = loop.friction, loop.controller, loop.observer
-    lane_c = np.zeros((n, 18))
-    lane_c[:, 0] = np.array([c.mass for c in carts])[which]
-    lane_c[:, 1] = np.array([c.torque_per_u for c in carts])[which]
-    lane_c[:, 2] = np.array([c.c for c in carts])[which]
-    lane_c[:, 3] = np.array([c._ctrl_lo for c in carts])[which]
-    lane_c[:, 4] = np.array([c._ctrl_hi for c in carts])[which]
-    lane_c[:, 5] = loop.dk
-    lane_c[:, 6] = loop.x_r
-    lane_c[:, 7] = np.inf if ctrl.u_max is None else ctrl.u_max
+    fr, ctrl = loop.friction, loop.controller
+
+    def per_lane(get: Callable[[Any], float]) -> np.ndarray:
+        return np.array([get(c) for c in carts], dtype=float)[which]
+
+    plant = dict(
+        mass=per_lane(lambda c: c.mass),
+        tq=per_lane(lambda c: c.torque_per_u),
+        c=per_lane(lambda c: c.c),
+        lo=per_lane(lambda c: c._ctrl_lo),
+        hi=per_lane(lambda c: c._ctrl_hi),
+        inertia=per_lane(lambda c: c.inertia),
+        r=np.full(n, ref.r),
+    )
+    rows = lane_rows(loop, plant, n)
+    P = rows["P"]
     inv = [rolling.eligible(c, loop) if rolling_tail else None for c in carts]
-    lane_c[:, 16] = np.array([-1.0 if q is None else q[0] for q in inv])[which]
-    lane_c[:, 17] = np.array([-1.0 if q is None else q[1] for q in inv])[which]
-    if obs is not None:
-        K1, K2, oc, _, _ = obs.kernel()
-        lane_c[:, 8], lane_c[:, 9], lane_c[:, 10] = K1, K2, oc
-        lane_c[:, 11] = obs._dk(loop.sample_dt)
-        lane_c[:, 12] = loop.sample_dt
-        op = _params(obs.kernel()[4], n)
-    else:
-        op = np.zeros((n, 1))
+    P[:, st.ROLL_INV_M] = np.array([-1.0 if q is None else q[0] for q in inv])[which]
+    P[:, st.ROLL_INV_J] = np.array([-1.0 if q is None else q[1] for q in inv])[which]
+    if rolling.sticks_like_coulomb(fr):  # the tail's stick test, by the fields' names
+        P[:, st.STICK_LEVEL] = np.asarray(fr.level) * np.asarray(fr.stiction)
+        P[:, st.STICK_EPS] = fr.eps
+        P[:, st.STICK_RATE] = fr.stick_rate
     m = rec.metrics
     if m is not None:
-        lane_c[:, 13], lane_c[:, 14], lane_c[:, 15] = m.band_abs, m.sign, m.scale
-    fp, lp = _params(fr.params(), n), _params(ctrl.kernel()[1], n)
-    z0 = np.ascontiguousarray(loop.z0(n)[:, 0]) if fr.n_states else np.zeros(n)
-    w0 = np.broadcast_to(np.asarray(loop.w0(np.zeros(n)), dtype=float), (n,)).copy()
+        P[:, st.BAND], P[:, st.SIGN], P[:, st.SCALE] = m.band_abs, m.sign, m.scale
     if rec.traj is not None:
         # lane-major (each lane's samples contiguous: this loop runs lane by lane); the
         # recorder's time-major (n_t, N) buffers are transposed views of it
@@ -399,8 +339,9 @@ def run_lanes(
             d = mujoco.MjData(cart.model)
             fn(
                 lanes, cart.model._address, d._address, d.qpos, d.qvel, d.ctrl,
-                d.qfrc_applied, d.warning.number, wids, np.array(cart.home), ints, flt,
-                lane_c, fp, lp, op, z0, w0, t, in_window, traj, rec.traj is not None, met,
+                d.qfrc_applied, d.qfrc_passive, d.qfrc_bias, d.warning.number, wids,
+                np.array(cart.home), ints, flt, rows["S0"], P, rows["K"], rows["bases"],
+                rows["xs"], rows["ss"], t, in_window, traj, rec.traj is not None, met,
                 fin, last_out, m is not None, runaway, runaway_index, exit_j, roll_i, fail,
                 stop,
             )  # fmt: skip
