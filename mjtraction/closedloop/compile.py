@@ -28,13 +28,14 @@ Structure = tuple
 """(kernel functions..., constants...): hashable; equal structures share compiled code."""
 
 
-def obstacle(loop: Any) -> str | None:
-    """What keeps ``loop`` (a lane :class:`~mjtraction.closedloop.ClosedLoop`, injected
-    traction) off the compiled path, or None."""
+def obstacle(loop: Any, friction: bool = True) -> str | None:
+    """What keeps ``loop`` (a :class:`~mjtraction.closedloop.ClosedLoop`, lanes or one case)
+    off the compiled path, or None. friction: whether the traction is ours to compile
+    (False: MuJoCo's contacts compute it)."""
     fr, ctrl, obs = loop.friction, loop.controller, loop.observer
-    if not fr.defined_by_kernels():
+    if friction and not fr.defined_by_kernels():
         return f"friction {type(fr).__name__} is not defined by scalar kernels"
-    if fr.n_states > 1:
+    if friction and fr.n_states > 1:
         return f"friction {fr.name} has more than one state"
     if ctrl.kernel() is None and ctrl.step_kernel() is None:
         return (
@@ -45,7 +46,7 @@ def obstacle(loop: Any) -> str | None:
         return f"observer {type(obs).__name__} has no kernels"
     if loop.estimator is not None:
         return "the friction estimator has no step kernel (it runs in Python)"
-    if loop.extended and fr.kernel_fields[:1] != ("level",):
+    if friction and loop.extended and fr.kernel_fields[:1] != ("level",):
         return f"friction {fr.name}'s level is not its first kernel parameter (a road scales it)"
     return None
 
@@ -59,18 +60,19 @@ def _law(ctrl: Any) -> tuple[Any, tuple, int, bool]:
     return fn, params, 0, False
 
 
-def structure(loop: Any) -> Structure:
-    """The key of ``loop``'s generated code (see module doc)."""
+def structure(loop: Any, injected: bool = True) -> Structure:
+    """The key of ``loop``'s generated code (see module doc); injected: the traction ours
+    (False: no friction kernels, MuJoCo's contacts)."""
     fr, ctrl, obs = loop.friction, loop.controller, loop.observer
     law, lp, nql, stateful = _law(ctrl)
     dt = loop.sample_dt
     sense = loop.sensors.step_kernel(dt) if loop.devices else None
     return (
-        fr.force_kernel.py,
-        fr.advance_kernel.py if fr.n_states else None,
+        fr.force_kernel.py if injected else _no_force,
+        fr.advance_kernel.py if injected and fr.n_states else None,
         law,
         None if obs is None else obs.kernel()[3],
-        len(fr.params()),
+        len(fr.params()) if injected else 0,
         len(lp),
         0 if obs is None else len(obs.kernel()[4]),
         stateful,
@@ -81,7 +83,7 @@ def structure(loop: Any) -> Structure:
         bool(loop.braking),
         bool(loop.extended),
         loop.road.rolling > 0 or loop.road.drag > 0,
-        bool(np.any(np.asarray(loop.dk) != 0)),
+        injected and bool(np.any(np.asarray(loop.dk) != 0)),
         bool(ctrl.uses_slip),
     )
 
@@ -206,17 +208,19 @@ def _rows(p: tuple, n: int) -> list[np.ndarray]:
     return [np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in p]
 
 
-def lane_rows(loop: Any, plant: dict[str, np.ndarray], n: int) -> dict[str, Any]:
+def lane_rows(
+    loop: Any, plant: dict[str, np.ndarray], n: int, injected: bool = True
+) -> dict[str, Any]:
     """The rows of ``n`` lanes: ``S0`` (n, NS) initial states, ``P`` (n, N_P) constants,
     ``K`` (n, NK) kernel parameters, ``bases`` (n, 3) the sensors' noise keys, and the
     road's table ``xs``, ``ss``. plant: per-lane arrays mass, tq, c, lo, hi, inertia, r
-    (the engine's plant as it integrates it)."""
-    s = structure(loop)
+    (the engine's plant as it integrates it); injected as :func:`structure`'s."""
+    s = structure(loop, injected)
     o = _offsets(s)
     fr, ctrl, obs = loop.friction, loop.controller, loop.observer
     _, lp, _, _ = _law(ctrl)
     dt = loop.sample_dt
-    cols = _rows(fr.params(), n) + _rows(lp, n)
+    cols = (_rows(fr.params(), n) if injected else []) + _rows(lp, n)
     if obs is not None:
         cols += _rows(obs.kernel()[4], n)
     if loop.devices:
@@ -249,7 +253,7 @@ def lane_rows(loop: Any, plant: dict[str, np.ndarray], n: int) -> dict[str, Any]
     P[:, _step.V0] = loop.v0
     P[:, _step.ROLL_INV_M] = P[:, _step.ROLL_INV_J] = -1.0
     S0 = np.zeros((n, o["NS"]))
-    if fr.n_states:
+    if injected and fr.n_states:
         S0[:, _step.Z] = loop.z0(n)[:, 0]
     S0[:, _step.VH] = math.nan
     S0[:, _step.W] = np.broadcast_to(np.asarray(loop.w0(np.zeros(n)), dtype=float), (n,))

@@ -22,7 +22,7 @@ start compiled while a foreign passive callback is installed (it would act on th
 ``qfrc_applied`` is what it was before the run when the run ends, also on error.
 
 Compiling takes about a second per structure (friction class, law, observer, contact);
-the loop is generated per structure from the template :mod:`.cart_loop` and cached on
+the loop is generated per structure from the scalar step (:mod:`mjtraction.closedloop.step`, this module's one-cart loop appended) and cached on
 disk (:mod:`.codegen`), so a later process loads it in a fraction of that. Kernels without
 an importable module file (``__main__``, a notebook, a closure) compile in-process only.
 ``Cart`` compiles only where it pays (``compiled`` option: None = once the structure has
@@ -31,11 +31,9 @@ run :data:`AUTO_STEPS` physics steps in this process, True = always, False = nev
 
 from __future__ import annotations
 
-import math
 import os
 import threading
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import llvmlite.binding as llvm
@@ -45,6 +43,8 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
+from mjtraction.closedloop import step as _step
+from mjtraction.closedloop.compile import kernels, lane_rows, obstacle, step_source, structure
 from mjtraction.engines import callback, codegen
 from mjtraction.engines.paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
 from mjtraction.jitable import numba as register_model_helpers
@@ -73,10 +73,8 @@ CHUNK = 64
 """Physics steps per call of the compiled loop; between calls the cart checks MuJoCo's
 warning counters (every 64 steps, as the Python path does)."""
 
-# Integer slots of the loop's state array (floats; k < 2**53).
-K, Z, U, W, VH, PHASE, HOLD, A, J = range(9)
 # Status codes of one call.
-RUNNING, DIVERGED = 0, 1
+RUNNING, DIVERGED, FAILED_LAW, FAILED_FRICTION = 0, 1, 2, 3
 
 _lib = os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
 _loaded = False
@@ -119,22 +117,13 @@ _mj_step = void_md("mj_step")
 
 
 def kernel_obstacle(loop: Any, friction: bool = True) -> str | None:
-    """What keeps ``loop`` (a ClosedLoop) from being compiled from its scalar kernels, the
-    same for every compiled MuJoCo loop (None: nothing). friction: whether the friction
-    model is ours to compile (False on native contact, where MuJoCo computes it)."""
-    if loop.extended or loop.devices:
-        return "the road, grade, resistance, brake, sensors, actuator or estimator are not compiled"
-    if friction:
-        fr = loop.friction
-        if not fr._kernel_path():
-            return f"friction {type(fr).__name__} is not defined by scalar kernels"
-        if fr.n_states > 1:
-            return f"friction {fr.name} has more than one state"
-    if loop.controller.kernel() is None:
-        return f"controller {type(loop.controller).__name__} has no law kernel (or a state)"
-    if loop.observer is not None and loop.observer.kernel() is None:
-        return f"observer {type(loop.observer).__name__} has no kernels"
-    return None
+    """What keeps ``loop`` (a ClosedLoop) from being compiled from its kernels, the same for
+    every compiled MuJoCo loop (None: nothing): :func:`mjtraction.closedloop.compile.obstacle`.
+    friction: whether the friction model is ours to compile (False on native contact, where
+    MuJoCo computes it; its road and brake then run in Python)."""
+    if not friction and loop.extended:
+        return "native contact's road, grade, resistance or brake run in Python"
+    return obstacle(loop, friction=friction)
 
 
 def why_not(cart: Any) -> str | None:
@@ -178,18 +167,8 @@ def path_fields(went: bool, why: str | None) -> tuple[str, str]:
 
 def key(cart: Any) -> tuple:
     """What the compiled code depends on: the kernels and the branches (not parameters)."""
-    loop = cart.loop
     injected = cart.contact == "injected"
-    fr, obs = loop.friction, loop.observer
-    return (
-        fr.force_kernel.py if injected else None,
-        fr.advance_kernel.py if injected and fr.n_states else None,
-        loop.controller.kernel()[0],
-        None if obs is None else obs.kernel()[3],
-        injected,
-        loop.controller.uses_slip,
-        bool(np.any(loop.dk != 0)),
-    )
+    return (structure(cart.loop, injected=injected), injected)
 
 
 def is_built(k: tuple) -> bool:
@@ -204,71 +183,44 @@ def tally(k: tuple, steps: int) -> int:
         return _tallies[k]
 
 
-def build(cart: Any) -> tuple[Callable[..., int], tuple]:
+def build(cart: Any) -> tuple[Callable[..., int], tuple, int]:
     """The compiled loop for ``cart``'s structure and the arguments that do not change.
 
-    Returns (fn, args): ``fn(*args, st, log, n)`` steps at most n physics steps (to the
-    next multiple of :data:`CHUNK`), updating the state array ``st`` and the log in place,
-    and returns RUNNING or DIVERGED (st then holds the state that ran away).
+    Returns (fn, args, nq): ``fn(*args, S, st, log, n)`` steps at most n physics steps (to
+    the next multiple of :data:`CHUNK`), updating the step's state row ``S``
+    (:mod:`mjtraction.closedloop.step`), the counters ``st`` (k, phase, samples logged) and
+    the log in place, and returns RUNNING, DIVERGED, FAILED_LAW or FAILED_FRICTION; nq: the
+    size of the law's and devices' state in S.
     """
-    loop = cart.loop
-    fr, obs = loop.friction, loop.observer
-    f_params = fr.params() if cart.contact == "injected" else ()
-    law_params = loop.controller.kernel()[1]
-    if obs is not None:
-        K1, K2, oc, _, o_params = obs.kernel()
-        o_dt = loop.sample_dt
-        o_dk = float(obs._dk(o_dt))
-    else:
-        K1 = K2 = oc = o_dt = o_dk = 0.0
-        o_params = ()
     k = key(cart)
     with _lock:
         run = _loops.get(k)
         if run is None:
             _load()
-            run = _loops[k] = _make(*k)
+            src = step_source(k[0]) + _CART_LOOP.replace("{injected}", repr(k[1]))
+            run = _loops[k] = codegen.load("cartstep", src, kernels(k[0])).run
     d, m = cart.data, cart.model
-    u_max = loop.controller.u_max
+    plant = dict(
+        mass=np.array([cart.mass]),
+        tq=np.array([cart.torque_per_u]),
+        c=np.array([cart.c]),
+        lo=np.array([cart._ctrl_lo]),
+        hi=np.array([cart._ctrl_hi]),
+        inertia=np.array([cart.inertia]),
+        r=np.array([cart.r]),
+    )
+    rows = lane_rows(cart.loop, plant, 1, injected=k[1])
     ints = np.array(
         [cart._ix, cart._iv, cart._iw, cart._act, cart.control_every, cart.output_every],
         dtype=np.int64,
     )
-    consts = np.array(
-        [
-            cart.r,
-            cart.mass,
-            1.0 / cart.mass,
-            1.0 / (cart.torque_per_u * cart.c),
-            cart.torque_per_u,
-            m.opt.timestep,
-            cart._ctrl_lo,
-            cart._ctrl_hi,
-            float(loop.dk),
-            loop.x_r,
-            math.inf if u_max is None else u_max,
-            K1,
-            K2,
-            oc,
-            o_dt,
-            o_dk,
-        ]
-    )
+    flt = np.array([cart.r, m.opt.timestep])
     args = (
-        m._address,
-        d._address,
-        d.qpos,
-        d.qvel,
-        d.ctrl,
-        d.qfrc_applied,
-        d.qfrc_constraint,
-        ints,
-        consts,
-        tuple(float(p) for p in f_params),
-        tuple(float(p) for p in law_params),
-        tuple(float(p) for p in o_params),
-    )
-    return run, args
+        m._address, d._address, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.qfrc_constraint,
+        d.qfrc_bias, ints, flt, rows["P"][0], rows["K"][0], rows["bases"][0], rows["xs"],
+        rows["ss"],
+    )  # fmt: skip
+    return run, args, rows["S0"].shape[1] - _step.N_S
 
 
 def wanted(cart: Any, steps: int) -> bool:
@@ -284,59 +236,105 @@ def wanted(cart: Any, steps: int) -> bool:
 def run(cart: Any, steps: int, n: int) -> np.ndarray:
     """``steps`` closed-loop physics steps of ``cart`` compiled; its log (6, n) of x, v, v_s,
     u, f, v̂_s. The cart's loop state is updated as the Python path would; MuJoCo's warnings
-    are checked every :data:`CHUNK` steps and divergence raised by the cart's own methods."""
+    are checked every :data:`CHUNK` steps and divergence or failure raised by the cart's own
+    methods."""
     s = cart._s
-    fn, args = build(cart)
-    st = np.array([s.k, s.z, s.u, s.w, s.v_s_hat, s.phase, s.hold, s.a, 0.0])
+    fn, args, nq = build(cart)
+    S = np.zeros(_step.N_S + nq)
+    S[_step.Z], S[_step.U], S[_step.HOLD], S[_step.A] = float(s.z), s.u, s.hold, s.a
+    S[_step.VH], S[_step.W], S[_step.TAU], S[_step.CAP] = s.v_s_hat, s.w, s.tau, s.brake
+    q = np.asarray(s.q, dtype=float).ravel()
+    S[_step.N_S : _step.N_S + q.size] = q
+    st = np.array([s.k, s.phase, 0], dtype=np.int64)
     log = np.empty((6, n))
     with callback.silenced(cart.data):
         left = steps
         while left > 0:
-            k = int(st[K])
-            status = fn(*args, st, log, left)
-            left -= int(st[K]) - k
-            s.k, s.phase = int(st[K]), int(st[PHASE])
-            s.z, s.u, s.w, s.v_s_hat = float(st[Z]), float(st[U]), float(st[W]), float(st[VH])
-            s.hold, s.a = float(st[HOLD]), float(st[A])
+            k = int(st[0])
+            status = fn(*args, S, st, log, left)
+            left -= int(st[0]) - k
+            s.k, s.phase = int(st[0]), int(st[1])
+            s.z = float(S[_step.Z]) if cart.loop.n_z else s.z
+            s.u, s.hold, s.a = float(S[_step.U]), float(S[_step.HOLD]), float(S[_step.A])
+            s.v_s_hat, s.w = float(S[_step.VH]), float(S[_step.W])
+            s.tau, s.brake = float(S[_step.TAU]), float(S[_step.CAP])
+            if q.size:
+                s.q = S[_step.N_S : _step.N_S + q.size].reshape(np.shape(s.q)).copy()
             if status == DIVERGED:
                 cart._runaway(s.k)  # raises Diverged (or SimulationError: NaN or inf)
                 raise RuntimeError("the compiled loop saw a runaway that the cart does not")
+            if status == FAILED_LAW:
+                cart._failed(s.k, f"{_name(cart.loop.controller, 'control law')} returned {s.u:g}")
+            if status == FAILED_FRICTION:
+                cart._failed(s.k, f"{_name(cart.loop.friction, 'friction model')} returned {s.a:g}")
             if s.k % CHUNK == 0:
                 cart._check_warnings(cart._warn, s.k)
         cart._check_warnings(cart._warn, s.k)
     return log
 
 
-_TEMPLATE = Path(__file__).with_name("cart_loop.py")
+def _name(piece: Any, what: str) -> str:
+    return f"{what} {piece.name or type(piece).__name__}"
 
 
-def _make(force, advance, law, o_force, injected, uses_slip, stick) -> Callable[..., int]:
-    """The loop of one structure (the key of :func:`build`): :mod:`.cart_loop`
-    specialised, compiled or loaded from the disk cache (:mod:`.codegen`)."""
-    src = codegen.specialise(
-        _TEMPLATE,
-        dict(
-            HAS_OBS=o_force is not None,
-            HAS_ADV=advance is not None,
-            INJECTED=bool(injected),
-            USES_SLIP=bool(uses_slip),
-            STICK=bool(stick),
-        ),
-    )
-    kernels = dict(
-        _force_py=force if injected else _no_force,
-        _adv_py=_no_advance if advance is None else advance,
-        _law_py=law,
-        _obs_py=_no_force if o_force is None else o_force,
-    )
-    return codegen.load("cartloop", src, kernels).run
+# The one-cart loop, appended to the generated step (mjtraction.closedloop.step): the
+# step's order on the cart's own MjData, from its present state, at most CHUNK steps a call.
+_CART_LOOP = """
+
+from mjtraction.closedloop.loop import RUNAWAY
+from mjtraction.engines.compiled import CHUNK, _mj_step
+
+INJECTED = {injected}  # the traction ours (else MuJoCo's contacts)
 
 
-def _no_force(v_s, z, v, hold):
-    """Stands in for a missing force kernel (native contact, no observer): never used."""
-    return 0.0
-
-
-def _no_advance(v_s, z, dt):
-    """Stands in for a static model's state step: the state stays."""
-    return z
+@numba.njit(cache=CACHE, nogil=True)  # its cache holds the step's and the kernels' code
+def run(m, d, qpos, qvel, ctrl, qfrc, qfrc_c, qfrc_bias, ints, flt, P, K, bases, xs, ss,
+        S, st, log, n):
+    ix, iv, iw, iact, every, out_every = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
+    r, dt = flt[0], flt[1]
+    base_v, base_w = qfrc[iv], qfrc[iw]
+    k, phase, j = st[0], st[1], st[2]
+    status = 0
+    for _i in range(n):
+        x, v, om = qpos[ix], qvel[iv], qvel[iw]
+        vs = r * om - v
+        if stop_code(x, v, vs, RUNAWAY) != 0:
+            status = 1
+            break
+        if phase == 0:
+            sample(k * dt, x, v, vs, S, K, P, bases)
+            if S[U] - S[U] != 0.0:  # NaN or inf
+                status = 2
+                break
+            tau, _req = actuate(S, P)
+            ctrl[iact] = tau
+        phase = phase + 1 if phase + 1 < every else 0
+        if INJECTED:
+            # MuJoCo's own passive forces on the cart's joints are zero (cartmodel: no
+            # springs, damping or friction loss); qfrc_bias as the passive callback reads it
+            a, f_v, f_w = traction(x, v, om, r, S, K, P, xs, ss, 0.0, 0.0, qfrc_bias[iv],
+                                   qfrc_bias[iw])
+            S[A] = a
+            if a - a != 0.0:
+                status = 3
+                break
+            qfrc[iv] = base_v + f_v
+            qfrc[iw] = base_w + f_w
+        _mj_step(m, d)
+        advance(vs, S, K, dt)
+        if k % out_every == 0:
+            log[0, j] = x
+            log[1, j] = v
+            log[2, j] = vs
+            log[3, j] = S[U]
+            log[4, j] = S[A] if INJECTED else qfrc_c[iv] * P[INV_M]
+            log[5, j] = S[VH]
+            j += 1
+        k += 1
+        if k % CHUNK == 0:
+            break
+    if INJECTED:
+        qfrc[iv], qfrc[iw] = base_v, base_w
+    st[0], st[1], st[2] = k, phase, j
+    return status
+"""
