@@ -1,14 +1,15 @@
 """The MuJoCo cart's closed loop compiled by numba: the same step, without Python per step.
 
 :meth:`Cart.run() <mjtraction.engines.cart.Cart.run>` steps the closed loop from Python:
-about 4 µs of interpreter work around every 3 µs ``mj_step``. This module compiles that loop
-(law, observer, traction, friction state, logging) into one numba function that calls
-MuJoCo's C ``mj_step`` directly, for the cases whose pieces are all scalar kernels: the
-built-in friction models (their ``force_kernel``/``advance_kernel``), the paper's memoryless
-laws (``Controller.kernel``) and the slip observer (``SlipObserver.kernel``). The kernels are
-the ones the Python path calls, so the models are still defined once; the loop itself
-mirrors ``Cart._steps`` statement for statement, and tests/test_compiled.py checks that the
-two give bit-identical trajectories, divergence times included.
+about 4 µs of interpreter work around every 3 µs ``mj_step``. This module runs the loop
+(sensors, law, observer, actuator, traction with the road and brake, friction state,
+logging) as one numba function that calls MuJoCo's C ``mj_step`` directly, for the cases
+whose pieces all have kernels (:func:`mjtraction.closedloop.compile.obstacle`: by
+capability). The step is the scalar step :mod:`mjtraction.closedloop.step`, generated for
+the case's structure, with this module's one-cart loop (``_CART_LOOP``) appended; the
+kernels are the ones the Python path calls, and tests/test_compiled.py and
+tests/test_step.py check that the two give bit-identical trajectories, divergence times
+included.
 
 One difference in *how* the traction reaches MuJoCo: the compiled loop writes it into
 ``qfrc_applied`` before each ``mj_step`` instead of adding it in the passive callback. With
@@ -21,12 +22,12 @@ silenced (another thread's cart may install the dispatcher meanwhile), and a run
 start compiled while a foreign passive callback is installed (it would act on this cart).
 ``qfrc_applied`` is what it was before the run when the run ends, also on error.
 
-Compiling takes about a second per structure (friction class, law, observer, contact);
-the loop is generated per structure from the scalar step (:mod:`mjtraction.closedloop.step`, this module's one-cart loop appended) and cached on
-disk (:mod:`.codegen`), so a later process loads it in a fraction of that. Kernels without
-an importable module file (``__main__``, a notebook, a closure) compile in-process only.
-``Cart`` compiles only where it pays (``compiled`` option: None = once the structure has
-run :data:`AUTO_STEPS` physics steps in this process, True = always, False = never).
+Compiling takes seconds per structure (friction class, law, observer, devices, road,
+contact); the generated source is cached on disk (:mod:`.codegen`), so a later process
+loads it in a fraction of that. Kernels without an importable module file (``__main__``,
+a notebook, a closure) compile in-process only. ``Cart`` compiles only where it pays
+(``compiled`` option: None = once the structure has run :data:`AUTO_STEPS` physics steps
+in this process, True = always, False = never).
 """
 
 from __future__ import annotations
