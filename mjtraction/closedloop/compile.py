@@ -182,16 +182,37 @@ def kernels(s: Structure) -> dict[str, Any]:
     from mjtraction.control.devices import actuate_step, sense_step
     from mjtraction.road import level_scale_at, resistance_at
 
+    # stubs where the structure lacks a piece: numba then compiles nothing for it
     return dict(
         _force_py=s[0],
         _adv_py=s[1] if s[1] is not None else _no_advance,
         _law_py=s[2],
         _obs_py=s[3] if s[3] is not None else _no_force,
-        _sense_py=sense_step,
-        _act_py=actuate_step,
-        _scale_py=level_scale_at,
-        _resist_py=resistance_at,
+        _sense_py=sense_step if s[10] else _no_sense,
+        _act_py=actuate_step if s[11] else _no_act,
+        _scale_py=level_scale_at if s[13] else _no_scale,
+        _resist_py=resistance_at if s[14] else _no_resist,
     )
+
+
+def _no_sense(p, bases, k, x, v, wr, q):
+    """Ideal sensors (no devices): never called."""
+    return x, v, wr
+
+
+def _no_act(p, u, q):
+    """An ideal actuator: never called."""
+    return u
+
+
+def _no_scale(p, xs, ss, x):
+    """The paper's road: never called."""
+    return 1.0
+
+
+def _no_resist(p, v):
+    """Nothing resists: never called."""
+    return 0.0
 
 
 def _no_advance(v_s, z, dt):

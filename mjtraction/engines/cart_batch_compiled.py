@@ -11,17 +11,18 @@ not the physics. So the compiled loop owns the time loop, as rollout does: lane 
 ``mj_resetData``/``mj_forward``/``mj_step`` on one MjData per thread, the threads
 (Python threads, the function releases the GIL) taking interleaved lanes.
 
-Each step is the NumPy path's step, statement for statement, on one lane: the state read
+Each step is the scalar step (:mod:`mjtraction.closedloop.step`, generated for the
+structure by :mod:`mjtraction.closedloop.compile`) on one lane, in its order: the state read
 (x, v, v_s = r ω − v), the runaway check (|x|, |v|, |v_s| < bound and MuJoCo's bad
-warnings, before the step), the law (its kernel) and the observer (eqs. 24-25, the
-observer friction's kernel) at control steps, τ = clip(τ_u u, lo, hi), hold = τ/τ_u/c, the
-traction a = force(v_s, z, v, hold + Δk·v_s) (the stick correction), qfrc_applied = (+m a,
-−r m a), ``mj_step``, the friction state's step, and the output sample (trajectory buffers
-and/or the running metrics of :class:`~.recording.MetricsRecorder`, the diverged early
-exit of :func:`~.recording.decide`); in a lane's last stick phase the step is MuJoCo's
-own recurrence in place of ``mj_step`` (:mod:`.rolling`). The kernels are the ones the
-NumPy path's ufuncs are compiled from, so the numbers are the same floating-point
-operations; tests/test_batch_compiled.py checks bit-identity with the NumPy path
+warnings, before the step), at control steps the sample (sensors → law → saturation →
+observer → actuator) and the clamp and hold, the traction (road, brake, resistance) into
+qfrc_applied, ``mj_step``, the friction state's step, and the output sample (trajectory
+buffers and/or the running metrics of :class:`~.recording.MetricsRecorder`, the diverged
+early exit of :func:`~.recording.decide`); in a lane's last stick phase on the paper's
+road the step is MuJoCo's own recurrence in place of ``mj_step`` (:mod:`.rolling`). The
+kernels are the ones the per-case Python path and the NumPy path call:
+tests/test_step.py checks bit-identity with the per-case Python path (stateful laws, a
+road, sensors, actuator, brake, v0), tests/test_batch_compiled.py with the NumPy path
 (friction × law × observer, trajectories and metrics, diverging lanes), and
 tests/test_rolling.py the rolling tail against MuJoCo stepping throughout (to rounding).
 
@@ -34,8 +35,8 @@ as there.
 Lanes are independent (MuJoCo's results are bit-identical across threads and MjData
 reuse: mj_resetData, the home pose, mj_forward, as Batch.reset + forward), so the order
 does not change any number. Not covered (the NumPy path runs them): friction models not
-defined by scalar kernels or with more than one state, laws without a kernel (user laws,
-stateful laws), observers without kernels, sensors/actuators/estimators.
+defined by scalar kernels or with more than one state, laws with neither a law kernel nor
+a step kernel, observers without kernels, the friction estimator.
 
 The source of the loop is generated per structure (kernel arities, which pieces exist)
 and compiled with numba's disk cache (:mod:`.codegen`, shared with the other compiled
