@@ -31,11 +31,11 @@ import mujoco
 import numpy as np
 
 from mjtraction import Case
-from mjtraction.devices import Actuator, Sensors
+from mjtraction.control.devices import Actuator, Sensors
+from mjtraction.control.slipcontrol import ABS, TractionControl
 from mjtraction.engines.cart import Cart
 from mjtraction.engines.cart_batch import simulate_batch_mujoco
 from mjtraction.road import Road
-from mjtraction.slipcontrol import ABS, TractionControl
 
 ROAD = Road(kind="patch", start=0.5, length=1.0, scale=0.4, grade=2.0, rolling=0.01, drag=0.05)
 SENSORS = Sensors(noise_v=0.01, noise_wheel=0.02, delay=0.004, counts=500, seed=3)

@@ -16,10 +16,6 @@ import pytest
 
 from mjtraction.case import Case
 from mjtraction.control.devices import Actuator, Sensors, sense_step
-from mjtraction.engines.cart import Cart
-from mjtraction.engines.cart_batch import simulate_batch_mujoco
-from mjtraction.jitable import numba
-from mjtraction.road import Road
 from mjtraction.control.slipcontrol import (
     ABS,
     ExtremumSeeking,
@@ -27,6 +23,10 @@ from mjtraction.control.slipcontrol import (
     SlidingMode,
     TractionControl,
 )
+from mjtraction.engines.cart import Cart
+from mjtraction.engines.cart_batch import simulate_batch_mujoco
+from mjtraction.jitable import numba
+from mjtraction.road import Road
 
 ROAD = Road(kind="patch", start=0.3, length=0.5, scale=0.4, grade=2.0, rolling=0.01, drag=0.05)
 SENSORS = Sensors(noise_v=0.01, noise_wheel=0.02, delay=0.004, counts=500, seed=3)

@@ -35,8 +35,8 @@ import math
 import numba
 import numpy as np
 
-from mjtraction.jitable import numba as _register_helpers
 from mjtraction.control.observer import slip_estimate, slip_rate
+from mjtraction.jitable import numba as _register_helpers
 
 _register_helpers()
 
