@@ -352,12 +352,18 @@ def test_brake_below_locking_decelerates_at_the_rolling_rate(engine, options):
     assert np.max(np.abs(t.v_s - geometry)) < 1e-3
 
 
-def test_the_batched_mujoco_engine_refuses_roads():
+def test_the_batched_mujoco_engine_runs_roads_compiled_only():
+    """A road runs on the batched engine's compiled loop (the scalar step: the per-case
+    Python run bit for bit); its NumPy loop refuses it with the reason."""
     from mjtraction import simulate_batch
+    from mjtraction.engines.cart import Cart
 
     case = coulomb_case(controller="pd", grade=5.0, duration=0.1)
+    res = simulate_batch([case], "mujoco")
+    assert res.path == "compiled"
+    np.testing.assert_array_equal(np.asarray(res.x)[0], Cart(case, compiled=False).run().x)
     with pytest.raises(ValueError, match="paper's road and a drive only"):
-        simulate_batch([case], "mujoco")
+        simulate_batch([case], "mujoco", compiled=False)
 
 
 # --------------------------------------------------------------------------- the CLI
