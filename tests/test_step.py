@@ -139,3 +139,17 @@ def test_eligibility_is_by_capability_not_type():
     with pytest.raises(ValueError, match="NumPy loop runs the paper's road"):
         simulate_batch_mujoco([case], compiled=False)
     assert math.isfinite(MyTCS().update(0.0, 0.0, 0.0, 1.0, 0.1, np.zeros(1), 0.01)[0])
+
+
+@pytest.mark.parametrize(
+    "law", [RuleBasedABS(), SlidingMode(), ExtremumSeeking()], ids=lambda c: c.name
+)
+def test_per_case_compiled_runs_every_stateful_law_as_the_python_path(law):
+    """Cart(compiled=True) (the one-cart loop on the generated step) against the Python
+    path, bit for bit, through the devices on the road."""
+    case = _case(law, v0=3.0 if law.actuator == "brake" else 0.0).replace(duration=0.2)
+    a, b = Cart(case, compiled=False).run(), Cart(case, compiled=True).run()
+    assert (a.path, b.path) == ("python", "compiled")
+    for name in ("x", "v", "v_s", "u", "f"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name))
+    assert np.ptp(a.u) > 0.0  # the law acted
