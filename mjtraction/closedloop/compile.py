@@ -46,6 +46,8 @@ def obstacle(loop: Any, friction: bool = True) -> str | None:
         return f"observer {type(obs).__name__} has no kernels"
     if loop.estimator is not None:
         return "the friction estimator has no step kernel (it runs in Python)"
+    if loop.extended and loop.road.mu_scale_kernel() is None:
+        return f"road profile {loop.road.friction_profile().describe()} has no mu_scale_kernel"
     if friction and loop.extended and fr.kernel_fields[:1] != ("level",):
         return f"friction {fr.name}'s level is not its first kernel parameter (a road scales it)"
     return None
@@ -85,6 +87,7 @@ def structure(loop: Any, injected: bool = True) -> Structure:
         loop.road.rolling > 0 or loop.road.drag > 0,
         injected and bool(np.any(np.asarray(loop.dk) != 0)),
         bool(ctrl.uses_slip),
+        loop.road.mu_scale_kernel()[0] if loop.extended else None,
     )
 
 
@@ -180,7 +183,7 @@ def _OBS(K, v_s, z, v, hold):
 def kernels(s: Structure) -> dict[str, Any]:
     """The kernels bound in the generated module (their ``*_py`` names)."""
     from mjtraction.control.devices import actuate_step, sense_step
-    from mjtraction.road import level_scale_at, resistance_at
+    from mjtraction.road import resistance_at
 
     # stubs where the structure lacks a piece: numba then compiles nothing for it
     return dict(
@@ -190,7 +193,7 @@ def kernels(s: Structure) -> dict[str, Any]:
         _obs_py=s[3] if s[3] is not None else _no_force,
         _sense_py=sense_step if s[10] else _no_sense,
         _act_py=actuate_step if s[11] else _no_act,
-        _scale_py=level_scale_at if s[13] else _no_scale,
+        _scale_py=s[17] if s[17] is not None else _no_scale,
         _resist_py=resistance_at if s[14] else _no_resist,
     )
 
@@ -205,7 +208,7 @@ def _no_act(p, u, q):
     return u
 
 
-def _no_scale(p, xs, ss, x):
+def _no_scale(x, p):
     """The paper's road: never called."""
     return 1.0
 
@@ -248,7 +251,11 @@ def lane_rows(
         cols += _rows(loop.sensors.step_kernel(dt).params, n)
         cols += _rows(loop.actuator.step_kernel(dt).params, n)
     road = loop.road
-    rs, xs, ss = road.scale_params()
+    # the profile's parameters are shared by every lane (one road per structure): ``xs``
+    found = road.mu_scale_kernel() if loop.extended else None
+    xs = np.zeros(1) if found is None else np.asarray(found[1], dtype=float)
+    ss = np.zeros(1)
+    rs = (0.0, 0.0, 0.0, 0.0, 1.0 if road.grade == 0.0 else 0.0, math.cos(road.theta))
     cols += _rows(rs, n) + _rows(road.resistance_params(gravity=False), n)
     K = np.ascontiguousarray(np.stack(cols, axis=1))
     assert K.shape[1] == o["NK"]

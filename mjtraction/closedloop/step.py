@@ -177,7 +177,9 @@ def traction(x, v, om, r, S, K, P, xs, ss, passive_v, passive_w, bias_v, bias_w)
         acc_v0 = (passive_v - bias_v) * P[INV_M] - e
         acc_w0 = (S[TAU] + passive_w - bias_w) * P[R_OVER_J] - b
         hold = (acc_w0 - acc_v0) * P[INV_C]
-        sc = _scale(K[RS0 : RS0 + 6], xs, ss, x)
+        sc = _scale(x, xs)  # the profile's s(x) (its kernel, params xs), × cos θ on a grade
+        if K[RS0 + 4] == 0.0:
+            sc = sc * K[RS0 + 5]
         vs = w_r - v
         a = _FS(K, sc, vs, S[Z], v, hold + P[DK] * vs if STICK else hold)
         f = mass * a
