@@ -21,9 +21,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mjtraction.jitable import numba
+from mjtraction.jitable import numba, tanh
 
-__all__ = ["Kernel", "kernel"]
+__all__ = ["Kernel", "kernel", "resistance_at"]
 
 
 class Kernel:
@@ -52,3 +52,10 @@ def kernel(nargs: int) -> Callable[[Callable[..., float]], Kernel]:
         return Kernel(py, nargs)
 
     return wrap
+
+
+def resistance_at(p, v):
+    """The road's resistance e(v) [m/s²] (:meth:`mjtraction.road.Road.resistance`) on
+    floats, lanes and compiled; p: :meth:`~mjtraction.road.Road.resistance_params`."""
+    e = p[0] + (p[1] * p[2] * p[3] * tanh(v / p[4]) if p[1] != 0.0 else 0.0)
+    return e + p[5] * v * np.abs(v) if p[5] != 0.0 else e

@@ -8,8 +8,8 @@ The paper's road is flat and uniform and nothing but the tyre acts on the cart. 
   ``uniform`` (s = 1), ``patch`` (s = ``scale`` on [start, start + length), an ice patch),
   ``step`` (s = ``scale`` from ``start`` on, a μ jump), ``table`` (s linear between (x, s)
   rows of a CSV file, held constant beyond its ends; found by bisection, O(log rows) per
-  step: :func:`bisect_interp`), or anyone's, registered in :data:`PROFILES` like the
-  built-ins (:mod:`mjtraction.registry`; docs/extending.md);
+  step: :func:`bisect_interp`), or anyone's, registered in :data:`PROFILES`
+  (:mod:`mjtraction.registry`; docs/extending.md);
 - a **grade** θ = atan(grade/100), positive uphill in +x: gravity's component g sin θ acts
   along the road and the normal force is m g cos θ, so the friction level is × cos θ;
 - **rolling resistance** C_rr m g cos θ opposing the motion (its sign smoothed as
@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjtraction.files.tablefile import read_two_columns
-from mjtraction.jitable import tanh
+from mjtraction.kernels import resistance_at
 from mjtraction.params import check_finite, check_positive
 from mjtraction.registry import Registry, subclass_of
 
@@ -58,7 +58,6 @@ __all__ = [
     "Table",
     "Uniform",
     "bisect_interp",
-    "resistance_at",
 ]
 
 KINDS = ("uniform", "patch", "step", "table")  # the built-in profiles (PROFILES has them all)
@@ -429,14 +428,12 @@ class Road:
         """e(v) [m/s²]: what decelerates the body besides the tyre (gravity along the
         grade, rolling resistance, drag), positive against +x motion. ``gravity=False``:
         without the grade's g sin θ (MuJoCo applies gravity itself). :func:`resistance_at`."""
-        e = resistance_at(self.resistance_params(gravity=gravity), v)
+        e = resistance_at(self.resistance_params(gravity), v)
         return float(e) if np.ndim(e) == 0 else e
 
-    def resistance_params(self, *, gravity: bool = True) -> tuple[float, ...]:
-        """:func:`resistance_at`'s parameters."""
-        th = self.theta
-        g_sin = self.g * math.sin(th) if self.grade and gravity else 0.0
-        return (g_sin, self.rolling, self.g, math.cos(th), self.v_roll, self.drag)
+    def resistance_params(self, gravity: bool = True) -> tuple[float, ...]:
+        g_sin = self.g * math.sin(self.theta) if self.grade and gravity else 0.0
+        return (g_sin, self.rolling, self.g, math.cos(self.theta), self.v_roll, self.drag)
 
     def describe(self) -> str:
         """One line for reports and logs."""
@@ -448,17 +445,6 @@ class Road:
         if self.drag:
             out.append(f"drag {self.drag:g} 1/m")
         return ", ".join(out)
-
-
-def resistance_at(p, v):
-    """e(v) [m/s²] (floats, lanes, compiled): p = (g sin θ or 0, C_rr, g, cos θ, v_roll,
-    drag) in :meth:`Road.resistance`'s order of operations."""
-    e = p[0]
-    if p[1] != 0.0:
-        e = e + p[1] * p[2] * p[3] * tanh(v / p[4])
-    if p[5] != 0.0:
-        e = e + p[5] * v * np.abs(v)
-    return e
 
 
 def _scale(name: str, value: float) -> float:

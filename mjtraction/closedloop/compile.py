@@ -183,7 +183,7 @@ def _OBS(K, v_s, z, v, hold):
 def kernels(s: Structure) -> dict[str, Any]:
     """The kernels bound in the generated module (their ``*_py`` names)."""
     from mjtraction.control.devices import actuate_step, sense_step
-    from mjtraction.road import resistance_at
+    from mjtraction.kernels import resistance_at
 
     # stubs where the structure lacks a piece: numba then compiles nothing for it
     return dict(
@@ -256,7 +256,7 @@ def lane_rows(
     xs = np.zeros(1) if found is None else np.asarray(found[1], dtype=float)
     ss = np.zeros(1)
     rs = (0.0, 0.0, 0.0, 0.0, 1.0 if road.grade == 0.0 else 0.0, math.cos(road.theta))
-    cols += _rows(rs, n) + _rows(road.resistance_params(gravity=False), n)
+    cols += _rows(rs, n) + _rows(road.resistance_params(False), n)
     K = np.ascontiguousarray(np.stack(cols, axis=1))
     assert K.shape[1] == o["NK"]
     P = np.zeros((n, _step.N_P))
