@@ -8,8 +8,8 @@ The paper's road is flat and uniform and nothing but the tyre acts on the cart. 
   ``uniform`` (s = 1), ``patch`` (s = ``scale`` on [start, start + length), an ice patch),
   ``step`` (s = ``scale`` from ``start`` on, a μ jump), ``table`` (s linear between (x, s)
   rows of a CSV file, held constant beyond its ends; found by bisection, O(log rows) per
-  step: :func:`bisect_interp`), or anyone's, registered in :data:`PROFILES` like the
-  built-ins (:mod:`mjtraction.registry`; docs/extending.md);
+  step: :func:`bisect_interp`), or anyone's, registered in :data:`PROFILES`
+  (:mod:`mjtraction.registry`; docs/extending.md);
 - a **grade** θ = atan(grade/100), positive uphill in +x: gravity's component g sin θ acts
   along the road and the normal force is m g cos θ, so the friction level is × cos θ;
 - **rolling resistance** C_rr m g cos θ opposing the motion (its sign smoothed as
@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjtraction.files.tablefile import read_two_columns
+from mjtraction.kernels import resistance_at
 from mjtraction.params import check_finite, check_positive
 from mjtraction.registry import Registry, subclass_of
 
@@ -426,14 +427,13 @@ class Road:
     def resistance(self, v: Any, *, gravity: bool = True) -> Any:
         """e(v) [m/s²]: what decelerates the body besides the tyre (gravity along the
         grade, rolling resistance, drag), positive against +x motion. ``gravity=False``:
-        without the grade's g sin θ (MuJoCo applies gravity itself)."""
-        th = self.theta
-        e = self.g * math.sin(th) if self.grade and gravity else 0.0
-        if self.rolling:
-            e = e + self.rolling * self.g * math.cos(th) * np.tanh(v / self.v_roll)
-        if self.drag:
-            e = e + self.drag * v * np.abs(v)
+        without the grade's g sin θ (MuJoCo applies gravity itself). :func:`resistance_at`."""
+        e = resistance_at(self.resistance_params(gravity), v)
         return float(e) if np.ndim(e) == 0 else e
+
+    def resistance_params(self, gravity: bool = True) -> tuple[float, ...]:
+        g_sin = self.g * math.sin(self.theta) if self.grade and gravity else 0.0
+        return (g_sin, self.rolling, self.g, math.cos(self.theta), self.v_roll, self.drag)
 
     def describe(self) -> str:
         """One line for reports and logs."""

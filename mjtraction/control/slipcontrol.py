@@ -33,8 +33,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from mjtraction.control.laws import Controller
+from mjtraction.control.laws import Controller, KernelLaw
 from mjtraction.friction import Adhesion
+from mjtraction.jitable import clip, exp, select, sin
 
 __all__ = [
     "ABS",
@@ -45,7 +46,12 @@ __all__ = [
     "RuleBasedABS",
     "SlidingMode",
     "TractionControl",
+    "abs_rules_step",
+    "abs_step",
+    "es_step",
     "slip_ratio",
+    "smc_step",
+    "tcs_step",
 ]
 
 DRY_PEAK = Adhesion().peak_ratio
@@ -65,17 +71,126 @@ def slip_ratio(v: Any, v_s: Any, v_min: float) -> Any:
     return float(out) if np.ndim(out) == 0 else out
 
 
-def _out(u: Any) -> Any:
-    return float(u) if np.ndim(u) == 0 else u
+# The step kernels: fn(p, t, x_r, x, v, v_s, q, dt) -> u (mjtraction.laws.KernelLaw), p the
+# class's kernel_fields in order, q its state (read whole before it is written).
 
 
-def _q(q: Any, *values: Any) -> Any:
-    """The next state from values, shaped like q (..., n)."""
-    return np.stack([np.broadcast_to(v, np.shape(q)[:-1]) for v in values], axis=-1)
+def tcs_step(p, t, x_r, x, v, v_s, q, dt):
+    """TractionControl: p = (request, target, Kp, Ki, v_min), q = [I]."""
+    request, target, Kp, Ki, v_min = p[0], p[1], p[2], p[3], p[4]
+    e = target * np.maximum(np.abs(v), v_min) - v_s
+    i = q[0]
+    u = clip(request + Kp * e + i, 0.0, request)
+    q[0] = clip(i + Ki * e * dt, -request, 0.0)
+    return u
+
+
+def abs_step(p, t, x_r, x, v, v_s, q, dt):
+    """ABS: p = (target, capacity, Kp, Ki, v_min, v_stop), q = [I]."""
+    target, capacity, Kp, Ki, v_min, v_stop = p[0], p[1], p[2], p[3], p[4], p[5]
+    e = v_s + target * np.maximum(np.abs(v), v_min)
+    i = clip(q[0] + Ki * e * dt, 0.0, capacity)
+    b = clip(Kp * e + i, 0.0, capacity)
+    q[0] = i
+    return select(np.abs(v) < v_stop, capacity, b)
+
+
+def abs_rules_step(p, t, x_r, x, v, v_s, q, dt):
+    """RuleBasedABS's phase cycle (see its table): p = (capacity, build_rate, dump_rate,
+    step_rate, slip_high, decel, accel_low, accel_high, hold_max, tau, v_min, v_stop),
+    q = [B, phase, the last rim speed, ẇ, the time in the phase]."""
+    capacity, build_rate, dump_rate, step_rate = p[0], p[1], p[2], p[3]
+    slip_high, decel, accel_low, accel_high = p[4], p[5], p[6], p[7]
+    hold_max, tau, v_min, v_stop = p[8], p[9], p[10], p[11]
+    b, p0, w_prev, acc, age = q[0], q[1], q[2], q[3], q[4]
+    w = v + v_s  # rim speed rω [m/s]
+    raw = select(np.isnan(w_prev), 0.0, (w - w_prev) / dt)
+    acc = acc + (1.0 - exp(-dt / tau)) * (raw - acc)
+    lam = -v_s / np.maximum(np.abs(v), v_min)
+    slips = lam > slip_high
+    falls = acc < -decel
+    up = acc > accel_low
+    up_hi = acc > accel_high
+    late = age + dt > hold_max
+    ph = select(
+        p0 == BUILD,
+        select(slips, DUMP, select(falls, HOLD, BUILD)),
+        select(
+            p0 == HOLD,
+            select(slips, DUMP, select(acc > 0.0, STEP, HOLD)),
+            select(
+                p0 == DUMP,
+                select(up, HOLD_UP, DUMP),
+                select(
+                    p0 == HOLD_UP,
+                    select(
+                        up_hi,
+                        REBUILD,
+                        select(np.logical_and(up, np.logical_not(late)), HOLD_UP, STEP),
+                    ),
+                    select(
+                        p0 == REBUILD,
+                        select(up_hi, REBUILD, STEP),
+                        select(np.logical_or(falls, slips), DUMP, STEP),
+                    ),
+                ),
+            ),
+        ),
+    )
+    rate = select(
+        ph == BUILD,
+        build_rate,
+        select(
+            ph == DUMP,
+            -dump_rate,
+            select(ph == REBUILD, build_rate, select(ph == STEP, step_rate, 0.0)),
+        ),
+    )
+    b = clip(b + rate * dt, 0.0, capacity)
+    b = select(np.abs(v) < v_stop, capacity, b)
+    q[4] = select(ph == p0, age + dt, 0.0)
+    q[0] = b
+    q[1] = ph
+    q[2] = w
+    q[3] = acc
+    return b
+
+
+def smc_step(p, t, x_r, x, v, v_s, q, dt):
+    """SlidingMode: p = (request, target, level, c, K, phi, v_min), no state."""
+    request, target, level, c, K, phi, v_min = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    s = v_s - target * np.maximum(np.abs(v), v_min)
+    u = c * level - K * clip(s / phi, -1.0, 1.0)
+    return clip(u, 0.0, request)
+
+
+def es_step(p, t, x_r, x, v, v_s, q, dt):
+    """ExtremumSeeking: p = (request, rho0, amplitude, omega, omega_h, gain, Kp, Ki, v_min,
+    rho_lo, rho_hi), q = [ρ̂, the PI's integral, the filter's state, the last speed]."""
+    request, amplitude, omega, omega_h, gain = p[0], p[2], p[3], p[4], p[5]
+    Kp, Ki, v_min, lo, hi = p[6], p[7], p[8], p[9], p[10]
+    rho_hat, i, h, v_prev = q[0], q[1], q[2], q[3]
+    first = np.isnan(v_prev)
+    acc = select(first, 0.0, (v - v_prev) / dt)
+    # high-pass: h tracks the acceleration's slow part; acc − h is the dithered part
+    alpha = 1.0 - exp(-omega_h * dt)
+    h = select(first, acc, h + alpha * (acc - h))
+    dither = sin(omega * t)
+    grad = (acc - h) * dither
+    rho_hat = clip(rho_hat + gain * grad * dt, lo, hi)
+    target = rho_hat + amplitude * dither
+    e = target * np.maximum(np.abs(v), v_min) - v_s
+    u = clip(Kp * e + i, 0.0, request)
+    i = clip(i + Ki * e * dt, 0.0, request)
+    q[0] = rho_hat
+    q[1] = i
+    q[2] = h
+    q[3] = v
+    return u
 
 
 @dataclass(frozen=True)
-class TractionControl(Controller):
+class TractionControl(KernelLaw):
     """Slip-ratio traction control (TCS): the driver's request, cut back when the wheel
     slips more than the target.
 
@@ -100,24 +215,17 @@ class TractionControl(Controller):
     signals: ClassVar[frozenset[str] | None] = _VS
     n_states: ClassVar[int] = 1
     tracks: ClassVar[bool] = False
+    update_kernel: ClassVar = staticmethod(tcs_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = ("request", "target", "Kp", "Ki", "v_min")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._finite("request", "target", "Kp", "Ki", "v_min")
         self._positive("request", "target", "v_min")
 
-    def update(
-        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
-    ) -> tuple[Any, Any]:
-        e = self.target * np.maximum(np.abs(v), self.v_min) - v_s
-        i = q[..., 0]
-        u = np.clip(self.request + self.Kp * e + i, 0.0, self.request)
-        i = np.clip(i + self.Ki * e * dt, -self.request, 0.0)
-        return _out(u), _q(q, i)
-
 
 @dataclass(frozen=True)
-class ABS(Controller):
+class ABS(KernelLaw):
     """Continuous ABS: a PI slip regulator on the brake's capacity.
 
         e = v_s − v_s*,  v_s* = −λ*·max(|v|, v_min),
@@ -145,20 +253,15 @@ class ABS(Controller):
     n_states: ClassVar[int] = 1
     actuator: ClassVar[str] = "brake"
     tracks: ClassVar[bool] = False
+    update_kernel: ClassVar = staticmethod(abs_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = (
+        "target", "capacity", "Kp", "Ki", "v_min", "v_stop"
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._finite("target", "capacity", "Kp", "Ki", "v_min", "v_stop")
         self._positive("target", "capacity", "v_min")
-
-    def update(
-        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
-    ) -> tuple[Any, Any]:
-        e = v_s + self.target * np.maximum(np.abs(v), self.v_min)
-        i = np.clip(q[..., 0] + self.Ki * e * dt, 0.0, self.capacity)
-        b = np.clip(self.Kp * e + i, 0.0, self.capacity)
-        b = np.where(np.abs(v) < self.v_stop, self.capacity, b)
-        return _out(b), _q(q, i)
 
 
 # the phases of RuleBasedABS, in its state
@@ -166,7 +269,7 @@ BUILD, HOLD, DUMP, HOLD_UP, REBUILD, STEP = 0.0, 1.0, 2.0, 3.0, 4.0, 5.0
 
 
 @dataclass(frozen=True)
-class RuleBasedABS(Controller):
+class RuleBasedABS(KernelLaw):
     """Phase-cycle ABS: the pressure build / hold / dump cycle of production ABS, driven by
     the wheel's (rim) acceleration ẇ [m/s²] and the braking slip λ = −ρ. The cycle is the
     Bosch one as ABS control units document it (Subaru's "ABS Control Cycle Curves",
@@ -218,6 +321,11 @@ class RuleBasedABS(Controller):
     n_states: ClassVar[int] = 5
     actuator: ClassVar[str] = "brake"
     tracks: ClassVar[bool] = False
+    update_kernel: ClassVar = staticmethod(abs_rules_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = (
+        "capacity", "build_rate", "dump_rate", "step_rate", "slip_high", "decel", "accel_low",
+        "accel_high", "hold_max", "tau", "v_min", "v_stop",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -232,43 +340,9 @@ class RuleBasedABS(Controller):
         q[..., 2] = math.nan  # no previous sample yet
         return q
 
-    def update(
-        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
-    ) -> tuple[Any, Any]:
-        dt = self._period(dt)
-        b, p0, w_prev, acc, age = q[..., 0], q[..., 1], q[..., 2], q[..., 3], q[..., 4]
-        w = v + v_s  # rim speed rω [m/s]
-        raw = np.where(np.isnan(w_prev), 0.0, (w - w_prev) / dt)
-        acc = acc + (1.0 - math.exp(-dt / self.tau)) * (raw - acc)
-        lam = -v_s / np.maximum(np.abs(v), self.v_min)
-        slips, falls = lam > self.slip_high, acc < -self.decel
-        up, up_hi = acc > self.accel_low, acc > self.accel_high
-        late = age + dt > self.hold_max
-        p = p0
-        p = np.select(
-            [p == BUILD, p == HOLD, p == DUMP, p == HOLD_UP, p == REBUILD],
-            [
-                np.where(slips, DUMP, np.where(falls, HOLD, BUILD)),
-                np.where(slips, DUMP, np.where(acc > 0.0, STEP, HOLD)),
-                np.where(up, HOLD_UP, DUMP),
-                np.where(up_hi, REBUILD, np.where(up & ~late, HOLD_UP, STEP)),
-                np.where(up_hi, REBUILD, STEP),
-            ],
-            np.where(falls | slips, DUMP, STEP),
-        )
-        rate = np.select(
-            [p == BUILD, p == DUMP, p == REBUILD, p == STEP],
-            [self.build_rate, -self.dump_rate, self.build_rate, self.step_rate],
-            0.0,
-        )
-        b = np.clip(b + rate * dt, 0.0, self.capacity)
-        b = np.where(np.abs(v) < self.v_stop, self.capacity, b)
-        age = np.where(p == p0, age + dt, 0.0)
-        return _out(b), _q(q, b, p, w, acc, age)
-
 
 @dataclass(frozen=True)
-class SlidingMode(Controller):
+class SlidingMode(KernelLaw):
     """Sliding-mode slip control (after Kachroo & Tomizuka, "Chattering reduction and error
     convergence in the sliding-mode control of a class of nonlinear systems", IEEE TAC 41,
     1996, applied to wheel slip), with a boundary layer.
@@ -300,6 +374,10 @@ class SlidingMode(Controller):
     signals: ClassVar[frozenset[str] | None] = _VS
     uses_estimate: ClassVar[bool] = True
     tracks: ClassVar[bool] = False
+    update_kernel: ClassVar = staticmethod(smc_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = (
+        "request", "target", "level", "c", "K", "phi", "v_min"
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -308,31 +386,9 @@ class SlidingMode(Controller):
         if self.c < 1:
             raise ValueError(f"smc.c must be >= 1, got {self.c:g}")
 
-    def law(self, x_r: Any, x: Any, v: Any, v_s: Any) -> Any:
-        return self._drive(v, v_s, self.level)
-
-    def update(
-        self,
-        t: Any,
-        x_r: Any,
-        x: Any,
-        v: Any,
-        v_s: Any,
-        q: Any,
-        dt: float | None,
-        level: float | None = None,
-    ) -> tuple[Any, Any]:
-        """The law; ``level`` [m/s²]: the case's friction estimate in place of ``level``."""
-        return self._drive(v, v_s, self.level if level is None else level), q
-
-    def _drive(self, v, v_s, level):
-        s = v_s - self.target * np.maximum(np.abs(v), self.v_min)
-        u = self.c * level - self.K * np.clip(s / self.phi, -1.0, 1.0)
-        return _out(np.clip(u, 0.0, self.request))
-
 
 @dataclass(frozen=True)
-class ExtremumSeeking(Controller):
+class ExtremumSeeking(KernelLaw):
     """Perturbation-based extremum seeking of the peak slip, with a TCS-like inner PI; it
     needs no friction model.
 
@@ -365,6 +421,10 @@ class ExtremumSeeking(Controller):
     signals: ClassVar[frozenset[str] | None] = _VS
     n_states: ClassVar[int] = 4
     tracks: ClassVar[bool] = False
+    update_kernel: ClassVar = staticmethod(es_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = (
+        "request", "rho0", "amplitude", "omega", "omega_h", "gain", "Kp", "Ki", "v_min"
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -382,23 +442,8 @@ class ExtremumSeeking(Controller):
         q[..., 3] = math.nan
         return q
 
-    def update(
-        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
-    ) -> tuple[Any, Any]:
-        dt = self._period(dt)
-        rho_hat, i, h, v_prev = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-        acc = np.where(np.isnan(v_prev), 0.0, (v - v_prev) / dt)
-        # high-pass: h tracks the acceleration's slow part; acc − h is the dithered part
-        alpha = 1.0 - math.exp(-self.omega_h * dt)
-        h = np.where(np.isnan(v_prev), acc, h + alpha * (acc - h))
-        dither = math.sin(self.omega * t) if np.ndim(t) == 0 else np.sin(self.omega * t)
-        grad = (acc - h) * dither
-        rho_hat = np.clip(rho_hat + self.gain * grad * dt, *self.rho_bounds)
-        target = rho_hat + self.amplitude * dither
-        e = target * np.maximum(np.abs(v), self.v_min) - v_s
-        u = np.clip(self.Kp * e + i, 0.0, self.request)
-        i = np.clip(i + self.Ki * e * dt, 0.0, self.request)
-        return _out(u), _q(q, rho_hat, i, h, v)
+    def params(self) -> tuple:
+        return (*super().params(), *self.rho_bounds)
 
 
 SLIP_CONTROLLERS: dict[str, type[Controller]] = {
