@@ -42,6 +42,10 @@ __all__ = [
 ]
 
 
+REPORT_SCENARIOS = ("brake-wet", "launch-snow")
+"""The benchmark scenarios the report carries (the library's: ``mjtraction bench-control``)."""
+
+
 def settling_time(traj: Trajectory, band: float = 0.02) -> float:
     """First time [s] after which |x − x_r| stays within ``band``·|x_r|; inf if never.
 
@@ -299,8 +303,13 @@ def run_studies(
         try:
             # MPC left out here: 1.5 ms per QP at 1 kHz would add ~40 s (bench-control has it)
             fast = {k: v for k, v in benchmark.CONTROLLERS.items() if k != "mpc"}
-            # one (nominal) replicate per cell: the Monte-Carlo CIs are bench-control's
-            bench_rows = benchmark.bench(fast, engines=("mujoco",), samples=1, progress=progress)
+            # one (nominal) replicate per cell of two scenarios, a braking and a launch: the
+            # realistic quarter car needs a 25 µs physics step and sensors whose speed
+            # estimate runs in Python, ~3.5 s a run on 2 cores, so the whole library (13
+            # scenarios, Monte-Carlo CIs) is bench-control's (measured: these 11 runs 40 s)
+            bench_rows = benchmark.bench(
+                fast, REPORT_SCENARIOS, engines=("mujoco",), samples=1, progress=progress
+            )
         except Exception as e:  # beyond the paper: noted, never fatal to the reproduction
             errors["controller benchmark"] = f"{type(e).__name__}: {e}"
         timings["controller benchmark (mujoco)"] = time.perf_counter() - t0
