@@ -41,9 +41,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjtraction.files.tablefile import read_two_columns
-from mjtraction.kernels import resistance_at
 from mjtraction.params import check_finite, check_positive
 from mjtraction.registry import Registry, subclass_of
+from mjtraction.scalar.kernel import resistance_at
 
 __all__ = [
     "KINDS",

@@ -1,11 +1,12 @@
-"""mjtraction.metrics against closed forms, on one trajectory and on (N, n) lanes alike."""
+"""mjtraction.closedloop.metrics against closed forms, on one trajectory and on (N, n) lanes
+alike."""
 
 import math
 
 import numpy as np
 import pytest
 
-from mjtraction.metrics import final_error, overshoot, peak, settling_time, step_metrics
+from mjtraction.closedloop.metrics import final_error, overshoot, peak, settling_time, step_metrics
 
 T = np.linspace(0.0, 20.0, 20001)  # 1 ms samples
 

@@ -25,8 +25,8 @@ from mjtraction.control.slipcontrol import (
 )
 from mjtraction.engines.cart import Cart
 from mjtraction.engines.cart_batch import simulate_batch_mujoco
-from mjtraction.jitable import numba
 from mjtraction.road import Road
+from mjtraction.scalar.jit import numba
 
 ROAD = Road(kind="patch", start=0.3, length=0.5, scale=0.4, grade=2.0, rolling=0.01, drag=0.05)
 SENSORS = Sensors(noise_v=0.01, noise_wheel=0.02, delay=0.004, counts=500, seed=3)

@@ -1,6 +1,7 @@
 """Streaming metrics and early exit of the batched engines against full trajectories.
 
-The streamed metrics are the running forms of mjtraction.metrics / analysis.outcome_arrays
+The streamed metrics are the running forms of mjtraction.closedloop.metrics /
+analysis.outcome_arrays
 with the same floating-point operations, so they must equal metrics_arrays on the full
 trajectory of the same run exactly (NaN where it has NaN). Early exit must give the same
 outcomes as the full-length run.

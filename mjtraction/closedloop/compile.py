@@ -188,7 +188,7 @@ def _OBS(K, v_s, z, v, hold):
 def kernels(s: Structure) -> dict[str, Any]:
     """The kernels bound in the generated module (their ``*_py`` names)."""
     from mjtraction.control.devices import actuate_step, sense_step
-    from mjtraction.kernels import resistance_at
+    from mjtraction.scalar.kernel import resistance_at
 
     # stubs where the structure lacks a piece: numba then compiles nothing for it
     return dict(

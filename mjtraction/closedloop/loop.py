@@ -42,8 +42,8 @@ from mjtraction.control.devices import Actuator, Sensors, estimator_slot, initia
 from mjtraction.control.laws import Controller, saturate
 from mjtraction.control.observer import Observer
 from mjtraction.friction import FrictionModel, stick_correction
-from mjtraction.lanes import scalar_or_array, stack, structure_key
 from mjtraction.road import Road
+from mjtraction.scalar.lanes import scalar_or_array, stack, structure_key
 
 __all__ = [
     "BRAKE_RATE",

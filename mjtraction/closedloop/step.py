@@ -36,7 +36,7 @@ import numba
 import numpy as np
 
 from mjtraction.control.observer import slip_estimate, slip_rate
-from mjtraction.jitable import numba as _register_helpers
+from mjtraction.scalar.jit import numba as _register_helpers
 
 _register_helpers()
 

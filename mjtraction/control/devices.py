@@ -58,8 +58,8 @@ from typing import Any
 import numpy as np
 
 from mjtraction.control.speed import SpeedEstimator
-from mjtraction.jitable import StepKernel, clip, cos, log, register_jitable, sqrt
 from mjtraction.params import check_positive
+from mjtraction.scalar.jit import StepKernel, clip, cos, log, register_jitable, sqrt
 
 __all__ = [
     "SIGNALS",

@@ -31,8 +31,8 @@ from typing import Any, ClassVar, TypeAlias, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mjtraction.jitable import StepKernel, register_jitable
 from mjtraction.params import check_finite, check_positive
+from mjtraction.scalar.jit import StepKernel, register_jitable
 
 __all__ = [
     "CONTROLLERS",
@@ -167,7 +167,7 @@ class Controller:
         return cls.law_kernel, self.params()
 
     def step_kernel(self) -> StepKernel | None:
-        """The law's compiled capability (:class:`~mjtraction.jitable.StepKernel`): a
+        """The law's compiled capability (:class:`~mjtraction.scalar.jit.StepKernel`): a
         scalar ``fn(p, t, x_r, x, v, v_s, q, dt) -> u`` that is this law's ``update`` (q
         updated in place), or None (a memoryless law's is :meth:`kernel`; a law of yours
         that overrides ``update`` has none). See :class:`KernelLaw`."""
@@ -202,7 +202,7 @@ class KernelLaw(Controller):
     p: :meth:`params` (indexed p[0], p[1], ...), q: the law's state (q[0], q[1], ...,
     updated in place; empty for a memoryless law), dt: the sample period [s] (None in
     continuous time, memoryless laws only). Written with arithmetic and the helpers of
-    :mod:`mjtraction.jitable` (``clip``, ``select``, ``sin``, ...), the one function runs on
+    :mod:`mjtraction.scalar.jit` (``clip``, ``select``, ``sin``, ...), the one function runs on
     floats (one cart from Python), on lanes (p's fields (N,) arrays, q[j] an (N,) column:
     every read of q before the first write) and compiled by numba (the compiled MuJoCo
     loops, from :meth:`step_kernel`). :meth:`update` and :meth:`law` call it.

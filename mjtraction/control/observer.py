@@ -28,8 +28,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mjtraction.friction import FrictionModel, SoftCoulomb, stick_correction
-from mjtraction.jitable import register_jitable
 from mjtraction.params import check_finite
+from mjtraction.scalar.jit import register_jitable
 
 __all__ = ["Observer", "SlipObserver", "slip_estimate", "slip_rate"]
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from mjtraction.control.laws import Controller, KernelLaw
 from mjtraction.friction import Adhesion
-from mjtraction.jitable import clip, exp, select, sin
+from mjtraction.scalar.jit import clip, exp, select, sin
 
 __all__ = [
     "ABS",

@@ -45,9 +45,9 @@ import numpy as np
 
 from mjtraction.control.observer import SlipObserver
 from mjtraction.engines import codegen
-from mjtraction.jitable import numba as register_model_helpers
+from mjtraction.scalar.jit import numba as register_model_helpers
 
-register_model_helpers()  # mjtraction.jitable: before anything here compiles
+register_model_helpers()  # mjtraction.scalar.jit: before anything here compiles
 
 __all__ = ["build", "key", "why_not"]
 

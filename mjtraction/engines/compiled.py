@@ -48,9 +48,9 @@ from mjtraction.closedloop import step as _step
 from mjtraction.closedloop.compile import kernels, lane_rows, obstacle, step_source, structure
 from mjtraction.engines import callback, codegen
 from mjtraction.engines.paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
-from mjtraction.jitable import numba as register_model_helpers
+from mjtraction.scalar.jit import numba as register_model_helpers
 
-register_model_helpers()  # mjtraction.jitable: before anything here compiles
+register_model_helpers()  # mjtraction.scalar.jit: before anything here compiles
 
 __all__ = [
     "AUTO_STEPS",

@@ -9,7 +9,7 @@ of every lane to a recorder and never keep a trajectory themselves:
   transposed views of those buffers.
 - :class:`MetricsRecorder` reduces the samples to the sweep's outcome and step metrics as
   the run goes, O(N) memory whatever the duration. Each quantity is the running form of
-  its definition in :mod:`mjtraction.metrics` and
+  its definition in :mod:`mjtraction.closedloop.metrics` and
   :func:`mjtraction.analysis.describing.outcome_arrays`
   (window criterion, x0 = 0), with the same floating-point operations in the same order,
   so the numbers are bit-identical to those computed from the full trajectory
@@ -39,8 +39,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mjtraction.closedloop.metrics import SETTLING_BAND
 from mjtraction.engines.batching import SIGNALS
-from mjtraction.metrics import SETTLING_BAND
 
 __all__ = [
     "FAILED",

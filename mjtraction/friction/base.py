@@ -12,9 +12,9 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mjtraction.jitable import register_jitable
-from mjtraction.kernels import Kernel
 from mjtraction.params import check_positive
+from mjtraction.scalar.jit import register_jitable
+from mjtraction.scalar.kernel import Kernel
 
 __all__ = ["FrictionModel", "exp_step", "stick_correction"]
 

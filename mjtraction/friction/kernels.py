@@ -1,4 +1,4 @@
-"""The built-in friction models' equations, one scalar kernel each (see mjtraction.kernels).
+"""The built-in friction models' equations, one scalar kernel each (see mjtraction.scalar.kernel).
 
 Plain Python on floats: ``math``, ``abs``, ``if``. Parameters first, in the order of the
 model's ``kernel_fields``, then (v_s, z, v, hold) for a force, (v_s, z) for a state rate,
@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 
 from mjtraction.friction.base import exp_step
-from mjtraction.jitable import register_jitable
-from mjtraction.kernels import Kernel, kernel
+from mjtraction.scalar.jit import register_jitable
+from mjtraction.scalar.kernel import Kernel, kernel
 
 
 @register_jitable

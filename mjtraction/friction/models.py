@@ -24,7 +24,7 @@ engine passes what they need:
 ``n_states > 0``, ``dz``, ``advance`` and ``z0``) as NumPy functions that broadcast; that is
 all any engine needs (tests/test_extension.py runs such a model on all four engines). The
 built-in models instead write each equation once as a scalar *kernel*
-(:mod:`mjtraction.kernels`) and list its parameters in ``kernel_fields``: the base class then
+(:mod:`mjtraction.scalar.kernel`) and list its parameters in ``kernel_fields``: the base class then
 derives the NumPy methods (a compiled ufunc over lanes) and the per-step scalar function
 (:meth:`FrictionModel.scalar_force`) from that one definition.
 
@@ -43,8 +43,8 @@ from numpy.typing import ArrayLike
 from mjtraction.friction import kernels as k
 from mjtraction.friction.base import Array, FrictionModel
 from mjtraction.friction.tyres import Adhesion, Burckhardt, LuGreTyre
-from mjtraction.kernels import Kernel
 from mjtraction.registry import Registry, subclass_of
+from mjtraction.scalar.kernel import Kernel
 
 __all__ = [
     "FRICTION_MODELS",

@@ -24,8 +24,8 @@ from numpy.typing import ArrayLike
 
 from mjtraction.friction import kernels as k
 from mjtraction.friction.base import Array, FrictionModel
-from mjtraction.kernels import Kernel
 from mjtraction.params import check_finite
+from mjtraction.scalar.kernel import Kernel
 
 __all__ = ["Adhesion", "Burckhardt", "LuGreTyre"]
 

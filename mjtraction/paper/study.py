@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 
-from mjtraction import metrics
 from mjtraction.analysis.describing import (
     critical_amplitude,
     critical_gain,
@@ -23,6 +22,7 @@ from mjtraction.analysis.describing import (
     limit_cycle_frequency,
 )
 from mjtraction.case import Case, Trajectory
+from mjtraction.closedloop import metrics
 from mjtraction.control.laws import linear_law
 from mjtraction.engines import simulate
 from mjtraction.paper.cases import ENGINE_DT, minimum_time, paper_cases, slip_case
@@ -49,8 +49,8 @@ REPORT_SCENARIOS = ("brake-wet", "launch-snow")
 def settling_time(traj: Trajectory, band: float = 0.02) -> float:
     """First time [s] after which |x − x_r| stays within ``band``·|x_r|; inf if never.
 
-    :func:`mjtraction.metrics.settling_time` (the one definition), with inf instead of NaN
-    for a run that ends outside the band, as the report prints it.
+    :func:`mjtraction.closedloop.metrics.settling_time` (the one definition), with inf
+    instead of NaN for a run that ends outside the band, as the report prints it.
     """
     ts = metrics.settling_time(traj.t, traj.x, traj.case.x_r, band)
     return math.inf if math.isnan(ts) else float(ts)

@@ -21,7 +21,6 @@ from typing import Any, ClassVar
 import numpy as np
 
 from mjtraction import Controller, FrictionModel
-from mjtraction.kernels import kernel
 from mjtraction.registry import (
     register_controller,
     register_friction,
@@ -29,6 +28,7 @@ from mjtraction.registry import (
     register_scenario,
 )
 from mjtraction.road import Profile
+from mjtraction.scalar.kernel import kernel
 from mjtraction.studies.scenarios import Scenario
 
 

@@ -19,8 +19,8 @@ from numpy.typing import NDArray
 
 from mjtraction.analysis.describing import outcome_arrays
 from mjtraction.case import Case
+from mjtraction.closedloop.metrics import step_metrics
 from mjtraction.errors import Diverged, SimulationError
-from mjtraction.metrics import step_metrics
 from mjtraction.studies.sweep.grid import Grid, apply_params
 from mjtraction.studies.sweep.results import METRICS
 
@@ -88,7 +88,8 @@ def metrics_arrays(
 
     outcome: :func:`mjtraction.analysis.describing.outcome_arrays` (the project's one criterion);
     settling_time [s], overshoot [-], peak_slip [m/s], peak_u [m/s²], final_error [m]:
-    :func:`mjtraction.metrics.step_metrics` (2 % band). Lanes with NaN get NaN metrics and
+    :func:`mjtraction.closedloop.metrics.step_metrics` (2 % band). Lanes with NaN get NaN metrics
+    and
     outcome "failed" where ``reason`` (per lane: why it failed, '' if it did not; default
     none) says so, else "diverged" (a runaway: NaN after it left the bound).
     """

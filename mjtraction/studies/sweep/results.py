@@ -16,10 +16,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjtraction.case import Case
+from mjtraction.closedloop.metrics import SETTLING_BAND
 from mjtraction.files.atomic import atomic_path, check_output_path
 from mjtraction.files.caseio import case_to_json, provenance, read_metadata
 from mjtraction.files.inputfile import check_input
-from mjtraction.metrics import SETTLING_BAND
 from mjtraction.studies.sweep.grid import Grid
 
 if TYPE_CHECKING:

@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mjtraction.jitable import numba, tanh
+from mjtraction.scalar.jit import numba, tanh
 
 __all__ = ["Kernel", "kernel", "resistance_at"]
 
