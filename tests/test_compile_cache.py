@@ -66,7 +66,7 @@ def test_a_fresh_process_loads_the_compiled_loop(engine, tmp_path):
     # the first process compiled: numba missed its disk cache and wrote the entry
     assert first["built"] == 1 and first["misses"] >= 1 and first["hits"] == 0, first
     assert all(Path(p).resolve().parent == cache.resolve() for p in first["paths"]), first
-    prefix = {"analytic": "analytic_", "cart": "cartloop_", "batch": "batchloop_"}[engine]
+    prefix = {"analytic": "analytic_", "cart": "cartstep_", "batch": "batchstep_"}[engine]
     assert len(list(cache.glob(f"{prefix}*.py"))) == 1
     before = files(cache)
     second = probe(engine, cache, tmp_path / "2.npz")
@@ -111,7 +111,7 @@ def test_an_edited_kernel_compiles_anew(engine, tmp_path):
     src.mkdir()
     module = src / "cache_probe_law.py"
     cache = tmp_path / "cache"
-    prefix = {"analytic": "analytic_", "cart": "cartloop_"}[engine]
+    prefix = {"analytic": "analytic_", "cart": "cartstep_"}[engine]
     runs = []
     for gain in ("1.0", "3.0"):
         module.write_text(LAW.format(gain=gain))
