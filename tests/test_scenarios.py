@@ -155,14 +155,25 @@ def test_benchmark_rows_equal_independent_runs_of_their_cases():
 def test_abs_stops_shorter_than_the_locked_wheel_on_wet_asphalt():
     """The physics the benchmark rests on, on its nominal replicate: a locked wheel keeps
     μ(1)/μ_peak = 0.64 of wet asphalt's peak, so it stops at >= 1/0.64 ≈ 1.5× the ideal;
-    ABS at the nominal 0.18 target (wet's peak is at 0.13) stays within 5 %."""
+    ABS at the nominal 0.15 target (wet's peak is at 0.13, μ there within 1 % of the peak)
+    with ideal sensors stops within 10 % of the ideal: measured 1.08 with the gains
+    scripts/tune_controllers.py chose (Kp 10; it was within 5 % at the earlier Kp 40), the
+    rest lost to regulating through the 10 ms brake lag.
+    Behind the scenario's production sensors (encoder + accelerometer) it must estimate the
+    vehicle's speed: it loses to full information but still beats the locked wheel by far
+    (measured 1.19 against 1.55)."""
     ratio = {}
-    for spec in ("abs:capacity={capacity}", "brake:u={capacity}"):
-        _, m = scenarios.run("brake-wet", spec)
-        ratio[spec[:3]] = m["stop_ratio"]
+    for key, spec, full in (
+        ("abs", "abs:capacity={capacity}", True),
+        ("abs sensed", "abs:capacity={capacity}", False),
+        ("bra", "brake:u={capacity}", True),
+    ):
+        _, m = scenarios.run("brake-wet", spec, full_info=full)
+        ratio[key] = m["stop_ratio"]
     locked = 1 / surface("wet-asphalt").locked_over_peak
-    assert 1.0 <= ratio["abs"] <= 1.05
+    assert 1.0 <= ratio["abs"] <= 1.10
     assert ratio["bra"] == pytest.approx(locked, rel=0.05)  # locked from the first ms, nearly
+    assert ratio["abs"] < ratio["abs sensed"] < 0.85 * ratio["bra"]
 
 
 def test_split_mu_braking_yaws_toward_the_high_mu_side():
@@ -275,4 +286,9 @@ def test_the_reproduction_report_carries_the_benchmark(tmp_path):
     assert "## Beyond the paper: traction and braking controllers × scenarios" in text
     assert benchmark.markdown_table(rep.bench, "mujoco").strip() in text
     assert (tmp_path / "out" / "bench.png").stat().st_size > 0
-    assert len(rep.bench) >= 20 and all(r["status"] == "ok" for r in rep.bench)
+    # the report's excerpt: every applicable controller on a braking and a launch scenario
+    from mjtraction.paper.study import REPORT_SCENARIOS
+
+    assert {r["scenario"] for r in rep.bench} == set(REPORT_SCENARIOS)
+    assert {r["kind"] for r in rep.bench} == {"brake", "accelerate"}
+    assert len(rep.bench) >= 10 and all(r["status"] == "ok" for r in rep.bench)

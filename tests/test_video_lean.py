@@ -56,7 +56,7 @@ def test_model_helpers_are_registered_with_numba_when_it_is_asked_for():
     res = _python(
         "import sys, json, math\n"
         "from mjtraction.friction.base import exp_step\n"
-        "from mjtraction import jitable\n"
+        "from mjtraction.scalar import jit as jitable\n"
         "before = 'numba' in sys.modules\n"
         "nb = jitable.numba()\n"
         "@jitable.register_jitable\n"

@@ -392,15 +392,21 @@ def metrics(scenario: Scenario, traj: Trajectory, mu_scale: float = 1.0) -> dict
 
 
 def run(
-    name: str | Scenario, controller: str | None = None, engine: str = "analytic", **options: Any
+    name: str | Scenario,
+    controller: str | None = None,
+    engine: str = "analytic",
+    *,
+    full_info: bool = False,
+    **options: Any,
 ) -> tuple[Trajectory, dict[str, float]]:
     """Run a scenario with ``controller`` (default: its own) on ``engine``: the trajectory
-    and its metrics (options: the engine's; MuJoCo's physics_dt defaults to a stable one)."""
+    and its metrics (options: the engine's; MuJoCo's physics_dt defaults to a stable one).
+    full_info: ideal sensors instead of the scenario's (:meth:`Scenario.make_case`)."""
     from mjtraction.engines import simulate
     from mjtraction.studies.benchmark.runs import engine_options
 
     sc = name if isinstance(name, Scenario) else load(name)
-    case = sc.make_case(controller)
+    case = sc.make_case(controller, full_info=full_info)
     if not sc.four_wheel:
         traj = simulate(case, engine, **{**engine_options(case, engine), **options})
         return traj, metrics(sc, traj)
