@@ -17,27 +17,15 @@ Each round steps --steps env steps of a fixed action sequence from a reset with 
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import gymnasium
 import mujoco
 import numpy as np
+from bench_mujoco import interleaved  # scripts/: the one interleaved timer
 
 import mjtraction.env  # registers the ids
 from mjtraction.engines import callback
 from mjtraction.env.suite import TractionTaskEnv
-
-
-def interleaved(fns: list, repeat: int) -> list[tuple[float, float]]:
-    """(min, median) time of each function over ``repeat`` rounds, taking turns each round."""
-    times: list[list[float]] = [[] for _ in fns]
-    for _ in range(repeat):
-        for j, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            fn()
-            times[j].append(time.perf_counter() - t0)
-    return [(min(t), statistics.median(t)) for t in times]
 
 
 def main() -> None:
