@@ -112,40 +112,17 @@ def abs_rules_step(p, t, x_r, x, v, v_s, q, dt):
     up = acc > accel_low
     up_hi = acc > accel_high
     late = age + dt > hold_max
-    ph = select(
-        p0 == BUILD,
-        select(slips, DUMP, select(falls, HOLD, BUILD)),
-        select(
-            p0 == HOLD,
-            select(slips, DUMP, select(acc > 0.0, STEP, HOLD)),
-            select(
-                p0 == DUMP,
-                select(up, HOLD_UP, DUMP),
-                select(
-                    p0 == HOLD_UP,
-                    select(
-                        up_hi,
-                        REBUILD,
-                        select(np.logical_and(up, np.logical_not(late)), HOLD_UP, STEP),
-                    ),
-                    select(
-                        p0 == REBUILD,
-                        select(up_hi, REBUILD, STEP),
-                        select(np.logical_or(falls, slips), DUMP, STEP),
-                    ),
-                ),
-            ),
-        ),
-    )
-    rate = select(
-        ph == BUILD,
-        build_rate,
-        select(
-            ph == DUMP,
-            -dump_rate,
-            select(ph == REBUILD, build_rate, select(ph == STEP, step_rate, 0.0)),
-        ),
-    )
+    # the table, one row per phase (the phases exclude each other; step is the default)
+    ph = select(np.logical_or(falls, slips), DUMP, STEP)
+    ph = select(p0 == REBUILD, select(up_hi, REBUILD, STEP), ph)
+    hold_up = select(np.logical_and(up, np.logical_not(late)), HOLD_UP, STEP)
+    ph = select(p0 == HOLD_UP, select(up_hi, REBUILD, hold_up), ph)
+    ph = select(p0 == DUMP, select(up, HOLD_UP, DUMP), ph)
+    ph = select(p0 == HOLD, select(slips, DUMP, select(acc > 0.0, STEP, HOLD)), ph)
+    ph = select(p0 == BUILD, select(slips, DUMP, select(falls, HOLD, BUILD)), ph)
+    rate = select(ph == STEP, step_rate, 0.0)  # hold, hold-up: 0
+    rate = select(np.logical_or(ph == BUILD, ph == REBUILD), build_rate, rate)
+    rate = select(ph == DUMP, -dump_rate, rate)
     b = clip(b + rate * dt, 0.0, capacity)
     b = select(np.abs(v) < v_stop, capacity, b)
     q[4] = select(ph == p0, age + dt, 0.0)

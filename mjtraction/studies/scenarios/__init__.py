@@ -305,8 +305,9 @@ class Scenario:
             spec = ""
         extra = [f"seed={seed}"] if seed else []
         if spec.split(":")[0].strip() == "encoders":
-            extra.append(f"radius={vehicle(self.vehicle).radius!r}")
             name, _, args = spec.partition(":")
+            if "radius=" not in args:  # the vehicle's wheel, unless the scenario says
+                extra.append(f"radius={vehicle(self.vehicle).radius!r}")
             if "delay=" not in args:  # one control period late: the ECU's cycle
                 extra.append(f"delay={self.control_dt!r}")
             return f"{name}:" + ",".join([a for a in (args,) if a] + extra)
