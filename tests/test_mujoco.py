@@ -427,6 +427,52 @@ def test_threads_running_and_building_carts_match_serial_runs():
         np.testing.assert_array_equal(got[i], x)
 
 
+# A compiled cart steps in C with the GIL released while other threads install and remove
+# the callback (Python-path runs) and build carts (no callback while compiling). A callback
+# changed in the middle of the compiled thread's mj_step reaches the bindings' trampoline
+# with no Python function behind it, and the bindings end the process (mju_error "Python
+# exception raised"): so the check runs in a child process and asserts it lived.
+_MIXED_THREADS = """
+import threading, time
+import numpy as np
+from mjtraction import Case
+from mjtraction.engines.cart import Cart
+
+case = Case.from_specs(friction="coulomb", controller="pd", x_r=1.0, duration=0.4)
+ref_c = Cart(case, compiled=True).run().x
+ref_p = Cart(case, compiled=False).run().x
+np.testing.assert_array_equal(ref_c, ref_p)
+stop, bad = threading.Event(), []
+
+def loop(compiled):
+    while not stop.is_set():
+        x = Cart(case, compiled=compiled).run().x
+        if not np.array_equal(x, ref_c):
+            bad.append(compiled)
+
+threads = [threading.Thread(target=loop, args=(c,)) for c in (True, True, False)]
+for t in threads:
+    t.start()
+time.sleep(4.0)
+stop.set()
+for t in threads:
+    t.join()
+assert not bad, bad
+print("lived")
+"""
+
+
+@pytest.mark.slow
+def test_compiled_and_python_path_carts_in_threads_do_not_end_the_process():
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [sys.executable, "-c", _MIXED_THREADS], capture_output=True, text=True, timeout=300
+    )
+    assert r.returncode == 0 and "lived" in r.stdout, r.stdout + r.stderr
+
+
 @pytest.mark.slow
 def test_one_cart_in_two_threads_is_refused():
     import threading

@@ -13,9 +13,15 @@ Python callback is installed, compiling a model (the compiler calls mj_forward o
 that has no Python wrapper yet, and the bindings raise) and ``mujoco.batch`` (its C threads
 cannot call Python). mjtraction runs both inside :func:`exclusive`, which waits until no cart
 is inside a step, so the two never overlap: concurrent use is correct (or waits), never
-silently wrong. (Code of one's own that compiles a model in one thread while a cart steps in
-another gets MuJoCo's error, not a wrong result.) An ``mj_step`` of a cart's data outside
-:meth:`Cart.step` gets no traction: step carts through their own methods.
+silently wrong. A thread that calls MuJoCo's C step itself with the GIL released (the
+compiled loops) steps inside :func:`steady`: MuJoCo reads the callback pointer on that
+thread while Python runs on others, and a callback set or unset in the middle of its step
+would reach the bindings' trampoline with no Python function behind it (the bindings then
+call ``mju_error``, which ends the process). So the callback is changed only when no steady
+block is in flight, and steady blocks wait while a change is pending. (Code of one's own
+that compiles a model in one thread while a cart steps in another gets MuJoCo's error, not
+a wrong result.) An ``mj_step`` of a cart's data outside :meth:`Cart.step` gets no
+traction: step carts through their own methods.
 """
 
 from __future__ import annotations
@@ -28,11 +34,13 @@ from typing import Any
 
 import mujoco
 
-__all__ = ["exclusive", "foreign", "register", "shared", "silenced", "unregister"]
+__all__ = ["exclusive", "foreign", "register", "shared", "silenced", "steady", "unregister"]
 
 _cond = threading.Condition(threading.Lock())
 _readers = 0  # threads inside shared()
 _writer = False  # a thread inside exclusive()
+_steady = 0  # threads inside steady(): stepping in C, the callback must not change
+_changing = 0  # threads waiting to change the callback (steady blocks wait for them)
 _registry: dict[int, Callable[[], None]] = {}  # id(MjData) -> that cart's traction function
 _foreign: Any = None  # a callback someone else installed before ours
 
@@ -45,8 +53,23 @@ def _dispatch(m: mujoco.MjModel, d: mujoco.MjData) -> None:
         _foreign(m, d)
 
 
+def _settle() -> None:
+    """Wait until no steady block is in flight (caller holds _cond; it is released while
+    waiting, so the caller re-checks what it decided on). New steady blocks wait meanwhile."""
+    global _changing
+    _changing += 1
+    try:
+        while _steady:
+            _cond.wait()
+    finally:
+        _changing -= 1
+        if not _changing:
+            _cond.notify_all()
+
+
 def _install() -> None:
-    """Make the dispatcher MuJoCo's callback, keeping the one before (caller holds _cond)."""
+    """Make the dispatcher MuJoCo's callback, keeping the one before (caller holds _cond,
+    no steady block in flight)."""
     global _foreign
     current = mujoco.get_mjcb_passive()
     if current is not _dispatch:
@@ -55,7 +78,8 @@ def _install() -> None:
 
 
 def _uninstall() -> None:
-    """Put back the callback from before (caller holds _cond, no reader left)."""
+    """Put back the callback from before (caller holds _cond, no reader left, no steady
+    block in flight)."""
     global _foreign
     if mujoco.get_mjcb_passive() is _dispatch:
         mujoco.set_mjcb_passive(_foreign)
@@ -113,10 +137,15 @@ def shared() -> Iterator[None]:
     """Steps of registered carts: the dispatcher is installed for the block."""
     global _readers
     with _cond:
-        while _writer:
-            _cond.wait()
-        if _readers == 0:
-            _install()
+        while True:
+            while _writer:
+                _cond.wait()
+            if _readers or mujoco.get_mjcb_passive() is _dispatch:
+                break  # installed, and it stays so while a reader is inside
+            if not _steady:
+                _install()
+                break
+            _settle()  # then decide again: a writer may have come meanwhile
         _readers += 1
     try:
         yield
@@ -124,7 +153,28 @@ def shared() -> Iterator[None]:
         with _cond:
             _readers -= 1
             if _readers == 0:
-                _uninstall()
+                _settle()
+                if _readers == 0 and not _writer:  # no reader came while settling
+                    _uninstall()
+                _cond.notify_all()
+
+
+@contextlib.contextmanager
+def steady() -> Iterator[None]:
+    """MuJoCo steps on this thread with the GIL released (a compiled loop's ``mj_step``):
+    the callback pointer does not change for the block. Keep the block short (one chunk of
+    steps): a thread waiting to change the callback waits for it."""
+    global _steady
+    with _cond:
+        while _writer or _changing:
+            _cond.wait()
+        _steady += 1
+    try:
+        yield
+    finally:
+        with _cond:
+            _steady -= 1
+            if not _steady:
                 _cond.notify_all()
 
 
@@ -135,7 +185,10 @@ def exclusive() -> Iterator[None]:
     with _cond:
         while _writer or _readers:
             _cond.wait()
-        _writer = True
+        _writer = True  # new steady blocks wait from here
+        _settle()  # and those in flight end (no reader can enter meanwhile)
+        if not _readers:
+            _uninstall()  # a reader that left while we settled left it to us
         previous = mujoco.get_mjcb_passive()
         mujoco.set_mjcb_passive(None)
     try:

@@ -252,7 +252,8 @@ def run(cart: Any, steps: int, n: int) -> np.ndarray:
         left = steps
         while left > 0:
             k = int(st[0])
-            status = fn(*args, S, st, log, left)
+            with callback.steady():  # MuJoCo's C step on this thread, the GIL released
+                status = fn(*args, S, st, log, left)
             left -= int(st[0]) - k
             s.k, s.phase = int(st[0]), int(st[1])
             s.z = float(S[_step.Z]) if cart.loop.n_z else s.z
