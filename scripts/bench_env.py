@@ -6,10 +6,13 @@
 Rows (min and median over --repeat interleaved rounds, µs per physics step per lane):
 
 - bare: ``mujoco.mj_step`` on the task's cart model, no callback (the physics alone);
-- env: ``TractionTaskEnv.step`` (frame_skip physics steps each, the traction injected);
-- sync: ``gymnasium.vector.SyncVectorEnv`` of N envs (``make_vec(..., "sync")``);
-- vector: the ids' native :class:`~mjtraction.env.vector.TractionVectorEnv` of N lanes
-  (``make_vec(..., "vector_entry_point")``).
+- env python: ``TractionTaskEnv.step`` (frame_skip physics steps each, the traction
+  injected) on the Python path (``compiled=False``: the friction callback every step);
+- env compiled: the same with ``compiled=True`` (the held torque's steps in the compiled
+  loop); the last observation of both is compared and printed (bit-identical expected);
+- sync: ``gymnasium.vector.SyncVectorEnv`` of N compiled envs (``make_vec(..., "sync")``);
+- vector: the ids' native :class:`~mjtraction.env.vector.TractionVectorEnv` of N compiled
+  lanes (``make_vec(..., "vector_entry_point")``).
 
 Each round steps --steps env steps of a fixed action sequence from a reset with seed 0.
 """
@@ -40,23 +43,30 @@ def main() -> None:
     rng = np.random.default_rng(0)
     actions = rng.uniform(-0.2, 0.2, size=(steps, n_env, 1))
 
-    env = TractionTaskEnv(args.task)
+    env = TractionTaskEnv(args.task, compiled=False)
+    fast = TractionTaskEnv(args.task, compiled=True)
     env.reset(seed=0)
     fs = env.frame_skip
     assert env.cart is not None
     model, data = env.cart.model, env.cart.data
-    sync = gymnasium.make_vec(env_id, num_envs=n_env, vectorization_mode="sync")
-    vec = gymnasium.make_vec(env_id, num_envs=n_env, vectorization_mode="vector_entry_point")
+    kw = {"num_envs": n_env, "compiled": True}
+    sync = gymnasium.make_vec(env_id, vectorization_mode="sync", **kw)
+    vec = gymnasium.make_vec(env_id, vectorization_mode="vector_entry_point", **kw)
 
     def bare() -> None:
         with callback.exclusive():
             for _ in range(steps * fs):
                 mujoco.mj_step(model, data)
 
-    def single() -> None:
-        env.reset(seed=0)
-        for k in range(steps):
-            env.step(actions[k, 0])
+    last = {}
+
+    def single_of(e):
+        def run() -> None:
+            e.reset(seed=0)
+            for k in range(steps):
+                last[id(e)] = e.step(actions[k, 0])[0]
+
+        return run
 
     def of(vector):
         def run() -> None:
@@ -66,10 +76,13 @@ def main() -> None:
 
         return run
 
-    rows = ["bare mj_step", "env", f"sync x {n_env}", f"vector x {n_env}"]
-    lanes = [1, 1, n_env, n_env]
-    got = interleaved([bare, single, of(sync), of(vec)], args.repeat)
+    rows = ["bare mj_step", "env python", "env compiled", f"sync x {n_env}", f"vector x {n_env}"]
+    lanes = [1, 1, 1, n_env, n_env]
+    runs = [bare, single_of(env), single_of(fast), of(sync), of(vec)]
+    got = interleaved(runs, args.repeat)
+    same = np.array_equal(last[id(env)], last[id(fast)])
     print(f"{args.task}: frame_skip {fs}, {steps} env steps a round, {args.repeat} rounds")
+    print(f"last observation, python vs compiled: {'bit-identical' if same else 'DIFFERENT'}")
     print(f"{'':14s} {'min':>9s} {'median':>9s}  µs per physics step per lane, ratio to bare")
     base = got[0][0] / (steps * fs)
     for name, k, (lo, med) in zip(rows, lanes, got, strict=True):

@@ -201,3 +201,28 @@ def test_compiled_and_python_carts_in_two_threads():
         t.join()
     assert np.array_equal(out["slow"].x, ref_slow.x)
     assert np.array_equal(out["fast"].x, ref_fast.x)
+
+
+@pytest.mark.parametrize(
+    "case, options",
+    [
+        # a friction state (LuGre's z) on a road patch with a grade, the traction ours
+        (case_of("lugre", "slip", road="patch:start=0.05,length=0.1,scale=0.5", grade=5.0), {}),
+        (case_of("coulomb", "pd"), {}),  # the Karnopp stick correction
+        (case_of("coulomb", "slip"), {"contact": "native", "native": NATIVE_UNSCHEDULED}),
+    ],
+    ids=["lugre-road-grade", "coulomb", "native"],
+)
+def test_held_torque_steps_are_bit_identical(case, options):
+    # Cart.step(τ, n) (an env's frame_skip steps) compiled and on the Python path: the same
+    # state after every call, torques past the ctrlrange (clamped) included.
+    a, b = Cart(case, compiled=False, **options), Cart(case, compiled=True, **options)
+    tau = a.torque_per_u * 10.0  # the ctrlrange's end (u_max = 10)
+    rng = np.random.default_rng(0)
+    for torque in rng.uniform(-1.5 * tau, 1.5 * tau, size=40):
+        oa, ob = a.step(torque, 20), b.step(torque, 20)
+        assert oa == ob
+        assert np.array_equal(a.data.qpos, b.data.qpos) and a._s.z == b._s.z
+    sa, sb = a.get_state(), b.get_state()
+    assert np.array_equal(sa[0], sb[0]) and sa[1].k == sb[1].k == 800
+    assert abs(a.data.qpos[a._ix]) > 1e-3  # it moved: not a comparison of two rests

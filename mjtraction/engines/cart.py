@@ -288,8 +288,14 @@ class Cart:
             raise ValueError(f"torque must be finite, got {torque!r}")
         if int(n) != n or n < 1:
             raise ValueError(f"n must be an integer >= 1 (physics steps), got {n!r}")
-        with self._using():
-            self._steps(int(n), torque)
+        n = int(n)
+        went = _compiled.wanted(self, n)
+        with self._using(dispatcher=not went):
+            if went:
+                self._hold(torque)
+                _compiled.run(self, n, n // self.output_every + 2, held=True)
+            else:
+                self._steps(n, torque)
         return self.observe()
 
     def closed_loop_step(self, n: int = 1) -> None:
@@ -343,7 +349,17 @@ class Cart:
         law_name = f"control law {ctrl_.name or type(ctrl_).__name__}"
         fr_name = f"friction model {fr_.name or type(fr_).__name__}"
 
+        def hold(torque: float) -> None:
+            """Apply the caller's drive torque [N m] (clamped to the ctrlrange), held."""
+            tau = lo if torque < lo else (hi if torque > hi else torque)
+            ctrl[iact] = tau
+            s.hold = tau * inv_tc
+            if extended:
+                s.tau = tau
+
         def steps(n: int, torque: float | None = None, log: tuple | None = None) -> None:
+            if torque is not None:
+                hold(torque)
             k, z, u, q, w, vh, phase = s.k, s.z, s.u, s.q, s.w, s.v_s_hat, s.phase
             cap = s.brake
             try:
@@ -362,15 +378,13 @@ class Cart:
                             else:
                                 req = tq * u
                         phase = phase + 1 if phase + 1 < every else 0
-                    else:
-                        req = torque
-                    if torque is not None or phase == 1 or every == 1:
+                    if torque is None and (phase == 1 or every == 1):
                         tau = lo if req < lo else (hi if req > hi else req)
                         ctrl[iact] = tau
                         s.hold = tau * inv_tc
                         if extended:
                             s.tau = tau
-                            if braking and torque is None:
+                            if braking:
                                 s.brake = cap
                                 if native_brake:  # MuJoCo's dry friction on the axle
                                     frictionloss[iw] = j_over_r * cap
@@ -403,7 +417,7 @@ class Cart:
             finally:
                 s.k, s.z, s.u, s.q, s.w, s.v_s_hat, s.phase = k, z, u, q, w, vh, phase
 
-        self._steps = steps
+        self._steps, self._hold = steps, hold
 
     # -- the whole case -------------------------------------------------------------------
     def run(self) -> Trajectory:

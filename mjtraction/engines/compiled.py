@@ -193,6 +193,9 @@ def build(cart: Any) -> tuple[Callable[..., int], tuple, int]:
     the log in place, and returns RUNNING, DIVERGED, FAILED_LAW or FAILED_FRICTION; nq: the
     size of the law's and devices' state in S.
     """
+    built = cart.__dict__.get("_compiled_built")
+    if built is not None:  # the arguments are views of the cart's buffers: built once
+        return built
     k = key(cart)
     with _lock:
         run = _loops.get(k)
@@ -211,8 +214,8 @@ def build(cart: Any) -> tuple[Callable[..., int], tuple, int]:
         r=np.array([cart.r]),
     )
     rows = lane_rows(cart.loop, plant, 1, injected=k[1])
-    ints = np.array(
-        [cart._ix, cart._iv, cart._iw, cart._act, cart.control_every, cart.output_every],
+    ints = np.array(  # the last: 1 holds the drive torque set before the call (Cart.step)
+        [cart._ix, cart._iv, cart._iw, cart._act, cart.control_every, cart.output_every, 0],
         dtype=np.int64,
     )
     flt = np.array([cart.r, m.opt.timestep])
@@ -221,7 +224,8 @@ def build(cart: Any) -> tuple[Callable[..., int], tuple, int]:
         d.qfrc_bias, ints, flt, rows["P"][0], rows["K"][0], rows["bases"][0], rows["xs"],
         rows["ss"],
     )  # fmt: skip
-    return run, args, rows["S0"].shape[1] - _step.N_S
+    built = cart.__dict__["_compiled_built"] = (run, args, rows["S0"].shape[1] - _step.N_S)
+    return built
 
 
 def wanted(cart: Any, steps: int) -> bool:
@@ -234,34 +238,38 @@ def wanted(cart: Any, steps: int) -> bool:
     return bool(cart._compiled or is_built(k) or tally(k, steps) >= AUTO_STEPS)
 
 
-def run(cart: Any, steps: int, n: int) -> np.ndarray:
+def run(cart: Any, steps: int, n: int, held: bool = False) -> np.ndarray:
     """``steps`` closed-loop physics steps of ``cart`` compiled; its log (6, n) of x, v, v_s,
     u, f, v̂_s. The cart's loop state is updated as the Python path would; MuJoCo's warnings
     are checked every :data:`CHUNK` steps and divergence or failure raised by the cart's own
-    methods."""
+    methods. held: the drive torque the cart holds (``Cart.step``: ctrl and the hold set
+    before) instead of the law's samples; no runaway test, as on the Python path."""
     s = cart._s
     fn, args, nq = build(cart)
+    args[8][6] = int(held)
+    # the loop's state row (closedloop.step: Z, U, HOLD, A, VH, W, TAU, CAP, then q)
     S = np.zeros(_step.N_S + nq)
-    S[_step.Z], S[_step.U], S[_step.HOLD], S[_step.A] = float(s.z), s.u, s.hold, s.a
-    S[_step.VH], S[_step.W], S[_step.TAU], S[_step.CAP] = s.v_s_hat, s.w, s.tau, s.brake
-    q = np.asarray(s.q, dtype=float).ravel()
-    S[_step.N_S : _step.N_S + q.size] = q
+    S[: _step.N_S] = (float(s.z), s.u, s.hold, s.a, s.v_s_hat, s.w, s.tau, s.brake)
+    q = np.asarray(s.q, dtype=float).ravel() if nq else ()
+    nq = len(q)
+    if nq:
+        S[_step.N_S : _step.N_S + nq] = q
     st = np.array([s.k, s.phase, 0], dtype=np.int64)
     log = np.empty((6, n))
+    has_z = cart.loop.n_z
     with callback.silenced(cart.data):
         left = steps
         while left > 0:
             k = int(st[0])
             with callback.steady():  # MuJoCo's C step on this thread, the GIL released
                 status = fn(*args, S, st, log, left)
-            left -= int(st[0]) - k
-            s.k, s.phase = int(st[0]), int(st[1])
-            s.z = float(S[_step.Z]) if cart.loop.n_z else s.z
-            s.u, s.hold, s.a = float(S[_step.U]), float(S[_step.HOLD]), float(S[_step.A])
-            s.v_s_hat, s.w = float(S[_step.VH]), float(S[_step.W])
-            s.tau, s.brake = float(S[_step.TAU]), float(S[_step.CAP])
-            if q.size:
-                s.q = S[_step.N_S : _step.N_S + q.size].reshape(np.shape(s.q)).copy()
+            s.k, s.phase = st[:2].tolist()
+            left -= s.k - k
+            z, s.u, s.hold, s.a, s.v_s_hat, s.w, s.tau, s.brake = S[: _step.N_S].tolist()
+            if has_z:
+                s.z = z
+            if nq:
+                s.q = S[_step.N_S : _step.N_S + nq].reshape(np.shape(s.q)).copy()
             if status == DIVERGED:
                 cart._runaway(s.k)  # raises Diverged (or SimulationError: NaN or inf)
                 raise RuntimeError("the compiled loop saw a runaway that the cart does not")
@@ -293,6 +301,7 @@ INJECTED = {injected}  # the traction ours (else MuJoCo's contacts)
 def run(m, d, qpos, qvel, ctrl, qfrc, qfrc_c, qfrc_bias, ints, flt, P, K, bases, xs, ss,
         S, st, log, n):
     ix, iv, iw, iact, every, out_every = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5]
+    held = ints[6] != 0  # the caller's torque, held (no samples, no runaway test)
     r, dt = flt[0], flt[1]
     base_v, base_w = qfrc[iv], qfrc[iw]
     k, phase, j = st[0], st[1], st[2]
@@ -300,17 +309,18 @@ def run(m, d, qpos, qvel, ctrl, qfrc, qfrc_c, qfrc_bias, ints, flt, P, K, bases,
     for _i in range(n):
         x, v, om = qpos[ix], qvel[iv], qvel[iw]
         vs = r * om - v
-        if stop_code(x, v, vs, RUNAWAY) != 0:
-            status = 1
-            break
-        if phase == 0:
-            sample(k * dt, x, v, vs, S, K, P, bases)
-            if S[U] - S[U] != 0.0:  # NaN or inf
-                status = 2
+        if not held:
+            if stop_code(x, v, vs, RUNAWAY) != 0:
+                status = 1
                 break
-            tau, _req = actuate(S, P)
-            ctrl[iact] = tau
-        phase = phase + 1 if phase + 1 < every else 0
+            if phase == 0:
+                sample(k * dt, x, v, vs, S, K, P, bases)
+                if S[U] - S[U] != 0.0:  # NaN or inf
+                    status = 2
+                    break
+                tau, _req = actuate(S, P)
+                ctrl[iact] = tau
+            phase = phase + 1 if phase + 1 < every else 0
         if INJECTED:
             # MuJoCo's own passive forces on the cart's joints are zero (cartmodel: no
             # springs, damping or friction loss); qfrc_bias as the passive callback reads it

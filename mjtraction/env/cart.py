@@ -92,6 +92,9 @@ class TractionCartEnv(gymnasium.Env):
         (beyond it the episode terminates); the default case's cart, pushed at most
         g·μmax = 1 m/s², reaches 30 m/s in its 30 s
     contact, physics_dt: as :class:`~mjtraction.engines.cart.Cart`
+    compiled: as Cart: the frame_skip steps of held torque in the compiled loop (True),
+        on the Python path (False), or compiled once the cart's structure has run
+        ``compiled.AUTO_STEPS`` physics steps (None); bit-identical either way
     render_mode: None or 'rgb_array' (the MJCF's ``track`` camera; width, height [px])
     """
 
@@ -112,6 +115,7 @@ class TractionCartEnv(gymnasium.Env):
         v_lim: float = 100.0,
         contact: str = "injected",
         physics_dt: float = 1e-3,
+        compiled: bool | None = None,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 270,
@@ -136,7 +140,7 @@ class TractionCartEnv(gymnasium.Env):
             raise ValueError(f"v_lim must be a finite speed > 0 [m/s], got {v_lim!r}")
         self.case, self.frame_skip, self.slip_sensor = case, int(frame_skip), bool(slip_sensor)
         self.w_slip, self.w_effort = float(w_slip), float(w_effort)
-        self.cart = Cart(case, contact=contact, physics_dt=physics_dt)
+        self.cart = Cart(case, contact=contact, physics_dt=physics_dt, compiled=compiled)
         m = self.cart.model
         lo, hi = (float(v) for v in m.actuator_ctrlrange[m.actuator("drive").id])
         self.tau_lo, self.tau_hi = lo, hi

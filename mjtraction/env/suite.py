@@ -54,6 +54,7 @@ class TractionTaskEnv(gymnasium.Env):
     observation: 'full' or 'vehicle'
     randomisation: overrides the task's distribution
     frame_skip: physics steps per env step; physics_dt: MuJoCo's step [s]; None: the task's
+    compiled: the carts' ``compiled`` option (:class:`~mjtraction.env.cart.TractionCartEnv`)
     render_mode: None or 'rgb_array' (the ``track`` camera; width, height [px])
     """
 
@@ -71,6 +72,7 @@ class TractionTaskEnv(gymnasium.Env):
         randomisation: Randomisation | None = None,
         frame_skip: int | None = None,
         physics_dt: float | None = None,
+        compiled: bool | None = None,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 270,
@@ -98,7 +100,10 @@ class TractionTaskEnv(gymnasium.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.task, self.observation = task, observation
+        if compiled not in (None, True, False):
+            raise ValueError(f"compiled must be None, True or False, got {compiled!r}")
         self.frame_skip, self.physics_dt = int(frame_skip), float(physics_dt)
+        self.compiled = compiled
         self.dt = self.frame_skip * self.physics_dt
         self.names = OBSERVATIONS[observation]
         n = len(self.names)
@@ -124,7 +129,9 @@ class TractionTaskEnv(gymnasium.Env):
                 output_dt=self.physics_dt,
             )
             physical = PhysicalParams(m=d.mass, J=J_WHEELS, r=DEFAULT_R, g=G, mu_max=level / G)
-            cart = self._carts[key] = Cart(case, physics_dt=self.physics_dt, physical=physical)
+            cart = self._carts[key] = Cart(
+                case, physics_dt=self.physics_dt, physical=physical, compiled=self.compiled
+            )
         return cart
 
     def reset(
