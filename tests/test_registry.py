@@ -411,3 +411,54 @@ def test_engine_registration():
         ENGINES.unregister("test-engine")
     with pytest.raises(ValueError, match=r"not an mjtraction\.engines\.Engine"):
         register_engine("test-bad", Engine)
+
+
+def test_a_registered_engine_sweeps_and_benchmarks():
+    # An engine of one's own runs in sweeps (its batched entry and -per-case) and in the
+    # benchmark. Here the analytic engine under another name (in the benchmark with its own
+    # default max_step, which the benchmark gives the built-in by option): the same numbers.
+    from mjtraction import Case
+    from mjtraction.engines import ENGINES
+    from mjtraction.registry import register_engine
+    from mjtraction.studies import benchmark
+    from mjtraction.studies.benchmark.runs import ANALYTIC_MAX_STEP
+    from mjtraction.studies.sweep import Grid, SerialExecutor, sweep
+
+    analytic = ENGINES["analytic"]
+
+    def run_batch(cases, **options):
+        options.setdefault("max_step", ANALYTIC_MAX_STEP)
+        return analytic.run_batch(cases, **options)
+
+    register_engine("test-engine", dataclasses.replace(analytic, name="test-engine"))
+    register_engine("test-bench", dataclasses.replace(analytic, name="test-bench",
+                                                      run_batch=run_batch))  # fmt: skip
+    try:
+        base = Case.from_specs(friction="coulomb", controller="pd", duration=8.0)
+        grid = Grid.of({"x_r": [1.0, 4.5]})
+        for mine, ref in (("test-engine", "analytic"), ("test-engine-per-case",
+                                                          "analytic-per-case")):  # fmt: skip
+            got, want = (
+                sweep(base, grid, engine=e, executor=SerialExecutor(), progress=False)
+                for e in (mine, ref)
+            )
+            for k in ("outcome", "settling_time", "overshoot", "peak_slip", "final_error"):
+                np.testing.assert_array_equal(got[k].values, want[k].values, err_msg=k)
+        rows = benchmark.bench(
+            {"tcs": benchmark.CONTROLLERS["tcs"]}, ["launch-snow"], ("analytic", "test-bench"),
+            samples=1, duration=1.0, executor=SerialExecutor(), progress=False,
+        )  # fmt: skip
+        by = {r["engine"]: r for r in rows}
+        assert set(by) == {"analytic", "test-bench"}
+        mine = by["test-bench"]
+        assert mine["status"] == "ok" and mine["path"].startswith("batch")
+        floats = [k for k, v in by["analytic"].items() if isinstance(v, float) and k != "wall_s"]
+        assert len(floats) > 5  # the metrics are there to compare
+        for k in floats:
+            v = by["analytic"][k]
+            assert mine[k] == v or (math.isnan(v) and math.isnan(mine[k])), k
+    finally:
+        ENGINES.unregister("test-engine")
+        ENGINES.unregister("test-bench")
+    with pytest.raises(ValueError, match="unknown sweep engine 'test-engine'"):
+        sweep(base, grid, engine="test-engine", executor=SerialExecutor(), progress=False)

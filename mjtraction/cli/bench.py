@@ -50,7 +50,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--markdown", default=None, metavar="FILE.md", help="the table per engine")
     p.add_argument("--figure", default=None, metavar="FILE.png", help="the heat map (mujoco)")
     p.add_argument(
-        "--engines", default="analytic,mujoco", help="comma-separated (default: %(default)s)"
+        "--engines",
+        default="analytic,mujoco",
+        help="comma-separated registered engines (default: %(default)s)",
     )
     p.add_argument("--scenarios", default=None, help="comma-separated names (default: all)")
     p.add_argument(
@@ -149,9 +151,13 @@ def cmd_bench_control(args: argparse.Namespace) -> int:
     if args.jobs is not None and not 1 <= args.jobs <= 256:
         raise UsageError(f"--jobs must be in 1..256, got {args.jobs}")
     engines = [e.strip() for e in args.engines.split(",") if e.strip()]
-    bad = [e for e in engines if e not in ("analytic", "mujoco")]
+    from mjtraction.engines import ENGINES
+
+    bad = [e for e in engines if e not in ENGINES]
     if bad or not engines:
-        raise UsageError(f"--engines must name analytic and/or mujoco, got {args.engines!r}")
+        raise UsageError(
+            f"--engines must name registered engines ({', '.join(ENGINES)}), got {args.engines!r}"
+        )
     names = None
     if args.scenarios is not None:
         names = [n.strip() for n in args.scenarios.split(",") if n.strip()]

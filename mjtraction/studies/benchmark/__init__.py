@@ -136,8 +136,17 @@ def bench(
     for what, given in (("controllers", controllers), ("names", names)):
         if given is not None and len(given) == 0:
             raise ValueError(f"{what} is empty: give at least one, or None for all")
+    from mjtraction.engines import ENGINES
+
     if len(engines) == 0:
         raise ValueError("engines is empty: give 'analytic' and/or 'mujoco'")
+    for e in engines:
+        ENGINES.lookup(e)  # a ValueError naming the engines there are
+    for label, spec in (controllers or {}).items():
+        if not isinstance(spec, str):
+            raise TypeError(
+                f"controllers[{label!r}] must be a controller spec string, got {spec!r}"
+            )
     if duration is not None and not duration > 0:
         raise ValueError(f"duration must be > 0 [s] (None: each scenario's), got {duration!r}")
     check_timeouts(connect_timeout, worker_timeout)

@@ -78,9 +78,11 @@ batch's default 2.5 ms the stop went unstable (v jumped to −13 m/s, the locked
 def engine_options(cases: Any, engine: str) -> dict[str, Any]:
     """MuJoCo: a physics step below the friction's explicit-Euler bound (0.8 of it, for
     the stiffest of ``cases``: a Case or a list) that divides the control period; the
-    analytic engine: :data:`ANALYTIC_MAX_STEP`."""
-    if engine != "mujoco":
+    analytic engine: :data:`ANALYTIC_MAX_STEP`; another (registered) engine: its defaults."""
+    if engine == "analytic":
         return {"max_step": ANALYTIC_MAX_STEP}
+    if engine != "mujoco":
+        return {}
     cases = [cases] if not isinstance(cases, list | tuple) else cases
     return {"physics_dt": min(_physics_dt(c) for c in cases)}
 

@@ -32,12 +32,26 @@ __all__ = [
     "Chunk",
     "SerialExecutor",
     "check_cases",
+    "check_engine",
     "check_options",
     "metrics_arrays",
     "run_chunk",
 ]
 
 SWEEP_ENGINES = ("analytic", "analytic-per-case", "mujoco", "mujoco-per-case")
+"""The built-in sweep engines; any registered engine ``name`` (:mod:`mjtraction.registry`)
+sweeps too, as ``name`` (its batched entry point) or ``name-per-case``."""
+
+
+def check_engine(engine: str) -> None:
+    """Refuse a sweep engine that is neither built in nor registered (ValueError)."""
+    from mjtraction.engines import ENGINES
+
+    if engine in SWEEP_ENGINES or engine.removesuffix("-per-case") in ENGINES:
+        return
+    mine = [n for n in ENGINES if n not in ("analytic", "mujoco")]
+    also = f" or a registered engine ({', '.join(mine)}) with or without -per-case" if mine else ""
+    raise ValueError(f"unknown sweep engine {engine!r}; allowed: {', '.join(SWEEP_ENGINES)}{also}")
 
 
 @dataclass(frozen=True)
@@ -135,9 +149,12 @@ def run_engine(cases: Sequence[Case], engine: str, options: dict) -> dict[str, N
         from mjtraction.engines.cart_batch import simulate_batch_mujoco
 
         return _kept(simulate_batch_mujoco(cases, **options))
-    if engine in ("analytic-per-case", "mujoco-per-case"):
+    check_engine(engine)
+    if engine.endswith("-per-case"):
         return _per_case(cases, engine.removesuffix("-per-case"), options)
-    raise ValueError(f"unknown sweep engine {engine!r}; allowed: {', '.join(SWEEP_ENGINES)}")
+    from mjtraction.engines import simulate_batch  # a registered engine's batched entry
+
+    return _kept(simulate_batch(cases, engine, **options))
 
 
 def _kept(r: BatchResult) -> dict[str, NDArray]:
@@ -151,8 +168,7 @@ def check_options(engine: str, options: Mapping[str, Any]) -> None:
     """Refuse engine options the engine does not take, before any chunk is sent."""
     from mjtraction.engines import check_options as engine_check
 
-    if engine not in SWEEP_ENGINES:
-        raise ValueError(f"unknown sweep engine {engine!r}; allowed: {', '.join(SWEEP_ENGINES)}")
+    check_engine(engine)
     per_case = engine.endswith("-per-case")
     engine_check(engine.removesuffix("-per-case"), options, batch=not per_case)
 

@@ -52,10 +52,10 @@ from mjtraction.studies.cluster import (
 from mjtraction.studies.pools import kill_pool, new_pool
 from mjtraction.studies.sweep import chunks as _chunks
 from mjtraction.studies.sweep.chunks import (
-    SWEEP_ENGINES,
     Chunk,
     SerialExecutor,
     check_cases,
+    check_engine,
     check_options,
     n_chunks,
 )
@@ -372,8 +372,7 @@ def sweep(
     """
     from tqdm.auto import tqdm
 
-    if engine not in SWEEP_ENGINES:
-        raise ValueError(f"unknown sweep engine {engine!r}; allowed: {', '.join(SWEEP_ENGINES)}")
+    check_engine(engine)
     if not isinstance(base, Case):
         raise TypeError(f"base must be a Case, got {type(base).__name__}")
     grid = grid if isinstance(grid, Grid) else Grid.of(grid)
