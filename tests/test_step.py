@@ -8,6 +8,7 @@ noisy, delayed, quantised sensors and a lagged, rate-limited actuator.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 
 from mjtraction.case import Case
-from mjtraction.control.devices import Actuator, Sensors, sense_step
+from mjtraction.control.devices import Actuator, Sensors, encoders, sense_step
 from mjtraction.control.slipcontrol import (
     ABS,
     ExtremumSeeking,
@@ -25,6 +26,7 @@ from mjtraction.control.slipcontrol import (
 )
 from mjtraction.engines.cart import Cart
 from mjtraction.engines.cart_batch import simulate_batch_mujoco
+from mjtraction.engines.compiled import why_not as compiled_why_not
 from mjtraction.road import Road
 from mjtraction.scalar.jit import numba
 
@@ -37,13 +39,8 @@ def _case(controller, **kw):
     base = Case.from_specs(
         friction="adhesion", controller="tcs", duration=0.3, output_dt=0.002, control_dt=0.002
     )
-    return base.replace(
-        controller=controller,
-        road=ROAD,
-        sensors=SENSORS,
-        actuator=ACTUATOR,
-        **kw,
-    )
+    return base.replace(**{"controller": controller, "road": ROAD, "sensors": SENSORS,
+                           "actuator": ACTUATOR, **kw})  # fmt: skip
 
 
 def _same_as_per_case(cases):
@@ -68,6 +65,37 @@ def test_batched_abs_braking_from_v0_through_devices_is_the_per_case_python_run(
     res = _same_as_per_case([_case(ABS(capacity=20.0), v0=v) for v in (3.0, 5.0)])
     v = np.asarray(res.v)
     assert np.all(v[:, -1] < v[:, 0] - 0.2)  # it braked
+
+
+# The production sensors (Scenario.sensors = "production"): no position sensor (odometry),
+# a braking car without a ground-speed sensor (the speed estimated from the wheel and the
+# accelerometer), a launching car with the undriven wheel's speed; the estimate without an
+# accelerometer, braked (the max-wheel-speed rule) and driven (the rise limit).
+PRODUCTION = {
+    "brake-accelerometer": (
+        ABS(capacity=20.0),
+        encoders(counts=2000, noise=0.02, delay=0.004, accelerometer=True, seed=5),
+    ),
+    "brake-wheel-only": (ABS(capacity=20.0), encoders(counts=2000, delay=0.004, seed=6)),
+    "launch-undriven": (TractionControl(), encoders(counts=2000, delay=0.004, undriven=True)),
+    "launch-wheel-only": (TractionControl(), encoders(counts=2000, delay=0.004, seed=7)),
+}
+
+
+@pytest.mark.parametrize("name", PRODUCTION)
+def test_production_sensors_run_compiled_as_the_python_path(name):
+    law, sensors = PRODUCTION[name]
+    v0 = (3.0, 5.0) if law.actuator == "brake" else (0.0, 0.0)
+    cases = [_case(law, v0=v, sensors=dataclasses.replace(sensors, seed=sensors.seed + i))
+             for i, v in enumerate(v0)]  # fmt: skip
+    assert compiled_why_not(Cart(cases[0])) is None  # the compiled path takes them
+    res = _same_as_per_case(cases)  # the batched loop, bit for bit
+    a, b = Cart(cases[0], compiled=False), Cart(cases[0], compiled=True)
+    ta, tb = a.run(), b.run()  # the one-cart loop, bit for bit, its state included
+    for f in ("x", "v", "v_s", "u", "f"):
+        np.testing.assert_array_equal(getattr(tb, f), getattr(ta, f))
+    np.testing.assert_array_equal(np.asarray(b._s.q), np.asarray(a._s.q))
+    assert np.ptp(np.asarray(res.u)[0]) > 0.0  # the law acted on what it sensed
 
 
 _LAWS = [
@@ -104,9 +132,12 @@ def test_a_step_kernel_compiled_is_its_python_update(law):
         q, qs = q_next, ql
 
 
-def test_the_sensor_kernel_compiled_is_the_python_sensors():
-    k = SENSORS.step_kernel(0.002)
-    bases = SENSORS.noise_bases()
+@pytest.mark.parametrize(
+    "sensors", [SENSORS, PRODUCTION["brake-accelerometer"][1]], ids=["noisy", "production"]
+)
+def test_the_sensor_kernel_compiled_is_the_python_sensors(sensors):
+    k = sensors.step_kernel(0.002, braking=True)
+    bases = sensors.noise_bases()
     jit = numba().njit(sense_step)
     q1, q2 = np.zeros(k.n_state), np.zeros(k.n_state)
     for i in range(20):

@@ -46,11 +46,6 @@ def obstacle(loop: Any, friction: bool = True) -> str | None:
         return f"observer {type(obs).__name__} has no kernels"
     if loop.estimator is not None:
         return "the friction estimator has no step kernel (it runs in Python)"
-    if loop.devices and loop.sensors.step_kernel(loop.sample_dt) is None:
-        return (
-            "sensors without a ground-speed or position sensor, or with an accelerometer, "
-            "have no step kernel yet (the speed estimate and odometry run in Python)"
-        )
     if loop.extended and loop.road.mu_scale_kernel() is None:
         return f"road profile {loop.road.friction_profile().describe()} has no mu_scale_kernel"
     if friction and loop.extended and fr.kernel_fields[:1] != ("level",):
@@ -73,7 +68,7 @@ def structure(loop: Any, injected: bool = True) -> Structure:
     fr, ctrl, obs = loop.friction, loop.controller, loop.observer
     law, lp, nql, stateful = _law(ctrl)
     dt = loop.sample_dt
-    sense = loop.sensors.step_kernel(dt) if loop.devices else None
+    sense = loop.sensors.step_kernel(dt, loop.braking) if loop.devices else None
     return (
         fr.force_kernel.py if injected else _no_force,
         fr.advance_kernel.py if injected and fr.n_states else None,
@@ -102,7 +97,9 @@ def _offsets(s: Structure) -> dict[str, int]:
     fp0, lp0 = 0, n_f
     op0 = lp0 + n_l
     sp0 = op0 + n_o
-    nsp = 7 if devices else 0
+    from mjtraction.control.devices import N_SENSE_PARAMS
+
+    nsp = N_SENSE_PARAMS if devices else 0
     ap0 = sp0 + nsp
     rs0 = ap0 + (2 if devices else 0)
     rr0 = rs0 + 6
@@ -241,7 +238,7 @@ def lane_rows(
     loop: Any, plant: dict[str, np.ndarray], n: int, injected: bool = True
 ) -> dict[str, Any]:
     """The rows of ``n`` lanes: ``S0`` (n, NS) initial states, ``P`` (n, N_P) constants,
-    ``K`` (n, NK) kernel parameters, ``bases`` (n, 3) the sensors' noise keys, and the
+    ``K`` (n, NK) kernel parameters, ``bases`` (n, 4) the sensors' noise keys, and the
     road's table ``xs``, ``ss``. plant: per-lane arrays mass, tq, c, lo, hi, inertia, r
     (the engine's plant as it integrates it); injected as :func:`structure`'s."""
     s = structure(loop, injected)
@@ -253,7 +250,7 @@ def lane_rows(
     if obs is not None:
         cols += _rows(obs.kernel()[4], n)
     if loop.devices:
-        cols += _rows(loop.sensors.step_kernel(dt).params, n)
+        cols += _rows(loop.sensors.step_kernel(dt, loop.braking).params, n)
         cols += _rows(loop.actuator.step_kernel(dt).params, n)
     road = loop.road
     # the profile's parameters are shared by every lane (one road per structure): ``xs``
@@ -295,7 +292,9 @@ def lane_rows(
     if q.shape[-1] != nq:
         raise RuntimeError(f"the loop's state has {q.shape[-1]} numbers, the step {nq}")
     S0[:, _step.N_S : _step.N_S + nq] = q
-    bases = np.zeros((n, 3), dtype=np.uint64)
+    from mjtraction.control.devices import N_CHANNELS
+
+    bases = np.zeros((n, N_CHANNELS), dtype=np.uint64)
     if loop.devices:
         bases[:] = loop.sensors.noise_bases()
     return dict(S0=S0, P=P, K=K, bases=bases, xs=np.asarray(xs, float), ss=np.asarray(ss, float))

@@ -122,40 +122,78 @@ def normal_deviate(seed: int, k: Any, channel: int) -> Any:
 
 
 MAX_DELAY_SAMPLES = 1_000_000  # a delay line of 24 MB
+N_CHANNELS = 4  # the noise channels: x, v, rω, a
+N_SENSE_PARAMS = 15  # the length of Sensors.step_kernel(...).params
 
 
 def sense_step(p, bases, k, x, v, wr, q):
-    """The sensors' sample (one definition: :func:`wrap_sample` and the compiled loops):
-    the measured (x, v, rω) from the true ones at sample k (uint64).
+    """The sensors' sample for the compiled loops: the measured (x, v, rω) from the true ones
+    at sample k (uint64), the same operations in the same order as :func:`wrap_sample`'s
+    (bit-identical: tests/test_step.py).
 
     p = (noise_x, noise_v, noise_wheel, delay samples d, encoder 1/0, arc [m per count],
-    dt [s]); bases: the three channels' :func:`channel_base`; q: the sensors' state (the
-    delay line d × [x, v, rω], then the encoder's [count, rim travel]), updated in place.
+    dt [s], accelerometer 1/0, noise_accel [m/s²], ground-speed sensor 1/0, position sensor
+    1/0, speed.fall, speed.rise, speed.margin [m/s²], braking 1/0); bases: the four
+    channels' :func:`channel_base` (x, v, rω, a); q: the sensors' state in
+    :func:`_layout`'s order (the delay line d × [x, v, rω(, a)], the encoder's [count, rim
+    travel], the accelerometer's last true speed, the speed estimate, the odometry),
+    updated in place.
     """
     nx, nv, nw, d, enc, arc, dt = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    acc, na, ground, position = p[7] != 0.0, p[8], p[9] != 0.0, p[10] != 0.0
     nd = int(d)
-    xm, vm, wm = x, v, wr
+    nch = 4 if acc else 3
+    ie = nch * nd  # the encoder's state, then the accelerometer's, the speed's, odometry's
+    ia = ie + (2 if enc != 0.0 else 0)
+    isp = ia + (1 if acc else 0)
+    io = isp + (0 if ground else 1)
+    xm, vm, wm, am = x, v, wr, 0.0
+    if acc:  # the mean acceleration over the last sample (0 at the first)
+        prev = q[ia]
+        am = 0.0 if prev != prev else (v - prev) / dt
+        q[ia] = v
     if nx != 0.0:
         xm = xm + nx * deviate(bases[0], k)
     if nv != 0.0:
         vm = vm + nv * deviate(bases[1], k)
     if nw != 0.0:
         wm = wm + nw * deviate(bases[2], k)
+    if acc and na != 0.0:
+        am = am + na * deviate(bases[3], k)
     if enc != 0.0:  # counts of rim travel; speed from the count difference over one sample
-        ie = 3 * nd
         travel = q[ie + 1] + dt * wr
         count = np.floor(travel / arc)
         wm = (count - q[ie]) * arc / dt
         q[ie] = count
         q[ie + 1] = travel
     if nd:
-        ox, ov, ow = q[0] * 1.0, q[1] * 1.0, q[2] * 1.0  # copies (lanes: q[j] is a view)
-        for j in range(3 * nd - 3):
-            q[j] = q[j + 3]
-        q[3 * nd - 3] = xm
-        q[3 * nd - 2] = vm
-        q[3 * nd - 1] = wm
-        xm, vm, wm = ox, ov, ow
+        ox, ov, ow, oa = q[0] * 1.0, q[1] * 1.0, q[2] * 1.0, 0.0  # copies (lanes: views)
+        if acc:
+            oa = q[3] * 1.0
+        for j in range(nch * nd - nch):
+            q[j] = q[j + nch]
+        j0 = nch * nd - nch
+        q[j0] = xm
+        q[j0 + 1] = vm
+        q[j0 + 2] = wm
+        if acc:
+            q[j0 + 3] = am
+        xm, vm, wm, am = ox, ov, ow, oa
+    if not ground:  # the vehicle's speed from the wheel (SpeedEstimator.update)
+        if acc:
+            lo, hi = am - p[13], am + p[13]
+        else:
+            lo, hi = -p[11], (math.inf if p[14] != 0.0 else p[12])
+        prev = q[isp]
+        if prev != prev:  # no sample yet: the wheel's speed
+            vm = wm
+        else:
+            a, b = prev + lo * dt, prev + hi * dt
+            vm = a if wm < a else (b if wm > b else wm)  # np.clip's min(max(w, a), b)
+        q[isp] = vm
+    if not position:  # odometry: the distance the speed above has covered
+        xm = q[io] * 1.0
+        q[io] = xm + vm * dt
     return xm, vm, wm
 
 
@@ -244,22 +282,27 @@ class Sensors:
             out["x"] = "odometry (∫ v)"
         return out
 
-    def step_kernel(self, dt: float) -> StepKernel | None:
+    def step_kernel(self, dt: float, braking: bool = False) -> StepKernel:
         """The compiled capability: :func:`sense_step`, its parameters at sample period dt
-        [s] and the size of its state (the noise keys: :meth:`noise_bases`); None for what
-        it does not model yet: a speed estimated from the wheel, odometry, an accelerometer
-        (those run in Python, :func:`wrap_sample`)."""
-        if not (self.wheel and self.ground_speed and self.position) or self.accelerometer:
-            return None
+        [s] (braking: the law commands a brake, which lifts the speed estimate's rise
+        limit) and the size of its state (the noise keys: :meth:`noise_bases`)."""
         d = self.delay_samples(dt)
         enc = self.counts > 0
         arc = 2.0 * math.pi * self.radius / self.counts if enc else 1.0  # [m] per count
-        p = (self.noise_x, self.noise_v, self.noise_wheel, float(d), float(enc), arc, dt)
-        return StepKernel(sense_step, p, 3 * d + (2 if enc else 0))
+        sp = self.speed
+        p = (
+            self.noise_x, self.noise_v, self.noise_wheel, float(d), float(enc), arc, dt,
+            float(self.accelerometer), self.noise_accel, float(self.ground_speed),
+            float(self.position), sp.fall, sp.rise, sp.margin, float(braking),
+        )  # fmt: skip
+        n = (4 if self.accelerometer else 3) * d + (2 if enc else 0)
+        n += int(self.accelerometer) + (0 if self.ground_speed else sp.n_states)
+        n += 0 if self.position else 1
+        return StepKernel(sense_step, p, n)
 
     def noise_bases(self) -> np.ndarray:
-        """The three channels' keys (x, v, rω) for :func:`sense_step`."""
-        return np.array([channel_base(self.seed, j) for j in range(3)], dtype=np.uint64)
+        """The four channels' keys (x, v, rω, a) for :func:`sense_step`."""
+        return np.array([channel_base(self.seed, j) for j in range(N_CHANNELS)], dtype=np.uint64)
 
     def delay_samples(self, dt: float) -> int:
         """The delay in samples of period dt [s] (a ValueError if not a whole number)."""
@@ -364,12 +407,12 @@ def _layout(sensors: Sensors, actuator: Actuator, dt: float, n_law: int) -> dict
     nch = 4 if sensors.accelerometer else 3  # x, v, rω (, a)
     at = {"line": n_law, "d": d, "nch": nch}
     i = n_law + nch * d
-    for key, n in (
+    for key, n in (  # the sensors' (sense_step's order), then the actuator's
         ("enc", 2 if sensors.counts else 0),
-        ("act", 0 if actuator.ideal else 1),
         ("acc", 1 if sensors.accelerometer else 0),
         ("speed", 0 if sensors.ground_speed else sensors.speed.n_states),
         ("odo", 0 if sensors.position else 1),
+        ("act", 0 if actuator.ideal else 1),
     ):
         at[key] = i
         i += n
@@ -389,13 +432,13 @@ def initial_state(
     parts = [np.broadcast_to(np.asarray(row) * v0, (*shape, at["nch"]))] * at["d"]
     if sensors.counts:
         parts.append(np.zeros((*shape, 2)))
-    if not actuator.ideal:
-        parts.append(np.zeros((*shape, 1)))
     if sensors.accelerometer:
         parts.append(np.full((*shape, 1), np.nan))
     if not sensors.ground_speed:
         parts.append(sensors.speed.initial_state(shape))
     if not sensors.position:
+        parts.append(np.zeros((*shape, 1)))
+    if not actuator.ideal:
         parts.append(np.zeros((*shape, 1)))
     if estimator is not None:
         parts.append(estimator.initial_state(dt, v0[..., 0], shape))
@@ -420,8 +463,8 @@ def wrap_sample(
     """sample(t, x, v, v_s, q, w) with the sensors before the law and the actuator after.
 
     The law's state q gets, appended (:func:`initial_state`): the delay line (d samples ×
-    [x, v, rω(, a)]), the encoder's [count, rim travel], the actuator's output u_a, the
-    accelerometer's last true speed, the speed estimate, the odometry. ``controller``: the
+    [x, v, rω(, a)]), the encoder's [count, rim travel], the accelerometer's last true
+    speed, the speed estimate, the odometry, the actuator's output u_a. ``controller``: the
     law, whose undeclared inputs are handed NaN and whose declared ones must be formed by
     the sensors (:func:`signal_sources`, a ValueError now); None: it reads all.
     """
