@@ -304,9 +304,15 @@ class SlipController(Controller):
         self._finite("G1", "G2", "G3")
 
 
+def held_step(p, t, x_r, x, v, v_s, q, dt):
+    """The open-loop laws' step kernel: the constant command p[0] [m/s²]."""
+    return p[0]
+
+
 @dataclass(frozen=True)
-class TorqueController(Controller):
-    """Open-loop drive for rig tests: u(t) [m/s²], constant or a time table.
+class TorqueController(KernelLaw):
+    """Open-loop drive for rig tests: u(t) [m/s²], constant or a time table (the constant
+    one is its step kernel :func:`held_step`, so it runs compiled; a table runs in Python).
 
     u: the constant drive [m/s²] (used when ``times`` is empty)
     times, values: a table u(t) [s], [m/s²], linearly interpolated, held constant outside
@@ -320,6 +326,8 @@ class TorqueController(Controller):
     name: ClassVar[str] = "torque"
     tracks: ClassVar[bool] = False
     signals: ClassVar[frozenset[str] | None] = frozenset()
+    update_kernel: ClassVar = staticmethod(held_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = ("u",)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -339,19 +347,22 @@ class TorqueController(Controller):
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "values", u)
 
-    def update(
-        self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: float | None
-    ) -> tuple[Any, Any]:
+    def step_kernel(self) -> StepKernel | None:
+        return None if self.times else super().step_kernel()
+
+    def _step(self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: Any, level: Any):
         if not self.times:
-            return self.u + np.zeros_like(x), q
+            u, q = super()._step(t, x_r, x, v, v_s, q, dt, level)
+            return u + np.zeros_like(x), q
         u = np.interp(t, self.times, self.values)
         return (float(u) if np.ndim(u) == 0 else u) + np.zeros_like(x), q
 
 
 @dataclass(frozen=True)
-class BrakeController(Controller):
+class BrakeController(KernelLaw):
     """An open-loop brake: capacity B = ``u`` [m/s², as u = r τ_b / J] of a dry-friction
-    brake on the wheel, applied from t = 0 (the drive is off).
+    brake on the wheel, applied from t = 0 (the drive is off); its step kernel is
+    :func:`held_step`.
 
     The brake opposes the wheel's rotation with up to B and holds it locked at ω = 0 while
     holding needs less (a dry-friction brake: MuJoCo's joint ``frictionloss`` on native
@@ -366,6 +377,8 @@ class BrakeController(Controller):
     actuator: ClassVar[str] = "brake"
     tracks: ClassVar[bool] = False
     signals: ClassVar[frozenset[str] | None] = frozenset()
+    update_kernel: ClassVar = staticmethod(held_step)
+    kernel_fields: ClassVar[tuple[str, ...]] = ("u",)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -373,8 +386,9 @@ class BrakeController(Controller):
         if self.u < 0:
             raise ValueError(f"brake.u (the brake's capacity) must be >= 0, got {self.u:g}")
 
-    def law(self, x_r: Any, x: Any, v: Any, v_s: Any) -> Any:
-        return self.u + np.zeros_like(x)
+    def _step(self, t: Any, x_r: Any, x: Any, v: Any, v_s: Any, q: Any, dt: Any, level: Any):
+        u, q = super()._step(t, x_r, x, v, v_s, q, dt, level)
+        return u + np.zeros_like(x), q  # one command per lane
 
 
 LinearLaw: TypeAlias = PDController | SlipController
