@@ -78,6 +78,27 @@ def test_compiled_sampled_law_is_bit_identical(observer):
     )
 
 
+@pytest.mark.parametrize("law", ["tcs:request=2", "smc:request=2,level=9.81"])
+def test_sampled_law_behind_production_sensors_is_bit_identical(law):
+    """Sensors and an actuator act in the sample, which a sampled law takes in NumPy: the
+    compiled stepper integrates with the held u, bit for bit."""
+    from mjtraction.control.devices import Actuator, encoders
+
+    cases = [
+        case.replace(sensors=encoders(counts=2000, delay=0.02, seed=i), actuator=Actuator(lag=0.01))
+        for i, case in enumerate(_lanes("burckhardt", law, None, control_dt=0.01))
+        if i < 3
+    ]
+    loop = ClosedLoop.of_cases(cases[:1])
+    assert loop.devices and analytic_compiled.why_not(loop) is None
+    for group in (cases[:1], cases):  # a batch of one samples on floats, lanes in NumPy
+        opts = dict(max_step=0.0025, bound=20.0, metrics=StreamSpec())
+        fast, slow = (simulate_batch(group, compiled=c, **opts) for c in (True, False))
+        assert fast.path == "compiled" and slow.path == "python"
+        _assert_same(fast, slow)
+        assert np.ptp(np.asarray(fast.u)) > 0.0  # the law acted
+
+
 def test_default_is_compiled_and_user_models_take_numpy_path():
     builtin = ClosedLoop.of_cases(_lanes("coulomb", "pd", None))
     assert analytic_compiled.why_not(builtin) is None

@@ -58,8 +58,14 @@ _steppers: dict[tuple, Callable[..., None]] = {}
 def why_not(loop: Any) -> str | None:
     """Why the lane loop ``loop`` (a ClosedLoop of lane models) cannot run compiled."""
     fr, ctrl, obs = loop.friction, loop.controller, loop.observer
-    if loop.extended or loop.devices or loop.estimator is not None:
-        return "the road, grade, resistance, brake, sensors, actuator or estimator"
+    if loop.extended:
+        return "the road, grade, resistance or brake (the stepper's right-hand side has none)"
+    # sensors and an actuator act in the sample, which a sampled law takes in NumPy (the
+    # stepper is handed the held u); they need a sampled law
+    if loop.continuous and loop.devices:
+        return "sensors or an actuator in continuous time"
+    if loop.estimator is not None:
+        return "the friction estimator (the batched engines refuse it)"
     if not fr._kernel_path():
         return f"friction {type(fr).__name__} is not defined by scalar kernels"
     if fr.n_states > 1 or (fr.n_states and fr.dz_kernel is None):
