@@ -20,6 +20,7 @@ from mjtraction.engines.batching import SIGNALS
 from mjtraction.engines.recording import METRICS, StreamSpec
 from mjtraction.errors import SimulationError
 from mjtraction.friction import FRICTION_MODELS
+from mjtraction.road import Road
 
 OBSERVERS = (None, "soft-coulomb:scale=0.8,K2=1", "coulomb:scale=0.9")
 
@@ -97,6 +98,44 @@ def test_sampled_law_behind_production_sensors_is_bit_identical(law):
         assert fast.path == "compiled" and slow.path == "python"
         _assert_same(fast, slow)
         assert np.ptp(np.asarray(fast.u)) > 0.0  # the law acted
+
+
+# ClosedLoop.forces' extended branch on the stepper: a road's friction profile, a grade, drag,
+# a brake (from a rolling start). Rolling resistance stays on the NumPy step (NumPy's tanh on
+# lanes is not libm's to the last bit), which the last case checks.
+EXTENDED = {
+    "patch-grade-drag": dict(
+        controller="tcs:request=2", road="patch:start=0.5,length=1,scale=0.5", grade=6.0, drag=0.02
+    ),
+    "table": dict(
+        controller="slip",
+        u_max=8.0,
+        road=Road(kind="table", table=((0.0, 2.0, 4.0), (1.0, 0.3, 1.0))),
+    ),
+    "brake": dict(controller="abs:capacity=15", v0=6.0, friction="burckhardt"),
+    "brake-locked": dict(controller="brake:u=15", v0=6.0, road="step:at=1,scale=0.4"),
+}
+
+
+@pytest.mark.parametrize("name", EXTENDED)
+def test_sampled_law_on_a_road_or_braking_is_bit_identical(name):
+    kw = {"friction": "adhesion", "duration": 2.0, "output_dt": 0.01, "control_dt": 0.01,
+          **EXTENDED[name]}  # fmt: skip
+    cases = [Case.from_specs(**{**kw, "x_r": x}) for x in (2.0, 5.0)]
+    loop = ClosedLoop.of_cases(cases)
+    assert loop.extended and analytic_compiled.why_not(loop) is None
+    opts = dict(max_step=0.0025, bound=50.0, metrics=StreamSpec())
+    fast, slow = (simulate_batch(cases, compiled=c, **opts) for c in (True, False))
+    assert fast.path == "compiled" and slow.path == "python"
+    _assert_same(fast, slow)
+    v = np.asarray(fast.v)
+    assert np.ptp(v) > 0.5  # it moved, or it braked
+
+
+def test_rolling_resistance_keeps_the_numpy_step():
+    case = Case.from_specs(friction="adhesion", controller="tcs", control_dt=0.01, rolling=0.01)
+    loop = ClosedLoop.of_cases([case])
+    assert "rolling resistance" in (analytic_compiled.why_not(loop) or "")
 
 
 def test_default_is_compiled_and_user_models_take_numpy_path():

@@ -46,6 +46,7 @@ import numpy as np
 from mjtraction.control.observer import SlipObserver
 from mjtraction.engines import codegen
 from mjtraction.scalar.jit import numba as register_model_helpers
+from mjtraction.scalar.kernel import resistance_at
 
 register_model_helpers()  # mjtraction.scalar.jit: before anything here compiles
 
@@ -58,8 +59,15 @@ _steppers: dict[tuple, Callable[..., None]] = {}
 def why_not(loop: Any) -> str | None:
     """Why the lane loop ``loop`` (a ClosedLoop of lane models) cannot run compiled."""
     fr, ctrl, obs = loop.friction, loop.controller, loop.observer
-    if loop.extended:
-        return "the road, grade, resistance or brake (the stepper's right-hand side has none)"
+    if loop.extended and loop.continuous:
+        return "a road, grade, resistance or brake under a law in continuous time"
+    road = loop.road
+    if loop.extended and road.rolling > 0.0:
+        return "rolling resistance (NumPy's tanh on lanes is not libm's to the last bit)"
+    if loop.extended and not road.uniform and road.mu_scale_kernel() is None:
+        return f"road profile {road.friction_profile.describe()} has no mu_scale_kernel"
+    if loop.extended and fr.kernel_fields[:1] != ("level",):
+        return f"friction {fr.name}'s level is not its first kernel parameter (a road scales it)"
     # sensors and an actuator act in the sample, which a sampled law takes in NumPy (the
     # stepper is handed the held u); they need a sampled law
     if loop.continuous and loop.devices:
@@ -86,6 +94,8 @@ def key(loop: Any) -> tuple:
     """What the compiled code depends on: the kernels and the branches (not parameters)."""
     fr, ctrl, obs = loop.friction, loop.controller, loop.observer
     cont = loop.continuous
+    road, ext = loop.road, bool(loop.extended)
+    scaled = ext and not (road.uniform and road.flat)
     return (
         fr.force_kernel.py,
         fr.dz_kernel.py if fr.n_states else None,
@@ -95,6 +105,9 @@ def key(loop: Any) -> tuple:
         ctrl.uses_slip if cont else False,
         obs.friction.force_kernel.py if cont and obs is not None else None,
         len(obs.friction.kernel_fields) if cont and obs is not None else 0,
+        # the road and the brake (ClosedLoop.forces' extended branch)
+        (ext, ext and bool(loop.braking), ext and road.resists, scaled, scaled and not road.flat),
+        road.mu_scale_kernel()[0] if scaled else None,
     )
 
 
@@ -131,13 +144,17 @@ def build(loop: Any, n: int) -> tuple[Callable[..., None], tuple]:
     fp = _lanes(fr.params(), n)
     lp = _lanes(ctrl.kernel()[1] if k[3] is not None else (), n)
     op = _lanes(obs.friction.params() if k[6] is not None else (), n)
-    return fn, (consts, fp, lp, op)
+    road = loop.road
+    ex = _lanes([loop.brake_rate, math.cos(road.theta), *road.resistance_params()], n)
+    found = road.mu_scale_kernel() if k[9] is not None else None
+    xs = np.zeros(1) if found is None else np.ascontiguousarray(found[1], dtype=float)
+    return fn, (consts, fp, lp, op, ex, xs)
 
 
 _TEMPLATE = Path(__file__).with_name("analytic_loop.py")
 
 
-def _make(force, dz, n_fp, law, n_lp, uses_slip, o_force, n_op) -> Callable[..., None]:
+def _make(force, dz, n_fp, law, n_lp, uses_slip, o_force, n_op, ext, scale) -> Callable[..., None]:
     """The stepper of one structure (the :func:`key`): :mod:`.analytic_loop` specialised,
     compiled or loaded from the disk cache (:mod:`.codegen`)."""
     src = codegen.specialise(
@@ -150,6 +167,11 @@ def _make(force, dz, n_fp, law, n_lp, uses_slip, o_force, n_op) -> Callable[...,
             N_FP=max(1, n_fp),  # no empty tuples
             N_LP=max(1, n_lp),
             N_OP=max(1, n_op),
+            EXT=ext[0],
+            BRAKE=ext[1],
+            RESISTS=ext[2],
+            SCALED=ext[3],
+            GRADE=ext[4],
         ),
     )
     kernels = dict(
@@ -157,6 +179,8 @@ def _make(force, dz, n_fp, law, n_lp, uses_slip, o_force, n_op) -> Callable[...,
         _dz_py=_zero if dz is None else dz,
         _law_py=_zero if law is None else law,
         _obs_py=_zero if o_force is None else o_force,
+        _scale_py=_zero if scale is None else scale,
+        _resist_py=resistance_at if ext[2] else _zero,
     )
     return codegen.load("analytic", src, kernels).steps
 

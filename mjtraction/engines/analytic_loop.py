@@ -8,8 +8,9 @@ and ``CACHE`` (:func:`.codegen.load`). numba reads the constants as compile-time
 so a branch of a structure that lacks the piece is compiled away.
 
 :func:`steps` is :func:`.analytic_batch.ros2_step` and :meth:`ClosedLoop.rhs
-<mjtraction.closedloop.ClosedLoop.rhs>` for one lane, operation for operation in NumPy's
-order (see :mod:`.analytic_compiled`). Imports are absolute: the copy lives outside the
+<mjtraction.closedloop.ClosedLoop.rhs>` (with :meth:`~mjtraction.closedloop.ClosedLoop.
+forces`: the road and the brake of a sampled law) for one lane, operation for operation in
+NumPy's order (see :mod:`.analytic_compiled`). Imports are absolute: the copy lives outside the
 package.
 """
 
@@ -30,12 +31,16 @@ def _zero(*args):
 
 # NZ: a friction state z (0/1); HW: an observer state w (0/1); CONT: the law evaluated in
 # continuous time (else u is held, given per lane); USES_SLIP: the law reads v_s; N_FP,
-# N_LP, N_OP: the friction's, law's and observer friction's parameter counts (>= 1)
+# N_LP, N_OP: the friction's, law's and observer friction's parameter counts (>= 1);
+# EXT: a road or a brake (ClosedLoop.forces' extended branch, sampled laws only): BRAKE a
+# brake, RESISTS a resistance e(v), SCALED a friction level scaled along the road or by
+# the grade (GRADE: × cos θ)
 # <structure>
 NZ, HW, CONT, USES_SLIP = 1, 1, True, False
 N_FP, N_LP, N_OP = 1, 1, 1
+EXT, BRAKE, RESISTS, SCALED, GRADE = False, False, False, False, False
 CACHE = False
-_force_py = _dz_py = _law_py = _obs_py = _zero
+_force_py = _dz_py = _law_py = _obs_py = _scale_py = _resist_py = _zero
 # </structure>
 
 NS = 1 + NZ + HW  # stiff columns: v_s, z, w
@@ -46,10 +51,47 @@ _force = numba.njit(_force_py)
 _dz = numba.njit(_dz_py)
 _law = numba.njit(_law_py)
 _obs = numba.njit(_obs_py)
+_scale = numba.njit(_scale_py)
+_resist = numba.njit(_resist_py)
 
 
 @numba.njit
-def rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, y):
+def _maximum(a, b):  # np.maximum of floats (NaN propagates, -0.0 kept as NumPy does)
+    return a if (a >= b or a != a) else b
+
+
+@numba.njit
+def _minimum(a, b):  # np.minimum of floats
+    return a if (a <= b or a != a) else b
+
+
+@numba.njit
+def forces(fp, c, u, y, ex, xs):
+    # ClosedLoop.forces for one lane: (a, e, hold); ex = (brake_rate, cos θ, the road's
+    # resistance_params), xs the road profile's kernel parameters
+    z = y[3] if NZ else 0.0
+    if not EXT:
+        hold = u / c
+        return _force(*fp, y[2], z, y[1], hold), 0.0, hold
+    if BRAKE:  # ClosedLoop.actuation: no drive, b = clip(k_b rω, −B, B), B = max(u, 0)
+        drive = 0.0 * u
+        cap = _maximum(u, 0.0)
+        b = _minimum(_maximum(ex[0] * (y[1] + y[2]), -cap), cap)
+    else:
+        drive = u
+        b = 0.0 * u
+    e = _resist(ex[2:8], y[1]) if RESISTS else 0.0 * y[1]
+    hold = (drive - b + e) / c
+    if SCALED:  # the road's s(x) (× cos θ on a grade) on the level, the first parameter
+        sc = _scale(y[0], xs)
+        if GRADE:
+            sc = sc * ex[1]
+        return _force(fp[0] * sc, *fp[1:], y[2], z, y[1], hold), e, hold
+    return _force(*fp, y[2], z, y[1], hold), e, hold
+
+
+@numba.njit
+def rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, ex, xs, y):
     # ClosedLoop.rhs for one lane: y = (x, v, v_s, [z], [w]) -> dy
     y0, y1, y2, y3, y4 = y[0], y[1], y[2], y[3], y[4]
     z = y3 if NZ else 0.0
@@ -64,8 +106,8 @@ def rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, y):
         u = -u_max if u < -u_max else (u_max if u > u_max else u)  # np.clip
     else:
         u = uh
-    hold = u / c
-    a = _force(*fp, y2, z, y1, hold)
+    a, e, hold = forces(fp, c, u, y, ex, xs)
+    d1 = a - e if EXT else a
     d2 = c * (hold - a)
     d3 = _dz(*fp, y2, z) if NZ else 0.0
     dw = 0.0
@@ -75,8 +117,8 @@ def rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, y):
         a_hat = _obs(*op, vh, 0.0, y1, o_hold)
         dw = slip_rate(oc, K1, K2, y1, u, a_hat)
     if NZ:
-        return y1, a, d2, d3, dw
-    return y1, a, d2, dw, 0.0
+        return y1, d1, d2, d3, dw
+    return y1, d1, d2, dw, 0.0
 
 
 @numba.njit
@@ -128,19 +170,19 @@ def solve(W, J0, J1, J2, gh, r):  # ros2_step's solve: k_s = W r_s, k_xv = r_xv 
 
 
 @numba.njit
-def step(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, h, y):
+def step(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, ex, xs, h, y):
     gh = GAMMA * h
-    f0 = rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, y)
+    f0 = rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, ex, xs, y)
     zero = (0.0, 0.0, 0.0, 0.0, 0.0)
     d = 1e-7 * max(1.0, abs(y[2]))
-    J0 = column(f0, rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, bump(y, 2, d)), d)
+    J0 = column(f0, rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, ex, xs, bump(y, 2, d)), d)
     J1 = J2 = zero
     if NS > 1:
         d = 1e-7 * max(1.0, abs(y[3]))
-        J1 = column(f0, rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, bump(y, 3, d)), d)
+        J1 = column(f0, rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, ex, xs, bump(y, 3, d)), d)
     if NS > 2:
         d = 1e-7 * max(1.0, abs(y[4]))
-        J2 = column(f0, rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, bump(y, 4, d)), d)
+        J2 = column(f0, rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, ex, xs, bump(y, 4, d)), d)
     W = _inverse(NS, gh, J0, J1, J2)
     k1 = solve(W, J0, J1, J2, gh, f0)
     hk = h
@@ -151,7 +193,7 @@ def step(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, h, y):
         y[3] + hk * k1[3],
         y[4] + hk * k1[4],
     )
-    f1 = rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, y1)
+    f1 = rhs(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, ex, xs, y1)
     r2 = (
         f1[0] - 2.0 * k1[0],
         f1[1] - 2.0 * k1[1],
@@ -171,7 +213,7 @@ def step(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, h, y):
 
 
 @numba.njit(cache=CACHE)  # the entry point: its cache holds the helpers' code too
-def steps(consts, FP, LP, OP, y, alive, bad, u_held, h, m, bound):
+def steps(consts, FP, LP, OP, EX, XS, y, alive, bad, u_held, h, m, bound):
     for i in range(y.shape[0]):
         if not alive[i]:
             continue
@@ -183,6 +225,7 @@ def steps(consts, FP, LP, OP, y, alive, bad, u_held, h, m, bound):
         K2 = consts[i, 4] if HW else 0.0
         oc = consts[i, 5] if HW else 1.0
         uh = u_held[i]
+        ex = EX[i]
         yy = (
             y[i, 0],
             y[i, 1],
@@ -191,7 +234,7 @@ def steps(consts, FP, LP, OP, y, alive, bad, u_held, h, m, bound):
             y[i, 4] if NY > 4 else 0.0,
         )
         for _s in range(m):
-            r = step(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, h, yy)
+            r = step(fp, lp, op, c, x_r, u_max, K1, K2, oc, uh, ex, XS, h, yy)
             code = 0  # recording.stop_codes: 2 (FAILED) if any NaN/inf, else 1 past bound
             for q in range(NY):
                 if not math.isfinite(r[q]):
