@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from mjtraction import Case, simulate
-from mjtraction.control.devices import Actuator, Sensors, normal_deviate
+from mjtraction.control.deviates import normal_deviate
+from mjtraction.control.devices import Actuator, Sensors
 from mjtraction.engines.cart import Cart
 from mjtraction.specstrings import SpecError, make_sensors
 

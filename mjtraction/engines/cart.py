@@ -43,7 +43,7 @@ import numpy as np
 
 from mjtraction.case import Case, Trajectory, whole_multiple
 from mjtraction.closedloop import RUNAWAY, ClosedLoop
-from mjtraction.engines import callback, cartmodel, contactpairs
+from mjtraction.engines import callback, cartmodel, contactpairs, failures
 from mjtraction.engines import compiled as _compiled
 from mjtraction.engines.cartmodel import (
     CONTACTS,
@@ -55,21 +55,13 @@ from mjtraction.engines.cartmodel import (
 from mjtraction.engines.loopstate import LoopState, assign_state, copy_state
 from mjtraction.engines.paths import warn_native_friction
 from mjtraction.engines.roadforces import road_passive
-from mjtraction.errors import Diverged, SimulationError
+from mjtraction.errors import SimulationError
 from mjtraction.params import PhysicalParams, check_positive
 
 __all__ = ["Cart", "simulate_mujoco"]
 
 SETTLE_TIME = 0.3  # [s] the cart sinks into its soft contacts before t = 0
 WARNINGS_EVERY = _compiled.CHUNK  # physics steps between checks of MuJoCo's warning counters
-
-_BAD_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADCTRL,
-    mujoco.mjtWarning.mjWARN_CNSTRFULL,
-)
 
 
 class Cart:
@@ -335,7 +327,7 @@ class Cart:
         out_every, inv_m = self.output_every, 1.0 / self.mass
         advance, sample, injected = loop.advance, loop.sample, self._injected
         mj_step = mujoco.mj_step
-        warn = self._warn = [d.warning[int(w)] for w in _BAD_WARNINGS]
+        warn = self._warn = [d.warning[int(w)] for w in failures.BAD_WARNINGS]
         extended, braking = loop.extended, loop.braking
         estimating, mu_hat = loop.estimator is not None, loop.mu_hat
         native_brake = braking and not injected
@@ -476,27 +468,15 @@ class Cart:
             self._diverged(k, f"state ran away or is not finite (x={x:g}, v={v:g}, v_s={v_s:g})")
 
     def _check_warnings(self, warn: list, k: int) -> None:
-        bad = [
-            f"{mujoco.mjtWarning(int(w)).name} (x{st.number})"
-            for w, st in zip(_BAD_WARNINGS, warn, strict=True)
-            if st.number > 0
-        ]
-        if bad:
-            since = max(0.0, (k - WARNINGS_EVERY) * self.model.opt.timestep)
-            self._diverged(k, f"MuJoCo warned (first after t = {since:.6g} s): " + ", ".join(bad))
+        why = failures.warned(warn, k, WARNINGS_EVERY, self.model.opt.timestep)
+        if why is not None:
+            self._diverged(k, why)
 
     def _failed(self, k: int, why: str) -> None:
-        t = k * self.model.opt.timestep
-        raise SimulationError(f"{why} at t = {t:.6g} s (MuJoCo cart): the run failed")
+        raise failures.failure(why, k, self.model.opt.timestep)
 
     def _diverged(self, k: int, why: str) -> None:
-        t = k * self.model.opt.timestep
-        raise Diverged(
-            f"MuJoCo simulation diverged (detected at t = {t:.6g} s): {why}. A smaller time step "
-            f"(physics_dt = {self.model.opt.timestep:g} s now) or a softer friction model may "
-            "help; see docs/mujoco.md for the stability limit",
-            t,
-        )
+        raise failures.divergence(why, k, self.model.opt.timestep)
 
 
 def simulate_mujoco(case: Case, *, control_dt: float | None = None, **options: Any) -> Trajectory:

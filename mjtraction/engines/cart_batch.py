@@ -34,7 +34,8 @@ from mjtraction.case import Case
 from mjtraction.closedloop import RUNAWAY, ClosedLoop
 from mjtraction.engines import callback, cart_batch_compiled
 from mjtraction.engines.batching import BatchResult, check_batch, run_grouped
-from mjtraction.engines.cart import _BAD_WARNINGS, Cart
+from mjtraction.engines.cart import Cart
+from mjtraction.engines.failures import BAD_WARNINGS
 from mjtraction.engines.paths import COMPILED, PYTHON, check_compiled, python_reason, warn_slow
 from mjtraction.engines.recording import FAILED, Recorder, StreamSpec, check_outputs, stop_codes
 
@@ -97,7 +98,7 @@ def _simulate_group(
     loop = ClosedLoop.of_cases(cases, c=c_lane, physics_dt=physics_dt)
     t = case0.t
     rec = Recorder(cases, t, metrics, trajectories, certify=False)
-    warn_ids = [int(wid) for wid in _BAD_WARNINGS]
+    warn_ids = [int(wid) for wid in BAD_WARNINGS]
     reason = python_reason(False, None)
     numpy_why = _numpy_obstacle(cases)
     if compiled is not False:

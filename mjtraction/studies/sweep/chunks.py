@@ -152,9 +152,9 @@ def run_engine(cases: Sequence[Case], engine: str, options: dict) -> dict[str, N
     check_engine(engine)
     if engine.endswith("-per-case"):
         return _per_case(cases, engine.removesuffix("-per-case"), options)
-    from mjtraction.engines import simulate_batch  # a registered engine's batched entry
+    from mjtraction.engines import simulate_batch as engine_batch  # a registered engine's
 
-    return _kept(simulate_batch(cases, engine, **options))
+    return _kept(engine_batch(cases, engine, **options))
 
 
 def _kept(r: BatchResult) -> dict[str, NDArray]:
